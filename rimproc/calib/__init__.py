@@ -1,0 +1,1 @@
+"""calib of rimproc."""

@@ -1,0 +1,1 @@
+"""score of rimproc."""
