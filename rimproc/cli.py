@@ -1,0 +1,80 @@
+"""rimproc -- batch processing of time-of-flight range-imaging recordings.
+
+Usage: rimproc COMMAND [options]   (rimproc COMMAND --help for each command)
+
+Exit codes: 0 success, 2 bad usage or bad input (one line on stderr),
+1 internal failure.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from rimproc.errors import InputError
+
+#: name -> (module with add_arguments/run, one-line help). Only commands that
+#: work are listed; each module imports heavy libraries inside ``run`` only.
+COMMANDS: dict[str, tuple[str, str]] = {
+    "info": ("rimproc.commands.info", "summarise a recording (sensor, size, frames, datasets, truth)"),
+    "decode": ("rimproc.commands.decode", "decode raw taps to distance, amplitude and intensity"),
+}
+
+
+class _Parser(argparse.ArgumentParser):
+    """ArgumentParser whose usage errors are one line and exit code 2."""
+
+    def error(self, message: str) -> None:  # noqa: D401 - argparse API
+        self.exit(2, f"{self.prog}: {message}\n")
+
+
+def build_parser(commands: dict[str, tuple[str, str]] = COMMANDS, prog: str = "rimproc",
+                 description: str = __doc__) -> argparse.ArgumentParser:
+    """Build the argument parser of a command registry (imports each command module)."""
+    parser = _Parser(prog=prog, description=description,
+                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action="version", version=_version(prog))
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+    for name, (module_name, help_text) in commands.items():
+        module = importlib.import_module(module_name)
+        p = sub.add_parser(name, help=help_text, description=module.__doc__,
+                           formatter_class=argparse.RawDescriptionHelpFormatter)
+        module.add_arguments(p)
+        p.set_defaults(_run=module.run)
+    return parser
+
+
+def _version(prog: str) -> str:
+    from rimproc import __version__
+    return f"{prog} {__version__}"
+
+
+def run_cli(argv: list[str] | None, parser: argparse.ArgumentParser) -> int:
+    """Parse ``argv`` and run the chosen command, mapping exceptions to exit codes."""
+    args = parser.parse_args(argv)
+    try:
+        return int(args._run(args) or 0)
+    except InputError as exc:
+        print(f"{parser.prog}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"{parser.prog}: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return 0
+    except Exception as exc:  # internal failure: say so briefly, keep the traceback for debugging
+        import traceback
+        traceback.print_exc()
+        print(f"{parser.prog}: internal error: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return 1
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Console-script entry point of ``rimproc``."""
+    return run_cli(argv, build_parser())
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,393 @@
+"""HDF5 recordings: the appending atomic writer and the validating lazy reader.
+
+The format (``format="rim-recording"``, ``format_version=1``) is documented in
+the README. Nothing else in the project opens recording files directly.
+
+Writer: frames are appended (chunked one frame a chunk, lzf-compressed) to a
+temporary file beside the target, which is renamed over the target only when
+the writer is committed, so an interrupted run leaves no half-written file.
+
+Reader: :func:`open_recording` validates the file and refuses any violation
+with an :class:`~rimproc.errors.InputError` naming the file and the problem;
+frame datasets stay on disk and are read slice by slice.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Iterator, Mapping
+
+import h5py
+import numpy as np
+
+from rimproc.errors import InputError, input_error
+from rimproc.model import Distortion, Intrinsics, SensorInfo
+
+__all__ = ["FORMAT", "FORMAT_VERSION", "RecordingWriter", "Recording", "open_recording", "atomic_output"]
+
+FORMAT = "rim-recording"
+FORMAT_VERSION = 1
+
+#: Frame datasets at the top level and their per-frame shapes (H, W filled in).
+_FRAME_DATASETS = {"raw": (4, "H", "W"), "distance": ("H", "W"), "amplitude": ("H", "W"),
+                   "intensity": ("H", "W")}
+_REQUIRED_ATTRS = ("sensor", "width", "height", "modulation_hz", "integration_time_s", "frame_rate_hz")
+
+
+class atomic_output:
+    """Context manager giving a temporary path beside ``path``, renamed onto it on success.
+
+    On an exception the temporary file is removed and the target is untouched.
+
+    Examples
+    --------
+    >>> with atomic_output("out.json") as tmp:          # doctest: +SKIP
+    ...     Path(tmp).write_text("{}")
+    """
+
+    def __init__(self, path: str | os.PathLike, suffix: str | None = None):
+        self.path = Path(path)
+        self.suffix = suffix if suffix is not None else self.path.suffix
+
+    def __enter__(self) -> Path:
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=self.suffix + ".tmp",
+                                   dir=self.path.parent)
+        os.close(fd)
+        self.tmp = Path(tmp)
+        return self.tmp
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is None:
+            os.replace(self.tmp, self.path)
+        else:
+            self.tmp.unlink(missing_ok=True)
+
+
+class RecordingWriter:
+    """Write a recording frame by frame; the file appears only on :meth:`commit`.
+
+    Parameters
+    ----------
+    path : path-like
+        Final file name.
+    sensor : SensorInfo
+        Sensor attributes; its intrinsics and distortion (nominal) go to ``/camera``.
+    attrs : mapping, optional
+        Extra root attributes (``source``, ``scene``, ``seed``, ...).
+    compression : {"lzf", "gzip"}
+
+    Examples
+    --------
+    >>> with RecordingWriter("rec.h5", sensor) as w:      # doctest: +SKIP
+    ...     w.append(time_s=[0.0], frames={"raw": taps[None], "truth/range_m": r[None]})
+    ...     w.write("truth/sensor/fpn_m", fpn)
+
+    Used as a context manager it commits on a clean exit and discards the
+    temporary file on an exception.
+    """
+
+    def __init__(self, path, sensor: SensorInfo, attrs: Mapping | None = None, compression: str = "lzf"):
+        self.path = Path(path)
+        self.sensor = sensor
+        self.compression = compression
+        self._atomic = atomic_output(self.path)
+        self._tmp = self._atomic.__enter__()
+        self._h5 = h5py.File(self._tmp, "w")
+        self._frames = 0
+        self._last_time = -np.inf
+        self._closed = False
+        root = self._h5.attrs
+        root["format"] = FORMAT
+        root["format_version"] = FORMAT_VERSION
+        root["sensor"] = sensor.sensor
+        root["width"] = int(sensor.width)
+        root["height"] = int(sensor.height)
+        root["modulation_hz"] = float(sensor.modulation_hz)
+        root["integration_time_s"] = float(sensor.integration_time_s)
+        root["frame_rate_hz"] = float(sensor.frame_rate_hz)
+        root["source"] = "simbench"
+        root["created"] = datetime.now(timezone.utc).isoformat(timespec="seconds")
+        for k, v in (attrs or {}).items():
+            root[k] = v
+        cam = self._h5.create_group("camera")
+        if sensor.intrinsics is not None:
+            for k, v in sensor.intrinsics.as_dict().items():
+                cam.attrs[k] = v
+            for k, v in sensor.distortion.as_dict().items():
+                if k in ("k1", "k2", "p1", "p2", "k3") or sensor.distortion.is_rational:
+                    cam.attrs[k] = v
+        self._time = self._h5.create_dataset("time_s", shape=(0,), maxshape=(None,), dtype="f8",
+                                             chunks=(1024,))
+
+    # -- frames -------------------------------------------------------------
+    def append(self, time_s, frames: Mapping[str, np.ndarray]) -> None:
+        """Append ``n`` frames.
+
+        Parameters
+        ----------
+        time_s : (n,) float
+            Frame times [s], strictly increasing across all calls.
+        frames : mapping of str to (n, ...) arrays
+            HDF5 paths relative to the root (``"raw"``, ``"distance"``,
+            ``"truth/range_m"``, ``"truth/people/box_px"``, ...). Every path
+            given in the first call must be given in every call.
+        """
+        t = np.atleast_1d(np.asarray(time_s, dtype=float))
+        n = t.shape[0]
+        if np.any(np.diff(np.concatenate([[self._last_time], t])) <= 0):
+            raise ValueError("frame times must be strictly increasing")
+        for name, arr in frames.items():
+            arr = np.asarray(arr)
+            if arr.shape[0] != n:
+                raise ValueError(f"{name}: {arr.shape[0]} frames for {n} times")
+            if name not in self._h5:
+                if self._frames:
+                    raise ValueError(f"{name}: dataset started after frame 0")
+                self._h5.create_dataset(name, shape=(0,) + arr.shape[1:], maxshape=(None,) + arr.shape[1:],
+                                        dtype=arr.dtype, chunks=(1,) + arr.shape[1:],
+                                        compression=self.compression)
+            ds = self._h5[name]
+            ds.resize(self._frames + n, axis=0)
+            ds[self._frames:] = arr
+        self._time.resize(self._frames + n, axis=0)
+        self._time[self._frames:] = t
+        self._frames += n
+        self._last_time = t[-1]
+
+    def write(self, name: str, array: np.ndarray, attrs: Mapping | None = None) -> None:
+        """Write a static dataset (e.g. ``"truth/sensor/fpn_m"``), compressed."""
+        array = np.asarray(array)
+        kw = {"compression": self.compression} if array.ndim and array.size > 16 else {}
+        ds = self._h5.create_dataset(name, data=array, **kw)
+        for k, v in (attrs or {}).items():
+            ds.attrs[k] = v
+
+    def set_attrs(self, group: str, attrs: Mapping) -> None:
+        """Set attributes on a group (created if needed), e.g. ``"truth/sensor"``."""
+        g = self._h5.require_group(group)
+        for k, v in attrs.items():
+            g.attrs[k] = v
+
+    @property
+    def num_frames(self) -> int:
+        """Frames appended so far."""
+        return self._frames
+
+    # -- life cycle ---------------------------------------------------------
+    def commit(self) -> Path:
+        """Close the file and move it onto its final name; returns that path."""
+        if not self._closed:
+            self._h5.close()
+            self._closed = True
+            self._atomic.__exit__(None, None, None)
+        return self.path
+
+    def discard(self) -> None:
+        """Close and delete the temporary file; the target is untouched."""
+        if not self._closed:
+            self._h5.close()
+            self._closed = True
+            self._atomic.__exit__(RuntimeError, None, None)
+
+    def __enter__(self) -> "RecordingWriter":
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is None:
+            self.commit()
+        else:
+            self.discard()
+
+
+class Recording:
+    """A validated recording open for reading; frame datasets are read lazily.
+
+    Attributes
+    ----------
+    path : Path
+    attrs : dict
+        Root attributes.
+    sensor : SensorInfo
+        With the nominal ``/camera`` intrinsics when present.
+    time_s : (T,) float64
+    num_frames, width, height : int
+    """
+
+    def __init__(self, path: Path, h5: h5py.File):
+        self.path = path
+        self._h5 = h5
+        self.attrs = {k: _plain(v) for k, v in h5.attrs.items()}
+        self.width = int(self.attrs["width"])
+        self.height = int(self.attrs["height"])
+        self.time_s = np.asarray(h5["time_s"][:], dtype=float)
+        self.num_frames = int(self.time_s.shape[0])
+        cam = h5.get("camera")
+        intr = dist = None
+        if cam is not None and all(k in cam.attrs for k in ("fx", "fy", "cx", "cy")):
+            intr = Intrinsics.from_mapping({k: float(cam.attrs[k]) for k in cam.attrs})
+            dist = Distortion.from_mapping({k: float(cam.attrs[k]) for k in cam.attrs})
+        self.sensor = SensorInfo(str(self.attrs["sensor"]), self.width, self.height,
+                                 float(self.attrs["modulation_hz"]), float(self.attrs["integration_time_s"]),
+                                 float(self.attrs["frame_rate_hz"]), intr, dist or Distortion())
+
+    # datasets -----------------------------------------------------------------
+    def _get(self, name: str):
+        return self._h5[name] if name in self._h5 else None
+
+    @property
+    def raw(self) -> h5py.Dataset | None:
+        """``uint16 [T, 4, H, W]`` taps (lazy; slice it), or None for depth-only recordings."""
+        return self._get("raw")
+
+    @property
+    def distance(self) -> h5py.Dataset | None:
+        """``float32 [T, H, W]`` radial distance [m] (lazy), or None."""
+        return self._get("distance")
+
+    @property
+    def amplitude(self) -> h5py.Dataset | None:
+        """``float32 [T, H, W]`` amplitude (lazy), or None."""
+        return self._get("amplitude")
+
+    @property
+    def intensity(self) -> h5py.Dataset | None:
+        """``float32 [T, H, W]`` intensity (offset B) (lazy), or None."""
+        return self._get("intensity")
+
+    @property
+    def truth(self) -> h5py.Group | None:
+        """The ``/truth`` group (simulated recordings), or None."""
+        return self._get("truth")
+
+    @property
+    def has_truth(self) -> bool:
+        """Whether ground truth is present."""
+        return "truth" in self._h5
+
+    def datasets(self) -> list[str]:
+        """Every dataset path in the file, sorted."""
+        names: list[str] = []
+        self._h5.visititems(lambda n, o: names.append(n) if isinstance(o, h5py.Dataset) else None)
+        return sorted(names)
+
+    def read(self, name: str, index=slice(None)) -> np.ndarray:
+        """Read ``name`` (an HDF5 path such as ``"truth/range_m"``) at ``index``.
+
+        Raises
+        ------
+        InputError
+            When the dataset is missing or its data cannot be read (truncated file).
+        """
+        if name not in self._h5:
+            raise input_error(self.path, f"has no dataset /{name}")
+        try:
+            return self._h5[name][index]
+        except (OSError, RuntimeError) as exc:
+            raise input_error(self.path, f"cannot read /{name} (truncated or corrupt file): {exc}") from None
+
+    def iter_frames(self, name: str, batch: int = 64) -> Iterator[tuple[int, np.ndarray]]:
+        """Yield ``(start, block)`` with blocks of up to ``batch`` frames of dataset ``name``."""
+        for start in range(0, self.num_frames, batch):
+            yield start, self.read(name, slice(start, min(start + batch, self.num_frames)))
+
+    def close(self) -> None:
+        """Close the file."""
+        self._h5.close()
+
+    def __enter__(self) -> "Recording":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _plain(v):
+    if isinstance(v, bytes):
+        return v.decode()
+    if isinstance(v, np.generic):
+        return v.item()
+    return v
+
+
+def open_recording(path: str | os.PathLike) -> Recording:
+    """Open and validate a recording.
+
+    Parameters
+    ----------
+    path : path-like
+
+    Returns
+    -------
+    Recording
+        Use as a context manager, or call ``close()``.
+
+    Raises
+    ------
+    InputError
+        One line naming the file and the problem: missing file, not HDF5,
+        truncated, wrong ``format`` or ``format_version``, missing attributes,
+        neither ``/raw`` nor ``/distance``, shapes that disagree,
+        non-increasing ``time_s``.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise input_error(path, "no such file")
+    if not h5py.is_hdf5(path):
+        raise input_error(path, "not an HDF5 file")
+    try:
+        h5 = h5py.File(path, "r")
+    except OSError as exc:
+        msg = str(exc)
+        why = "truncated file" if "truncat" in msg or "eof" in msg.lower() else "cannot be opened as HDF5"
+        raise input_error(path, f"{why} ({msg.splitlines()[0]})") from None
+    try:
+        _validate(path, h5)
+        return Recording(path, h5)
+    except InputError:
+        h5.close()
+        raise
+    except (OSError, RuntimeError, KeyError) as exc:
+        h5.close()
+        raise input_error(path, f"truncated or corrupt file ({type(exc).__name__}: {exc})") from None
+
+
+def _validate(path: Path, h5: h5py.File) -> None:
+    fmt = _plain(h5.attrs.get("format"))
+    if fmt != FORMAT:
+        raise input_error(path, f"format is {fmt!r}, expected {FORMAT!r}")
+    ver = _plain(h5.attrs.get("format_version"))
+    if ver != FORMAT_VERSION:
+        raise input_error(path, f"format_version is {ver!r}, this reader reads {FORMAT_VERSION}")
+    for a in _REQUIRED_ATTRS:
+        if a not in h5.attrs:
+            raise input_error(path, f"missing root attribute {a!r}")
+    if "time_s" not in h5:
+        raise input_error(path, "missing dataset /time_s")
+    if "raw" not in h5 and "distance" not in h5:
+        raise input_error(path, "has neither /raw nor /distance")
+    w, h = int(_plain(h5.attrs["width"])), int(_plain(h5.attrs["height"]))
+    n = h5["time_s"].shape[0]
+    for name, tail in _FRAME_DATASETS.items():
+        if name not in h5:
+            continue
+        want = (n,) + tuple(h if s == "H" else w if s == "W" else s for s in tail)
+        if h5[name].shape != want:
+            raise input_error(path, f"/{name} has shape {h5[name].shape}, expected {want} "
+                                    f"(time_s has {n} frames, size {w}x{h})")
+    t = np.asarray(h5["time_s"][:], dtype=float)
+    if n and not np.all(np.isfinite(t)):
+        raise input_error(path, "time_s has non-finite values")
+    if n > 1 and np.any(np.diff(t) <= 0):
+        i = int(np.argmax(np.diff(t) <= 0))
+        raise input_error(path, f"time_s is not strictly increasing (frame {i + 1}: {t[i + 1]} after {t[i]})")
+    if "truth" in h5 and "range_m" in h5["truth"]:
+        if h5["truth/range_m"].shape != (n, h, w):
+            raise input_error(path, f"/truth/range_m has shape {h5['truth/range_m'].shape}, expected {(n, h, w)}")
+    # touch the last chunk of each frame dataset: a truncated file fails here, not mid-run
+    for name in _FRAME_DATASETS:
+        if name in h5 and n:
+            h5[name][n - 1]
