@@ -1,0 +1,27 @@
+"""simbench -- time-of-flight scene simulator and test bench.
+
+Usage: simbench COMMAND [options]   (simbench COMMAND --help for each command)
+
+Exit codes: 0 success, 2 bad usage or bad input (one line on stderr),
+1 internal failure (for `bench`: a regression against the baseline).
+"""
+
+from __future__ import annotations
+
+import sys
+
+from rimproc.cli import build_parser, run_cli
+
+#: name -> (module with add_arguments/run, one-line help); modules live in
+#: simbench/commands/ and import heavy libraries inside ``run`` only.
+COMMANDS: dict[str, tuple[str, str]] = {
+}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Console-script entry point of ``simbench``."""
+    return run_cli(argv, build_parser(COMMANDS, prog="simbench", description=__doc__))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""simbench subcommands, one module each (add_arguments / run)."""
