@@ -1,0 +1,117 @@
+"""simbench bench [SUITE.yaml] -o REPORT_DIR [--baseline FILE] [--update-baseline] [--workers N | --scheduler ADDR]
+
+Render the suite's scenes (cached by scene content, seed, frames and code
+version), run the rimproc stage each scene names (decode; distance, warm-up and
+geometry calibration scored on held-out data; tracking with both methods),
+score against ground truth, write REPORT_DIR/results.json and a self-contained
+REPORT_DIR/report.html, and compare with the baseline.
+
+Exit 0 when every metric is within its tolerance of the baseline, 1 listing
+every regression (or failed stage), 2 on bad input. A stage whose rimproc
+command is not part of this build is reported as "not available" and does not
+fail the bench. By default the task graph runs on local processes (--jobs);
+--workers N starts a dask.distributed LocalCluster, --scheduler ADDR uses a
+running Dask cluster.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from rimproc.errors import input_error
+
+
+def default_suite() -> Path:
+    """The default suite: scenes/suite.yaml of the source tree (or of the working directory)."""
+    here = Path(__file__).resolve().parents[2] / "scenes" / "suite.yaml"
+    return here if here.is_file() else Path("scenes/suite.yaml")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("suite", nargs="?", type=Path, help="suite YAML (default: scenes/suite.yaml)")
+    p.add_argument("-o", "--output", type=Path, required=True, metavar="REPORT_DIR",
+                   help="directory for results.json, report.html and the stages' outputs")
+    p.add_argument("--baseline", type=Path, metavar="FILE",
+                   help="baseline to compare with (default: baseline.json beside the suite, if it is that suite's)")
+    p.add_argument("--update-baseline", action="store_true",
+                   help="write a new baseline from this run (atomically) instead of judging against it")
+    grp = p.add_mutually_exclusive_group()
+    grp.add_argument("--workers", type=int, metavar="N", help="start a Dask LocalCluster of N worker processes")
+    grp.add_argument("--scheduler", metavar="ADDR", help="run on the Dask scheduler at ADDR (tcp://host:port)")
+    grp.add_argument("--jobs", type=int, metavar="N",
+                     help="local worker processes (default: CPU count; 0 runs everything in this process)")
+    p.add_argument("--cache-dir", type=Path, metavar="DIR",
+                   help="render cache (default: $SIMBENCH_CACHE or ~/.cache/simbench)")
+    p.add_argument("--no-report", action="store_true", help="skip report.html")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+
+
+def _baseline_for(suite_path: Path, explicit: Path | None) -> Path | None:
+    if explicit is not None:
+        return explicit
+    import json
+
+    import yaml
+
+    cand = suite_path.parent / "baseline.json"
+    if not cand.is_file():
+        return None
+    try:
+        name = (yaml.safe_load(suite_path.read_text()) or {}).get("name", suite_path.stem)
+        return cand if json.loads(cand.read_text()).get("suite") == name else None
+    except (ValueError, AttributeError, OSError):
+        return cand
+
+
+def run(args: argparse.Namespace) -> int:
+    from simbench.bench import run_bench
+    from simbench.report import summary_table
+
+    suite = args.suite or default_suite()
+    if not suite.is_file():
+        raise input_error(suite, "no such suite file")
+    for opt in ("workers", "jobs"):
+        v = getattr(args, opt)
+        if v is not None and v < (1 if opt == "workers" else 0):
+            raise input_error(None, f"--{opt} must be >= {1 if opt == 'workers' else 0}, got {v}")
+    baseline = _baseline_for(suite, args.baseline)
+    if args.update_baseline and baseline is None:
+        baseline = suite.parent / "baseline.json"
+    if args.workers or args.scheduler:
+        executor, workers = "dask", args.workers
+    elif args.jobs == 0:
+        executor, workers = "serial", None
+    else:
+        executor, workers = "processes", args.jobs
+
+    progress = None
+    if not args.quiet:
+        def progress(key: str, result: dict) -> None:
+            extra = " (cached)" if result.get("cached") else ""
+            reason = f": {result['reason']}" if result.get("reason") else ""
+            print(f"  {key:<50s} {result['status']}{extra}{reason}", file=sys.stderr, flush=True)
+
+    run_ = run_bench(suite, args.output, baseline_path=baseline, update_baseline=args.update_baseline,
+                     executor=executor, workers=workers, scheduler=args.scheduler, cache_dir=args.cache_dir,
+                     report=not args.no_report, progress=progress)
+    print(summary_table(run_.results))
+    failures = run_.run_info["failures"]
+    print(f"\nresults: {run_.results_path}")
+    if run_.report_path:
+        print(f"report:  {run_.report_path}")
+    print(f"wall time: {run_.wall_s:.1f} s")
+    if run_.baseline_path:
+        print(f"baseline written: {run_.baseline_path}")
+    elif baseline is None:
+        print("no baseline to compare with")
+    for f in failures:
+        print(f"FAILED stage {f}")
+    for r in run_.regressions:
+        print(f"REGRESSION {r}")
+    if failures or run_.regressions:
+        print(f"verdict: FAIL ({len(run_.regressions)} regression(s), {len(failures)} failed stage(s))")
+        return 1
+    print("verdict: PASS" + ("" if baseline else " (no baseline)"))
+    return 0
