@@ -101,40 +101,73 @@ def decode_reference(taps: np.ndarray, params: DecodeParams = DecodeParams()) ->
 _KERNEL = None
 
 
+def atan_coefficients(terms: int = 8) -> np.ndarray:
+    """Odd-polynomial coefficients of atan(t) on [0, 1] (least squares on Chebyshev nodes).
+
+    ``atan(t) ~ sum_i c_i t^(2i+1)``; with 8 terms the approximation error is
+    below 1e-7 rad, far under the float32 resolution of a phase near 2 pi.
+    """
+    t = np.cos(np.linspace(0.0, np.pi, 2000)) * 0.5 + 0.5
+    a = np.stack([t ** (2 * i + 1) for i in range(terms)], axis=1)
+    return np.linalg.lstsq(a, np.arctan(t), rcond=None)[0].astype(np.float32)
+
+
 def _kernel():
-    """Compile (once per process, cached on disk) the fused numba decoder."""
+    """Compile (once per process, cached on disk) the fused numba decoder.
+
+    The arctangent is an octant-reduced odd polynomial (:func:`atan_coefficients`)
+    so the loop vectorises; its error is tested against ``numpy.arctan2``.
+    """
     global _KERNEL  # a compiled-function cache, not configuration state
     if _KERNEL is None:
         import numba
 
-        @numba.njit(parallel=True, fastmath=False, cache=True)
-        def kernel(taps, k, min_amp, adc_max, phase, amp, off, dist, valid, sat):
+        @numba.njit(parallel=True, fastmath=True, cache=True)
+        def kernel(taps, k, coef, min_amp, adc_max, phase, amp, off, dist, valid, sat):
             n, _, npx = taps.shape
             two_pi = np.float32(2.0 * np.pi)
-            for j in numba.prange(n * npx):
-                f = j // npx
-                p = j - f * npx
-                a0 = taps[f, 0, p]
-                a1 = taps[f, 1, p]
-                a2 = taps[f, 2, p]
-                a3 = taps[f, 3, p]
-                i_part = np.float32(a0) - np.float32(a2)
-                q_part = np.float32(a3) - np.float32(a1)
-                ph = np.arctan2(q_part, i_part)
-                if ph < 0:
-                    ph += two_pi
-                if ph >= two_pi:
-                    ph = np.float32(0.0)
-                am = np.float32(0.5) * np.sqrt(i_part * i_part + q_part * q_part)
-                s = a0 >= adc_max or a1 >= adc_max or a2 >= adc_max or a3 >= adc_max
-                ok = (not s) and am >= min_amp
-                phase[f, p] = ph
-                amp[f, p] = am
-                off[f, p] = np.float32(0.25) * (np.float32(a0) + np.float32(a1) + np.float32(a2) + np.float32(a3))
-                dist[f, p] = ph * k if ok else np.float32(np.nan)
-                valid[f, p] = ok
-                sat[f, p] = s
-        _KERNEL = kernel
+            half_pi = np.float32(0.5 * np.pi)
+            pi = np.float32(np.pi)
+            nan = np.float32(np.nan)
+            for f in numba.prange(n):
+                for p in range(npx):
+                    t0 = taps[f, 0, p]
+                    t1 = taps[f, 1, p]
+                    t2 = taps[f, 2, p]
+                    t3 = taps[f, 3, p]
+                    a0 = np.float32(t0)
+                    a1 = np.float32(t1)
+                    a2 = np.float32(t2)
+                    a3 = np.float32(t3)
+                    x = a0 - a2
+                    y = a3 - a1
+                    ax = abs(x)
+                    ay = abs(y)
+                    hi = max(ax, ay)
+                    lo = min(ax, ay)
+                    t = lo / hi if hi > 0 else np.float32(0.0)
+                    tt = t * t
+                    r = t * (coef[0] + tt * (coef[1] + tt * (coef[2] + tt * (coef[3] + tt * (
+                        coef[4] + tt * (coef[5] + tt * (coef[6] + tt * coef[7])))))))
+                    if ay > ax:
+                        r = half_pi - r
+                    if x < 0:
+                        r = pi - r
+                    if y < 0:
+                        r = two_pi - r
+                    if r >= two_pi:
+                        r = np.float32(0.0)
+                    am = np.float32(0.5) * np.sqrt(x * x + y * y)
+                    top = max(max(t0, t1), max(t2, t3))  # branch-free so the loop vectorises
+                    s = top >= adc_max
+                    ok = (top < adc_max) & (am >= min_amp)
+                    phase[f, p] = r
+                    amp[f, p] = am
+                    off[f, p] = np.float32(0.25) * (a0 + a1 + a2 + a3)
+                    dist[f, p] = r * k if ok else nan
+                    valid[f, p] = ok
+                    sat[f, p] = s
+        _KERNEL = (kernel, atan_coefficients())
     return _KERNEL
 
 
@@ -169,7 +202,8 @@ def decode(taps: np.ndarray, params: DecodeParams = DecodeParams()) -> Decoded:
     out = [np.empty((n, h * w), np.float32) for _ in range(4)]
     valid = np.empty((n, h * w), np.bool_)
     sat = np.empty((n, h * w), np.bool_)
-    _kernel()(flat, np.float32(params.distance_per_rad_m), np.float32(params.min_amplitude),
+    kernel, coef = _kernel()
+    kernel(flat, np.float32(params.distance_per_rad_m), coef, np.float32(params.min_amplitude),
               np.uint16(min(params.adc_max, ADC_MAX)), *out, valid, sat)
     shape = (h, w) if single else (n, h, w)
     phase, amp, off, dist = (a.reshape(shape) for a in out)

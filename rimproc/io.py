@@ -26,7 +26,8 @@ import numpy as np
 from rimproc.errors import InputError, input_error
 from rimproc.model import Distortion, Intrinsics, SensorInfo
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "RecordingWriter", "Recording", "open_recording", "atomic_output"]
+__all__ = ["FORMAT", "FORMAT_VERSION", "RecordingWriter", "Recording", "open_recording", "atomic_output",
+           "derive_recording"]
 
 FORMAT = "rim-recording"
 FORMAT_VERSION = 1
@@ -150,6 +151,7 @@ class RecordingWriter:
                 self._h5.create_dataset(name, shape=(0,) + arr.shape[1:], maxshape=(None,) + arr.shape[1:],
                                         dtype=arr.dtype, chunks=(1,) + arr.shape[1:],
                                         compression=self.compression)
+                self._h5[name].attrs["per_frame"] = True
             ds = self._h5[name]
             ds.resize(self._frames + n, axis=0)
             ds[self._frames:] = arr
@@ -391,3 +393,71 @@ def _validate(path: Path, h5: h5py.File) -> None:
     for name in _FRAME_DATASETS:
         if name in h5 and n:
             h5[name][n - 1]
+
+
+def derive_recording(rec: Recording, path, frame_fn, *, keep: tuple[str, ...] = ("raw",), batch: int = 64,
+                     attrs: Mapping | None = None, progress: bool = False, desc: str = "frames") -> Path:
+    """Write a new recording computed block by block from ``rec``, carrying its truth along.
+
+    Parameters
+    ----------
+    rec : Recording
+        The input.
+    path : path-like
+        Output recording (written atomically).
+    frame_fn : callable ``(start, blocks) -> dict``
+        Called for each block of up to ``batch`` frames with ``blocks``, a dict
+        of the input's top-level frame datasets for those frames
+        (``"raw"``, ``"distance"``, ...); returns the output's new frame datasets.
+    keep : tuple of str
+        Input frame datasets copied unchanged when present and not returned by ``frame_fn``.
+    attrs : mapping, optional
+        Root attributes to set or override (the input's are kept).
+    progress : bool
+        Show a progress bar.
+
+    Returns
+    -------
+    Path
+        The output path. The input's ``/camera``, root attributes and every
+        ``/truth`` dataset (per-frame ones block by block) are copied.
+    """
+    from tqdm import tqdm
+
+    h5 = rec._h5
+    root_attrs = {k: v for k, v in rec.attrs.items()
+                  if k not in ("format", "format_version", "sensor", "width", "height", "modulation_hz",
+                               "integration_time_s", "frame_rate_hz", "created")}
+    root_attrs.update(attrs or {})
+    per_frame_truth: list[str] = []
+    static_truth: list[str] = []
+    if rec.truth is not None:
+        def visit(name, obj):
+            if isinstance(obj, h5py.Dataset):
+                (per_frame_truth if obj.attrs.get("per_frame", False) else static_truth).append("truth/" + name)
+        rec.truth.visititems(visit)
+    inputs = [n for n in _FRAME_DATASETS if n in h5]
+    with RecordingWriter(path, rec.sensor, attrs=root_attrs) as w:
+        if rec.truth is not None:
+            def copy_group_attrs(name, obj):
+                if isinstance(obj, h5py.Group) and len(obj.attrs):
+                    w.set_attrs("truth/" + name, {k: obj.attrs[k] for k in obj.attrs})
+            if len(rec.truth.attrs):
+                w.set_attrs("truth", {k: rec.truth.attrs[k] for k in rec.truth.attrs})
+            rec.truth.visititems(copy_group_attrs)
+            for name in static_truth:
+                w.write(name, rec.read(name), attrs={k: h5[name].attrs[k] for k in h5[name].attrs})
+        bar = tqdm(total=rec.num_frames, desc=desc, unit="frame", disable=not progress)
+        for start in range(0, rec.num_frames, batch):
+            sl = slice(start, min(start + batch, rec.num_frames))
+            blocks = {n: rec.read(n, sl) for n in inputs}
+            frames = dict(frame_fn(start, blocks))
+            for n in keep:
+                if n in blocks and n not in frames:
+                    frames[n] = blocks[n]
+            for name in per_frame_truth:
+                frames[name] = rec.read(name, sl)
+            w.append(rec.time_s[sl], frames)
+            bar.update(sl.stop - sl.start)
+        bar.close()
+    return Path(path)

@@ -1,0 +1,24 @@
+# rim: `make demo` runs the bench end to end; `make test` runs the fast test suite.
+# Both set everything up first on a fresh machine (see ci/setup.sh).
+VENV ?= .venv
+PY := $(VENV)/bin/python
+
+.PHONY: setup test test-slow demo bench clean
+
+setup:
+	@VENV=$(VENV) bash ci/setup.sh
+
+test: setup
+	$(PY) -m pytest -q
+
+test-slow: setup
+	$(PY) -m pytest -q -m slow
+
+demo: setup
+	@VENV=$(VENV) bash ci/demo.sh
+
+bench: setup
+	@for b in benchmarks/*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
+
+clean:
+	rm -rf out .pytest_cache
