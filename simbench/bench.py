@@ -609,13 +609,18 @@ class Task:
     deps: tuple[str, ...] = ()
 
 
-def build_graph(suite: Suite, out_dir: Path, cache_dir: Path, version: str) -> dict[str, Task]:
+def build_graph(suite: Suite, out_dir: Path, cache_dir: Path, version: str,
+                unavailable: Callable[[str], str | None] | None = None) -> dict[str, Task]:
     """The suite's task graph: renders first, each stage after the recordings it reads.
 
     Keys: ``render/<scene>/<seed>``, ``stage/<scene>/<stage>`` (``.../tracking/<method>``).
     A stage that needs a calibration of another scene (``calibration_from``)
-    depends on that scene's calibration stage.
+    depends on that scene's calibration stage. A stage that is not available
+    (``unavailable(stage)`` gives the reason, default :func:`stage_unavailable`)
+    becomes an "absent" task without dependencies, and nothing is rendered for it.
     """
+    unavailable = unavailable or stage_unavailable
+    missing = {s: unavailable(s) for s in STAGES}
     tasks: dict[str, Task] = {}
 
     def render_key(e: SceneEntry, seed: int) -> str:
@@ -628,12 +633,14 @@ def build_graph(suite: Suite, out_dir: Path, cache_dir: Path, version: str) -> d
         return key
 
     for e in suite.scenes:
-        main = render_key(e, e.seed)
         for stage in e.stages:
             variants = [(f"stage/{e.name}/tracking/{m}", {"method": m}) for m in e.methods] \
                 if stage == "tracking" else [(f"stage/{e.name}/{stage}", {})]
             for key, extra in variants:
-                deps = {"rec": main}
+                if missing[stage]:
+                    tasks[key] = Task(key, "absent", {"scene": e.name, "stage": stage, "reason": missing[stage]})
+                    continue
+                deps = {"rec": render_key(e, e.seed)}
                 if stage in ("distance", "warmup"):
                     deps["holdout"] = render_key(e, e.holdout_seed) if e.scene else main
                 if stage == "distance" and e.wall:
@@ -641,7 +648,8 @@ def build_graph(suite: Suite, out_dir: Path, cache_dir: Path, version: str) -> d
                 if stage == "tracking" and e.calibration_from:
                     src = suite.entry(e.calibration_from)
                     cal_stage = next(s for s in ("distance", "warmup", "geometry") if s in src.stages)
-                    deps["calibration"] = f"stage/{src.name}/{cal_stage}"
+                    if not missing[cal_stage]:  # without it, tracking runs uncalibrated
+                        deps["calibration"] = f"stage/{src.name}/{cal_stage}"
                 workdir = out_dir / "work" / e.name / key.split("/", 2)[2].replace("/", "_")
                 tasks[key] = Task(key, "stage", {"scene": e.name, "stage": stage, "workdir": str(workdir),
                                                  "dep_roles": deps, **extra}, tuple(deps.values()))
@@ -660,6 +668,11 @@ def execute_task(task: Task, dep_results: Mapping[str, dict]) -> dict:
         the status says what happened.
     """
     p = task.params
+    if task.kind == "absent":
+        return {"status": "not available", "reason": p["reason"]}
+    if task.kind == "call":  # a plain function call ("module:function", keyword arguments)
+        mod, _, fn = p["fn"].partition(":")
+        return getattr(importlib.import_module(mod), fn)(**p["kwargs"])
     if task.kind == "render":
         if p["recording"]:
             return {"status": "ok", "path": p["recording"], "cached": True, "render_s": 0.0}
@@ -835,7 +848,8 @@ def assemble_results(suite: Suite, tasks: Mapping[str, Task], done: Mapping[str,
     for e in suite.scenes:
         entry: dict = {"scene": _rel(e.scene or e.recording, suite.path.parent), "seed": e.seed, "frames": e.frames,
                        "stages": {}, "timing": {}}
-        main = done[f"render/{e.name}/{e.seed}"]
+        main = done.get(f"render/{e.name}/{e.seed}",
+                        {"status": "not rendered", "reason": "no stage of this scene is available"})
         entry["recording"] = {"status": main["status"], **({"reason": main["reason"]} if "reason" in main else {})}
         if main["status"] == "ok":
             entry["timing"]["render_s"] = main["render_s"]
@@ -843,7 +857,7 @@ def assemble_results(suite: Suite, tasks: Mapping[str, Task], done: Mapping[str,
         if hold is not None and hold["status"] == "ok" and e.needs_holdout:
             entry["timing"]["render_holdout_s"] = hold["render_s"]
         for key, t in tasks.items():
-            if t.kind != "stage" or t.params["scene"] != e.name:
+            if t.kind not in ("stage", "absent") or t.params["scene"] != e.name:
                 continue
             r = done[key]
             label = key.split("/", 2)[2]
@@ -1071,7 +1085,8 @@ def default_cache_dir() -> Path:
 
 def run_bench(suite_path, out_dir, baseline_path=None, update_baseline: bool = False, executor: str = "processes",
               workers: int | None = None, scheduler: str | None = None, cache_dir=None, report: bool = True,
-              progress: Callable[[str, dict], None] | None = None) -> BenchRun:
+              progress: Callable[[str, dict], None] | None = None,
+              unavailable: Callable[[str], str | None] | None = None) -> BenchRun:
     """Render, process, score, write ``results.json`` (+ ``report.html``), compare with the baseline.
 
     Parameters
@@ -1087,6 +1102,8 @@ def run_bench(suite_path, out_dir, baseline_path=None, update_baseline: bool = F
         Render cache (default :func:`default_cache_dir`).
     report : bool
         Also write ``report.html``.
+    unavailable : callable, optional
+        ``unavailable(stage)`` -> reason or None (default :func:`stage_unavailable`).
     """
     t0 = time.perf_counter()
     suite = load_suite(suite_path)
@@ -1096,7 +1113,7 @@ def run_bench(suite_path, out_dir, baseline_path=None, update_baseline: bool = F
     if baseline_path is not None and (not update_baseline or Path(baseline_path).is_file()):
         baseline = load_baseline(baseline_path)
     version = code_version()
-    tasks = build_graph(suite, out_dir, Path(cache_dir) if cache_dir else default_cache_dir(), version)
+    tasks = build_graph(suite, out_dir, Path(cache_dir) if cache_dir else default_cache_dir(), version, unavailable)
     done = run_graph(tasks, executor, workers, scheduler, progress)
     results = assemble_results(suite, tasks, done, out_dir)
     results_path = out_dir / "results.json"
@@ -1122,7 +1139,7 @@ def run_bench(suite_path, out_dir, baseline_path=None, update_baseline: bool = F
     report_path = None
     if report:
         from simbench.report import write_report
-        recordings = {e.name: done[f"render/{e.name}/{e.seed}"].get("path") for e in suite.scenes}
+        recordings = {e.name: done.get(f"render/{e.name}/{e.seed}", {}).get("path") for e in suite.scenes}
         report_path = write_report(out_dir, results, run_info, baseline, recordings)
     run_info["wall_s"] = time.perf_counter() - t0
     return BenchRun(results, regressions, results_path, report_path, written_baseline, run_info["wall_s"], run_info)

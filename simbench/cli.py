@@ -16,6 +16,7 @@ from rimproc.cli import build_parser, run_cli
 #: simbench/commands/ and import heavy libraries inside ``run`` only.
 COMMANDS: dict[str, tuple[str, str]] = {
     "bench": ("simbench.commands.bench", "render a scene suite, process and score it, report and judge against a baseline"),
+    "generate": ("simbench.commands.generate", "render a suite for many seeds into a dataset with truth and a manifest (resumable)"),
 }
 
 

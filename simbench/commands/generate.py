@@ -1,0 +1,69 @@
+"""simbench generate SUITE.yaml --seeds A-B -o DATASET_DIR [--workers N | --scheduler ADDR]
+
+Render every scene of the suite for every seed (recordings with ground truth)
+into DATASET_DIR, with DATASET_DIR/manifest.json listing scene, seed, sha256,
+size and software version of each. Resumable: a rerun verifies what is done
+(checksum and the scene, seed, frames and code it was made from) and renders
+only the rest. By default on local processes (--jobs); --workers N starts a
+dask.distributed LocalCluster, --scheduler ADDR uses a running Dask cluster.
+Exit 0 when every item is done, 1 when some failed (the others are kept).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from rimproc.errors import input_error
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("suite", type=Path, help="suite YAML whose scenes are rendered")
+    p.add_argument("--seeds", required=True, metavar="A-B", help="seeds: A-B, N, or a comma list of those")
+    p.add_argument("-o", "--output", type=Path, required=True, metavar="DATASET_DIR")
+    grp = p.add_mutually_exclusive_group()
+    grp.add_argument("--workers", type=int, metavar="N", help="start a Dask LocalCluster of N worker processes")
+    grp.add_argument("--scheduler", metavar="ADDR", help="run on the Dask scheduler at ADDR (tcp://host:port)")
+    grp.add_argument("--jobs", type=int, metavar="N",
+                     help="local worker processes (default: CPU count; 0 runs in this process)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def run(args: argparse.Namespace) -> int:
+    from simbench.generate import generate_dataset, parse_seeds
+
+    seeds = parse_seeds(args.seeds)
+    for opt in ("workers", "jobs"):
+        v = getattr(args, opt)
+        if v is not None and v < (1 if opt == "workers" else 0):
+            raise input_error(None, f"--{opt} must be >= {1 if opt == 'workers' else 0}, got {v}")
+    if args.workers or args.scheduler:
+        executor, workers = "dask", args.workers
+    elif args.jobs == 0:
+        executor, workers = "serial", None
+    else:
+        executor, workers = "processes", args.jobs
+    bar = None
+    progress = None
+    if not args.quiet and sys.stderr.isatty():
+        from tqdm import tqdm
+
+        from simbench.bench import load_suite
+        from simbench.generate import plan_items
+
+        bar = tqdm(total=len(plan_items(load_suite(args.suite), seeds)), unit="rec", file=sys.stderr)
+
+        def progress(key: str, result: dict) -> None:
+            bar.set_postfix_str(f"{key.split('/', 1)[1]} {result['status']}", refresh=False)
+            bar.update(1)
+    try:
+        res = generate_dataset(args.suite, seeds, args.output, executor, workers, args.scheduler, progress)
+    finally:
+        if bar is not None:
+            bar.close()
+    print(f"{res.done} rendered, {res.skipped} already done and verified, {len(res.failed)} failed")
+    for f in res.failed:
+        print(f"FAILED {f}", file=sys.stderr)
+    print(f"manifest: {res.manifest_path}")
+    return 1 if res.failed else 0

@@ -1,0 +1,229 @@
+"""Benchmark datasets: every scene of a suite rendered for many seeds, with truth and a manifest.
+
+Layout of ``DATASET_DIR``::
+
+    <scene>/<scene>_seed<NNNNN>.h5     one recording (with /truth) per scene and seed
+    .manifest/<scene>/<NNNNN>.json     the item's manifest entry (written atomically, after the file)
+    manifest.json                      every entry, sorted (rewritten atomically at the end of a run)
+
+An item is done only when its recording has been renamed into place and its
+entry written; a rerun verifies each done item (its sha256 and the scene,
+seed, frames, renderer and code version it was made from) and renders only
+the rest, so an interrupted run resumes where it stopped.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+from rimproc.errors import input_error
+from rimproc.io import atomic_output
+
+__all__ = ["parse_seeds", "plan_items", "generate_item", "generate_dataset", "verify_dataset", "GenerateRun"]
+
+MANIFEST_FORMAT = "rim-dataset-manifest"
+
+
+def parse_seeds(text: str) -> list[int]:
+    """Parse ``"0-99"``, ``"7"`` or ``"0-9,20-29"`` into a sorted list of distinct seeds.
+
+    Raises
+    ------
+    InputError
+        On anything else, or an empty or descending range.
+    """
+    seeds: set[int] = set()
+    for part in str(text).split(","):
+        m = re.fullmatch(r"\s*(\d+)\s*(?:-\s*(\d+)\s*)?", part)
+        if not m:
+            raise input_error(None, f"--seeds: {text!r} is not A-B, N or a comma list of those")
+        a = int(m.group(1))
+        b = int(m.group(2)) if m.group(2) is not None else a
+        if b < a:
+            raise input_error(None, f"--seeds: range {a}-{b} is descending")
+        seeds.update(range(a, b + 1))
+    return sorted(seeds)
+
+
+@dataclass(frozen=True)
+class Item:
+    """One recording of the dataset."""
+
+    scene_name: str
+    scene: str
+    seed: int
+    frames: int | None
+    renderer: str | None
+    rel_path: str
+    entry_rel_path: str
+
+
+def plan_items(suite, seeds: list[int]) -> list[Item]:
+    """Every (scene, seed) item of a suite (scenes given as ``recording`` are not rendered, so skipped)."""
+    items = []
+    for e in suite.scenes:
+        if e.scene is None:
+            continue
+        for s in seeds:
+            items.append(Item(e.name, str(e.scene), s, e.frames, suite.renderer,
+                              f"{e.name}/{e.name}_seed{s:05d}.h5", f".manifest/{e.name}/{s:05d}.json"))
+    return items
+
+
+def _expected(item: Item, version: str) -> dict:
+    from simbench.bench import sha256_file
+
+    return {"scene": item.scene_name, "scene_file": Path(item.scene).name, "scene_sha256": sha256_file(item.scene),
+            "seed": item.seed, "frames": item.frames, "renderer": item.renderer or "simbench render",
+            "code_version": version}
+
+
+def _valid_entry(out_dir: Path, item: Item, expected: dict) -> dict | None:
+    """The item's entry when its recording is done and verifies, else None."""
+    from simbench.bench import sha256_file
+
+    entry_path, rec = out_dir / item.entry_rel_path, out_dir / item.rel_path
+    if not entry_path.is_file() or not rec.is_file():
+        return None
+    try:
+        entry = json.loads(entry_path.read_text())
+    except ValueError:
+        return None
+    if any(entry.get(k) != v for k, v in expected.items()):
+        return None
+    if entry.get("bytes") != rec.stat().st_size or entry.get("sha256") != sha256_file(rec):
+        return None
+    return entry
+
+
+def generate_item(out_dir: str, item: Item, version: str) -> dict:
+    """Make one item unless it is done and verifies; runs in a worker.
+
+    Returns
+    -------
+    dict
+        ``{"status": "done"|"skipped"|"failed", "entry": {...}, "reason": str}``.
+    """
+    import simbench
+    from rimproc.errors import InputError
+    from simbench.bench import StageFailure, render_scene, sha256_file
+
+    out = Path(out_dir)
+    expected = _expected(item, version)
+    entry = _valid_entry(out, item, expected)
+    if entry is not None:
+        return {"status": "skipped", "entry": entry}
+    rec = out / item.rel_path
+    rec.parent.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    try:
+        with atomic_output(rec) as tmp:
+            tmp.unlink()  # the renderer creates it (atomically itself); we rename it into place
+            render_scene(Path(item.scene), tmp, item.seed, item.frames, item.renderer)
+            if not tmp.is_file():
+                raise StageFailure("the renderer wrote no file")
+            digest, size = sha256_file(tmp), tmp.stat().st_size
+    except (StageFailure, InputError, OSError) as exc:
+        return {"status": "failed", "entry": expected, "reason": str(exc)}
+    entry = {**expected, "path": item.rel_path, "sha256": digest, "bytes": size,
+             "software_version": simbench.__version__, "render_s": round(time.perf_counter() - t0, 3)}
+    _write_json(out / item.entry_rel_path, entry)
+    return {"status": "done", "entry": entry}
+
+
+def _write_json(path: Path, obj) -> None:
+    with atomic_output(path) as tmp:
+        with open(tmp, "w") as fh:
+            json.dump(obj, fh, indent=1, sort_keys=True)
+            fh.flush()
+            os.fsync(fh.fileno())
+
+
+@dataclass
+class GenerateRun:
+    """Outcome of :func:`generate_dataset`."""
+
+    manifest_path: Path
+    done: int
+    skipped: int
+    failed: list[str]
+
+
+def generate_dataset(suite_path, seeds: list[int], out_dir, executor: str = "processes", workers: int | None = None,
+                     scheduler: str | None = None, progress: Callable[[str, dict], None] | None = None) -> GenerateRun:
+    """Render every (scene, seed) of a suite into ``out_dir``, resuming a previous run.
+
+    Parameters
+    ----------
+    suite_path : path-like
+    seeds : list of int
+    out_dir : path-like
+    executor, workers, scheduler
+        As :func:`simbench.bench.run_graph` (local processes by default, or Dask).
+
+    Returns
+    -------
+    GenerateRun
+        ``manifest.json`` lists every item that is done (this run or before).
+    """
+    import simbench
+    from simbench.bench import Task, code_version, load_suite, renderer_available, run_graph
+
+    suite = load_suite(suite_path)
+    why = renderer_available(suite.renderer)
+    if why:
+        raise input_error(suite.path, f"cannot generate: {why}")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    for stale in out.glob("*/.*.tmp"):  # left by a killed run (one run per dataset directory at a time)
+        stale.unlink(missing_ok=True)
+    version = code_version()
+    items = plan_items(suite, seeds)
+    if not items:
+        raise input_error(suite.path, "no scene to render (entries given as 'recording' are not rendered)")
+    tasks = {f"item/{it.scene_name}/{it.seed}": Task(f"item/{it.scene_name}/{it.seed}", "call",
+                                                     {"fn": "simbench.generate:generate_item",
+                                                      "kwargs": {"out_dir": str(out), "item": it, "version": version}})
+             for it in items}
+    results = run_graph(tasks, executor, workers, scheduler, progress)
+    entries = [r["entry"] for r in results.values() if r["status"] in ("done", "skipped")]
+    entries.sort(key=lambda e: (e["scene"], e["seed"]))
+    manifest = {"format": MANIFEST_FORMAT, "suite": suite.name, "software_version": simbench.__version__,
+                "code_version": version, "seeds": [seeds[0], seeds[-1]] if seeds == list(range(seeds[0], seeds[-1] + 1))
+                else seeds, "items": entries}
+    path = out / "manifest.json"
+    _write_json(path, manifest)
+    failed = [f"{k.split('/', 1)[1]}: {r.get('reason')}" for k, r in sorted(results.items()) if r["status"] == "failed"]
+    return GenerateRun(path, sum(r["status"] == "done" for r in results.values()),
+                       sum(r["status"] == "skipped" for r in results.values()), failed)
+
+
+def verify_dataset(out_dir) -> list[str]:
+    """Problems with a dataset: every manifest item's file must exist with its size and sha256.
+
+    Returns
+    -------
+    list of str
+        One line per problem; empty when every checksum verifies.
+    """
+    from simbench.bench import sha256_file
+
+    out = Path(out_dir)
+    path = out / "manifest.json"
+    if not path.is_file():
+        return [f"{path}: no manifest"]
+    manifest = json.loads(path.read_text())
+    problems = []
+    for e in manifest["items"]:
+        f = out / e["path"]
+        if not f.is_file():
+            problems.append(f"{f}: missing")
+        elif f.stat().st_size != e["bytes"] or sha256_file(f) != e["sha256"]:
+            problems.append(f"{f}: checksum does not match the manifest")
+    return problems
