@@ -290,6 +290,11 @@ def cache_key(scene_file: str | os.PathLike, seed: int, frames: int | None, vers
     return h.hexdigest()
 
 
+#: ``created`` attribute of the recordings the bench and ``generate`` render (when the renderer takes
+#: ``--created``): fixed, so one scene, seed and code version give byte-identical files everywhere.
+FIXED_CREATED = "1970-01-01T00:00:00+00:00"
+
+
 # ---------------------------------------------------------------------------------------------
 # rendering
 # ---------------------------------------------------------------------------------------------
@@ -322,7 +327,7 @@ def render_scene(scene: Path, out: Path, seed: int, frames: int | None, renderer
     argv = ["render", str(scene), "-o", str(out), "--seed", str(seed)]
     if frames is not None:
         argv += ["--frames", str(frames)]
-    code, err = _run_command(simbench_cli.COMMANDS, "simbench", argv)
+    code, err = _run_command(simbench_cli.COMMANDS, "simbench", argv, {"--created": FIXED_CREATED})
     if code != 0:
         raise StageFailure(f"simbench {' '.join(argv)} exited {code}: {err}")
 
@@ -356,8 +361,12 @@ class StageFailure(RuntimeError):
     """A stage ran and failed (its command exited non-zero or wrote nothing usable)."""
 
 
-def _run_command(commands: Mapping[str, tuple[str, str]], prog: str, argv: list[str]) -> tuple[int, str]:
-    """Run one registered command in process; returns (exit code, last stderr line)."""
+def _run_command(commands: Mapping[str, tuple[str, str]], prog: str, argv: list[str],
+                 optional: Mapping[str, str] | None = None) -> tuple[int, str]:
+    """Run one registered command in process; returns (exit code, last stderr line).
+
+    ``--quiet`` and the ``optional`` options (flag -> value) are added when the command has them.
+    """
     from rimproc.cli import build_parser, run_cli
 
     err = io.StringIO()
@@ -365,15 +374,21 @@ def _run_command(commands: Mapping[str, tuple[str, str]], prog: str, argv: list[
     with contextlib.redirect_stderr(err), contextlib.redirect_stdout(out):
         try:
             parser = build_parser({argv[0]: commands[argv[0]]}, prog=prog, description=prog)
-            code = run_cli(argv + ["--quiet"] if _accepts_quiet(parser, argv) else argv, parser)
+            argv = list(argv)
+            if _accepts(parser, argv, "--quiet"):
+                argv.append("--quiet")
+            for flag, value in (optional or {}).items():
+                if _accepts(parser, argv, flag):
+                    argv += [flag, value]
+            code = run_cli(argv, parser)
         except SystemExit as exc:  # argparse usage error
             code = int(exc.code or 0) if not isinstance(exc.code, str) else 2
     lines = [ln for ln in err.getvalue().splitlines() if ln.strip()]
     return code, (lines[-1] if lines else "")
 
 
-def _accepts_quiet(parser, argv: list[str]) -> bool:
-    """Whether the (sub)command parser for ``argv`` has a ``--quiet`` option."""
+def _accepts(parser, argv: list[str], flag: str) -> bool:
+    """Whether the (sub)command parser for ``argv`` has the option ``flag``."""
     import argparse
 
     p = parser
@@ -382,7 +397,7 @@ def _accepts_quiet(parser, argv: list[str]) -> bool:
         if sub is None or word not in sub.choices:
             break
         p = sub.choices[word]
-    return any("--quiet" in a.option_strings for a in p._actions)
+    return any(flag in a.option_strings for a in p._actions)
 
 
 def rimproc_command(words: tuple[str, ...]) -> str | None:
@@ -414,11 +429,14 @@ def rimproc_command(words: tuple[str, ...]) -> str | None:
     return None
 
 
-def run_rimproc(argv: list[str]) -> None:
-    """Run ``rimproc ARGV`` in process; :class:`StageFailure` on a non-zero exit."""
+def run_rimproc(argv: list[str], optional: Mapping[str, str] | None = None) -> None:
+    """Run ``rimproc ARGV`` in process; :class:`StageFailure` on a non-zero exit.
+
+    ``optional`` options (flag -> value) are added when the command has them.
+    """
     from rimproc import cli as rimproc_cli
 
-    code, err = _run_command(rimproc_cli.COMMANDS, "rimproc", argv)
+    code, err = _run_command(rimproc_cli.COMMANDS, "rimproc", argv, optional)
     if code != 0:
         raise StageFailure(f"rimproc {' '.join(argv[:2])} exited {code}: {err}")
 
@@ -428,28 +446,27 @@ def run_rimproc(argv: list[str]) -> None:
 # ---------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class StageSpec:
-    """What a stage needs: rimproc commands (each a tuple of words) and a runner."""
+    """What a stage needs: rimproc commands (each a tuple of words), a scorer function, and its runner."""
 
     commands: tuple[tuple[str, ...], ...]
+    scorer: str | None
     runner: Callable[..., dict]
 
 
-def _read_json(path: Path) -> dict:
-    try:
-        return json.loads(Path(path).read_text())
-    except (OSError, ValueError) as exc:
-        raise StageFailure(f"{path}: unreadable JSON ({exc})") from None
+def _scorer(name: str) -> Callable:
+    mod, _, fn = name.partition(":")
+    return getattr(importlib.import_module(mod), fn)
 
 
-def _score_section(rec: str, flag: str, value: str, section: str, workdir: Path, timing: dict) -> dict:
-    out = workdir / f"scores_{section}.json"
+def _score(scorer: str, rec: str, other: str, section: str, timing: dict) -> dict:
+    """Call the rimproc scorer ``module:function`` as ``f(recording, other)``; its section must be a dict."""
     t0 = time.perf_counter()
-    run_rimproc(["score", rec, flag, value, "-o", str(out)])
+    result = _scorer(scorer)(rec, other)
     timing["score_s"] = timing.get("score_s", 0.0) + time.perf_counter() - t0
-    scores = _read_json(out)
-    if not isinstance(scores.get(section), dict):
-        raise StageFailure(f"rimproc score wrote no {section!r} section (keys: {sorted(scores)})")
-    return scores[section]
+    if not isinstance(result, dict):
+        raise StageFailure(f"{scorer.replace(':', '.')} gave no {section!r} scores for {Path(rec).name} "
+                           f"(the recording lacks the truth or the calibration the section)")
+    return result
 
 
 def stage_decode(rec: str, workdir: Path, **_) -> dict:
@@ -525,12 +542,8 @@ def stage_decode(rec: str, workdir: Path, **_) -> dict:
 
 def _calibrate(kind: str, rec: str, workdir: Path, timing: dict, extra: list[str] = ()) -> Path:
     cal = workdir / "calibration.yaml"
-    plots = workdir / "plots"
-    argv = ["calibrate", kind, rec, *extra, "-o", str(cal)]
-    if kind == "distance":
-        argv += ["--plots", str(plots)]
     t0 = time.perf_counter()
-    run_rimproc(argv)
+    run_rimproc(["calibrate", kind, rec, *extra, "-o", str(cal)], {"--plots": str(workdir / "plots")})
     timing[f"calibrate_{kind}_s"] = time.perf_counter() - t0
     if not cal.is_file():
         raise StageFailure(f"rimproc calibrate {kind} wrote no calibration file")
@@ -541,7 +554,7 @@ def stage_distance(rec: str, workdir: Path, holdout: str, wall: str | None = Non
     """``rimproc calibrate distance`` on the track line (and wall), scored on a held-out recording."""
     timing: dict = {}
     cal = _calibrate("distance", rec, workdir, timing, ["--wall", wall] if wall else [])
-    section = _score_section(holdout, "--calibration", str(cal), "distance", workdir, timing)
+    section = _score(STAGE_SPECS["distance"].scorer, holdout, str(cal), "distance", timing)
     return {"sections": {"distance": section}, "timing": timing,
             "artifacts": {"calibration": str(cal), "plots": str(workdir / "plots")}}
 
@@ -550,20 +563,22 @@ def stage_warmup(rec: str, workdir: Path, holdout: str, **_) -> dict:
     """``rimproc calibrate warmup`` on the warm-up recording, scored on a held-out one."""
     timing: dict = {}
     cal = _calibrate("warmup", rec, workdir, timing)
-    section = _score_section(holdout, "--calibration", str(cal), "warmup", workdir, timing)
-    return {"sections": {"warmup": section}, "timing": timing, "artifacts": {"calibration": str(cal)}}
+    section = _score(STAGE_SPECS["warmup"].scorer, holdout, str(cal), "warmup", timing)
+    return {"sections": {"warmup": section}, "timing": timing,
+            "artifacts": {"calibration": str(cal), "plots": str(workdir / "plots")}}
 
 
 def stage_geometry(rec: str, workdir: Path, **_) -> dict:
     """``rimproc calibrate geometry`` on the LED-field recording, scored against its true intrinsics."""
     timing: dict = {}
     cal = _calibrate("geometry", rec, workdir, timing)
-    section = _score_section(rec, "--calibration", str(cal), "geometry", workdir, timing)
-    return {"sections": {"geometry": section}, "timing": timing, "artifacts": {"calibration": str(cal)}}
+    section = _score(STAGE_SPECS["geometry"].scorer, rec, str(cal), "geometry", timing)
+    return {"sections": {"geometry": section}, "timing": timing,
+            "artifacts": {"calibration": str(cal), "plots": str(workdir / "plots")}}
 
 
 def stage_tracking(rec: str, workdir: Path, method: str, calibration: str | None = None, **_) -> dict:
-    """``rimproc track --method METHOD`` then ``rimproc score --tracks``."""
+    """``rimproc track --method METHOD`` then the tracking scorer on its ``TRACKS_DIR``."""
     tracks = workdir / "tracks"
     argv = ["track", rec, "--method", method, "-o", str(tracks)]
     if calibration:
@@ -572,27 +587,39 @@ def stage_tracking(rec: str, workdir: Path, method: str, calibration: str | None
     t0 = time.perf_counter()
     run_rimproc(argv)
     timing[f"track_{method}_s"] = time.perf_counter() - t0
-    section = _score_section(rec, "--tracks", str(tracks), "tracking", workdir, timing)
+    from rimproc.io import open_recording
+
+    with open_recording(rec) as r:
+        section = _score(STAGE_SPECS["tracking"].scorer, r, str(tracks), "tracking", timing)
     return {"sections": {"tracking": {method: section}}, "timing": timing,
             "artifacts": {"tracks": str(tracks)}}
 
 
 #: stage name -> what it needs and how it runs.
 STAGE_SPECS: dict[str, StageSpec] = {
-    "decode": StageSpec((), stage_decode),
-    "distance": StageSpec((("calibrate", "distance"), ("score",)), stage_distance),
-    "warmup": StageSpec((("calibrate", "warmup"), ("score",)), stage_warmup),
-    "geometry": StageSpec((("calibrate", "geometry"), ("score",)), stage_geometry),
-    "tracking": StageSpec((("track",), ("score",)), stage_tracking),
+    "decode": StageSpec((), None, stage_decode),
+    "distance": StageSpec((("calibrate", "distance"),), "rimproc.score.distance:score_distance", stage_distance),
+    "warmup": StageSpec((("calibrate", "warmup"),), "rimproc.score.warmup:score_warmup", stage_warmup),
+    "geometry": StageSpec((("calibrate", "geometry"),), "rimproc.score.geometry:score_geometry", stage_geometry),
+    "tracking": StageSpec((("track",),), "rimproc.score.tracking:score_tracking", stage_tracking),
 }
 
 
 def stage_unavailable(stage: str) -> str | None:
     """None when every command ``stage`` needs is in this build, else the first reason it is not."""
-    for words in STAGE_SPECS[stage].commands:
+    spec = STAGE_SPECS[stage]
+    for words in spec.commands:
         why = rimproc_command(words)
         if why:
             return why
+    if spec.scorer:
+        mod, _, fn = spec.scorer.partition(":")
+        try:
+            ok = callable(getattr(importlib.import_module(mod), fn, None))
+        except ImportError:
+            ok = False
+        if not ok:
+            return f"the scorer {mod}.{fn} is not part of this build"
     return None
 
 

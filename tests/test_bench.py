@@ -263,3 +263,22 @@ def test_local_processes_and_dask_localcluster_agree(tiny, tmp_path, monkeypatch
     b = json.loads((tmp_path / "d" / "results.json").read_text())
     assert _without_timing(a) == _without_timing(b)
     assert a["scenes"]["near"]["decode"]["rms_error_m"] > 0
+
+
+# -- stage adapters: rimproc commands in process ---------------------------------------------------
+def test_command_availability_is_looked_up_in_the_registries():
+    assert bench.rimproc_command(("decode",)) is None
+    assert "not part of this build" in bench.rimproc_command(("frobnicate",))
+    assert bench.renderer_available("tests.test_bench_synthetic:render") is None
+    assert "cannot be imported" in bench.renderer_available("no_such_module_xyz:render")
+
+
+def test_run_rimproc_in_process_and_its_failures(tmp_path):
+    src = tmp_path / "w.yaml"
+    synth.write_scene(src, frames=2)
+    synth.render(src, tmp_path / "r.h5", seed=0)
+    bench.run_rimproc(["decode", str(tmp_path / "r.h5"), "-o", str(tmp_path / "d.h5")])
+    assert (tmp_path / "d.h5").is_file()
+    with pytest.raises(bench.StageFailure) as exc:
+        bench.run_rimproc(["decode", str(tmp_path / "missing.h5"), "-o", str(tmp_path / "e.h5")])
+    assert "exited 2" in str(exc.value) and "missing.h5" in str(exc.value) and "\n" not in str(exc.value)

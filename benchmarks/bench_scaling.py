@@ -1,0 +1,73 @@
+"""Bench throughput with 1 and 2 local worker processes (scenes rendered and scored per second).
+
+Runs the bench's task graph (render -> decode stage scored against truth) on
+``--scenes`` copies of one scene with distinct seeds, each time with an empty
+render cache, once on 1 worker process and once on 2. The scene is the real
+``scenes/wall_sr3000.yaml`` when ``simbench render`` is part of the build,
+otherwise the analytic wall renderer of the tests (``renderer`` in the JSON
+says which). Last line: JSON {throughput_1, throughput_2, ratio, ...}.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+
+def _suite(tmp: Path, scenes: int, frames: int) -> tuple[Path, str]:
+    from simbench.bench import renderer_available
+
+    real = ROOT / "scenes" / "wall_sr3000.yaml"
+    if real.is_file() and renderer_available(None) is None:
+        scene, renderer = str(real), None
+    else:
+        from tests.test_bench_synthetic import write_scene
+        scene = str(write_scene(tmp / "wall.yaml", distance_m=2.4, width=176, height=144, frames=frames,
+                                amplitude_dn=1500, noise_dn=25))
+        renderer = "tests.test_bench_synthetic:render"
+    doc = {"name": "scaling", "frames": frames,
+           "scenes": [{"name": f"s{i}", "scene": scene, "seed": i, "stages": ["decode"]} for i in range(scenes)]}
+    if renderer:
+        doc["renderer"] = renderer
+    path = tmp / "suite.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    return path, renderer or "simbench render"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scenes", type=int, default=8)
+    ap.add_argument("--frames", type=int, default=30)
+    args = ap.parse_args()
+    from simbench.bench import run_bench
+
+    out = {}
+    with tempfile.TemporaryDirectory() as d:
+        tmp = Path(d)
+        suite, renderer = _suite(tmp, args.scenes, args.frames)
+        for n in (1, 2):
+            t0 = time.perf_counter()
+            run = run_bench(suite, tmp / f"out{n}", executor="processes", workers=n, cache_dir=tmp / f"cache{n}",
+                            report=False)
+            wall = time.perf_counter() - t0
+            bad = [k for k, e in run.results["scenes"].items() if e["stages"]["decode"]["status"] != "ok"]
+            if bad:
+                sys.exit(f"bench_scaling: scenes failed: {bad}")
+            out[f"seconds_{n}"] = round(wall, 3)
+            out[f"throughput_{n}"] = args.scenes / wall
+    out["ratio"] = out["throughput_2"] / out["throughput_1"]
+    out.update({"scenes": args.scenes, "frames": args.frames, "renderer": renderer})
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()
