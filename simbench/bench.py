@@ -476,13 +476,18 @@ def stage_decode(rec: str, workdir: Path, **_) -> dict:
     -------
     dict
         ``{"sections": {"decode": {rms_error_m, mean_error_m, median_abs_error_m, valid_fraction,
-        precision_m, num_frames}}, "timing": {"decode_s"}, "artifacts": {"maps": npz}}``;
-        ``precision_m`` is the median over pixels of the per-pixel standard deviation of the
-        decoded distance over frames (meaningful for static scenes).
+        wrapped_fraction, precision_m, num_frames}}, "timing": {"decode_s"}, "artifacts": {"maps": npz}}``.
 
     Notes
     -----
-    The error is ``distance_m - range_m`` over pixels where both are finite.
+    The error of a pixel is the decoded distance minus the true range, taken
+    modulo the unambiguous range ``U = c / (2 f_mod)`` into ``[-U/2, U/2)``
+    (a target beyond U decodes to its wrapped distance: that is the sensor's
+    ambiguity, counted in ``wrapped_fraction``, not a distance error), over
+    pixels where both are finite. ``precision_m`` is the median over pixels
+    of the standard deviation over frames of that error (for a static scene,
+    the single-frame precision); ``median_abs_error_m`` the median over
+    pixels of the absolute mean error (the systematic part).
     """
     import numpy as np
 
@@ -496,40 +501,37 @@ def stage_decode(rec: str, workdir: Path, **_) -> dict:
         if not r.has_truth or "range_m" not in r.truth:
             raise StageFailure(f"{rec}: no /truth/range_m to score against")
         params = DecodeParams(modulation_hz=r.sensor.modulation_hz)
+        u_m = r.sensor.unambiguous_range_m
         n = r.num_frames
         sum_e = np.zeros((r.height, r.width))
         sum_e2 = np.zeros_like(sum_e)
-        sum_d = np.zeros_like(sum_e)
-        sum_d2 = np.zeros_like(sum_e)
         cnt = np.zeros_like(sum_e)
-        valid_px = 0
-        truth_px = 0
+        valid_px = truth_px = wrapped_px = 0
         for start, taps in r.iter_frames("raw", 32):
             dec = decode(taps, params)
             truth = r.read("truth/range_m", slice(start, start + taps.shape[0])).astype(np.float64)
-            d = dec.distance_m.astype(np.float64)
-            ok = np.isfinite(d) & np.isfinite(truth)
-            e = np.where(ok, d - truth, 0.0)
-            dd = np.where(ok, d, 0.0)
+            raw_e = dec.distance_m.astype(np.float64) - truth
+            ok = np.isfinite(raw_e)
+            e = np.where(ok, np.mod(raw_e + u_m / 2, u_m) - u_m / 2, 0.0)  # shape (n, H, W)
             sum_e += e.sum(0)
             sum_e2 += (e * e).sum(0)
-            sum_d += dd.sum(0)
-            sum_d2 += (dd * dd).sum(0)
             cnt += ok.sum(0)
             valid_px += int(ok.sum())
+            wrapped_px += int((ok & (np.abs(np.where(ok, raw_e, 0.0)) >= u_m / 2)).sum())
             truth_px += int(np.isfinite(truth).sum())
     decode_s = time.perf_counter() - t0
     if valid_px == 0:
         raise StageFailure(f"{rec}: no pixel has both a valid decoded distance and a true range")
     with np.errstate(invalid="ignore", divide="ignore"):
         mean_err_map = np.where(cnt > 0, sum_e / cnt, np.nan)
-        var = np.where(cnt > 1, (sum_d2 - sum_d * sum_d / np.maximum(cnt, 1)) / np.maximum(cnt - 1, 1), np.nan)
+        var = np.where(cnt > 1, (sum_e2 - sum_e * sum_e / np.maximum(cnt, 1)) / np.maximum(cnt - 1, 1), np.nan)
     std_map = np.sqrt(np.clip(var, 0, None))
     section = {
         "rms_error_m": float(np.sqrt(sum_e2.sum() / valid_px)),
         "mean_error_m": float(sum_e.sum() / valid_px),
         "median_abs_error_m": float(np.nanmedian(np.abs(mean_err_map))),
         "valid_fraction": float(valid_px / max(truth_px, 1)),
+        "wrapped_fraction": float(wrapped_px / valid_px),
         "precision_m": float(np.nanmedian(std_map)) if np.isfinite(std_map).any() else float("nan"),
         "num_frames": int(n),
     }

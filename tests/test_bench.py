@@ -20,7 +20,8 @@ from simbench.cli import main as simbench_main
 from tests import test_bench_synthetic as synth
 
 RENDERER = "tests.test_bench_synthetic:render"
-DECODE_KEYS = {"rms_error_m", "mean_error_m", "median_abs_error_m", "valid_fraction", "precision_m", "num_frames"}
+DECODE_KEYS = {"rms_error_m", "mean_error_m", "median_abs_error_m", "valid_fraction", "wrapped_fraction",
+               "precision_m", "num_frames"}
 
 
 def _write_suite(tmp_path: Path, scenes: list[dict], **top) -> Path:
@@ -282,3 +283,14 @@ def test_run_rimproc_in_process_and_its_failures(tmp_path):
     with pytest.raises(bench.StageFailure) as exc:
         bench.run_rimproc(["decode", str(tmp_path / "missing.h5"), "-o", str(tmp_path / "e.h5")])
     assert "exited 2" in str(exc.value) and "missing.h5" in str(exc.value) and "\n" not in str(exc.value)
+
+
+def test_decode_error_is_taken_modulo_the_unambiguous_range(tmp_path):
+    # a wall at 9 m (beyond c / (2 f_mod) = 7.49 m) decodes to 9 - 7.49 m: wrapped, not 7.49 m wrong
+    synth.write_scene(tmp_path / "far.yaml", distance_m=9.0, width=10, height=8, frames=4, noise_dn=20)
+    suite = _write_suite(tmp_path, [{"scene": "far.yaml"}])
+    sec = bench.run_bench(suite, tmp_path / "o", executor="serial", cache_dir=tmp_path / "c",
+                          report=False).results["scenes"]["far"]["decode"]
+    sigma = 299_792_458.0 / synth.MODULATION_HZ / (4 * np.pi) * 20 / (np.sqrt(2) * 2000)
+    assert sec["wrapped_fraction"] == 1.0
+    assert sec["rms_error_m"] < 2 * sigma
