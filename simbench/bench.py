@@ -747,8 +747,23 @@ def _worker_init() -> None:
         os.environ[var] = "1"
 
 
+#: Scheduling order of stages, longest first, so the long poles start early (renders inherit it).
+_STAGE_PRIORITY = {"distance": 0, "geometry": 1, "tracking": 2, "warmup": 3, "decode": 4}
+
+
+def _priorities(tasks: Mapping[str, Task]) -> dict[str, int]:
+    """Lower runs first: a stage by its kind, a render by the most urgent stage that reads it."""
+    prio = {k: _STAGE_PRIORITY.get(t.params.get("stage"), 5) for k, t in tasks.items()}
+    for k, t in tasks.items():
+        for d in t.deps:
+            prio[d] = min(prio[d], prio[k])
+    return prio
+
+
 def _ready(tasks, done, submitted):
-    return [k for k, t in tasks.items() if k not in submitted and all(d in done for d in t.deps)]
+    ready = [k for k, t in tasks.items() if k not in submitted and all(d in done for d in t.deps)]
+    prio = _priorities(tasks)
+    return sorted(ready, key=lambda k: prio[k])
 
 
 def run_graph(tasks: Mapping[str, Task], executor: str = "processes", workers: int | None = None,
@@ -831,10 +846,11 @@ def _run_dask(tasks, workers, scheduler, note) -> dict[str, dict]:
     with dask_client(workers, scheduler) as client:
         futures: dict[str, Any] = {}
         order = _topological(tasks)
+        prio = _priorities(tasks)
         for k in order:
             t = tasks[k]
             futures[k] = client.submit(_dask_execute, t, *[futures[d] for d in t.deps], key=f"{k}-{run_id}",
-                                       pure=False)
+                                       pure=False, priority=-prio[k])
         keys = {f.key: k for k, f in futures.items()}
         for fut in as_completed(list(futures.values())):
             k = keys[fut.key]

@@ -97,7 +97,7 @@ def _figure(nrows=1, ncols=1, size=(5.0, 3.4)):
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
-    return plt.subplots(nrows, ncols, figsize=size, squeeze=False)
+    return plt.subplots(nrows, ncols, figsize=size, squeeze=False, layout="constrained")
 
 
 def _map_pair(a, b, titles, label, cmap="coolwarm", symmetric=True):
@@ -196,6 +196,9 @@ def _distance_figures(entry, art, rec, out_dir) -> list[str]:
         ax = axes[0, 0]
         if cyc is not None:
             ax.plot(cyc[:, 0], cyc[:, 1] * 1e3, color="0.6", lw=1, label="true cyclic error (sensor model)")
+        raw = np.asarray(sec.get("per_distance_raw_mean_m") or [], dtype=float)
+        if per.size and raw.shape == (per.shape[0],):
+            ax.plot(per[:, 0], raw * 1e3, "s", ms=3, color="tab:red", label="raw, held-out: mean error")
         if per.size:
             ax.errorbar(per[:, 0], per[:, 1] * 1e3, yerr=per[:, 2] * 1e3, fmt="o-", ms=3, capsize=2,
                         label="corrected, held-out: mean error +/- std")
@@ -344,7 +347,7 @@ def _timing_bars(results) -> str | None:
         bottom += v
     ax.set_ylabel("seconds")
     ax.tick_params(axis="x", labelrotation=45, labelsize=7)
-    ax.legend(fontsize=7, ncol=2)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     return _img(_png(fig), "Timings per scene (render and each stage's steps; cached renders take 0 s)")
 
 
@@ -379,8 +382,8 @@ def _section_table(name, data) -> str:
             rows.append([html.escape(k), *(_fmt(v.get(x), ".6g") for x in ("est", "std", "true"))])
         elif isinstance(v, (int, float)) or v is None:
             rows.append([html.escape(k), _fmt(v, ".6g"), "", ""])
-        elif k != "per_distance" and not isinstance(v, dict):
-            rows.append([html.escape(k), html.escape(str(v)), "", ""])
+        elif isinstance(v, str):
+            rows.append([html.escape(k), html.escape(v), "", ""])
     return _table([name, "value / est", "std", "true"], rows) if rows else ""
 
 
