@@ -741,10 +741,24 @@ def execute_task(task: Task, dep_results: Mapping[str, dict]) -> dict:
     return {"status": "ok", **res}
 
 
-def _worker_init() -> None:
-    """Keep each worker process single-threaded so N processes use N cores."""
-    for var in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ[var] = "1"
+#: Thread counts of the worker processes: one each, so N processes use N cores and every
+#: executor computes with the same thread count (same floating-point reductions).
+_WORKER_ENV = {v: "1" for v in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
+
+
+@contextlib.contextmanager
+def _worker_environment():
+    """Set :data:`_WORKER_ENV` while worker processes are spawned (they inherit it), then restore."""
+    saved = {k: os.environ.get(k) for k in _WORKER_ENV}
+    os.environ.update(_WORKER_ENV)
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
 
 
 #: Scheduling order of stages, longest first, so the long poles start early (renders inherit it).
@@ -795,8 +809,7 @@ def run_graph(tasks: Mapping[str, Task], executor: str = "processes", workers: i
 
         n = workers or os.cpu_count() or 1
         submitted: dict = {}
-        with cf.ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("spawn"),
-                                    initializer=_worker_init) as pool:
+        with _worker_environment(), cf.ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("spawn")) as pool:
             futures: dict = {}
             while len(done) < len(tasks):
                 for k in _ready(tasks, done, submitted):
@@ -830,9 +843,9 @@ def dask_client(workers: int | None, scheduler: str | None):
         with client:
             yield client
         return
-    env = {v: "1" for v in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
-    with LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
-                      dashboard_address=None, env=env, silence_logs=40) as cluster, Client(cluster) as client:
+    with _worker_environment(), LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
+                                             processes=True, dashboard_address=None, env=dict(_WORKER_ENV),
+                                             silence_logs=40) as cluster, Client(cluster) as client:
         yield client
 
 
