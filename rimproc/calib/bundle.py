@@ -1,0 +1,396 @@
+"""Self-calibrating bundle adjustment in GTSAM with the precision and significance of every parameter.
+
+One shared ``Cal3DS2`` (fx, fy, s, u0, v0, k1, k2, p1, p2) through
+``GeneralSFMFactor2Cal3DS2``, a ``Pose3`` per station (``T_board_cam``), a
+``Point3`` per target held by weak priors at its nominal board coordinates
+(free network, datum by the priors), Huber kernel, Levenberg-Marquardt;
+``Marginals`` scaled by the a-posteriori variance factor. Optionally each
+target's ToF range with an unknown offset and scale (range-augmented).
+
+References
+----------
+Kahlmann, Remondino, Guillaume, sec. 3.2: self-calibrating bundle adjustment
+of the SR-2 on 25 NIR LEDs from 35 stations; object-point precision
+1.4 / 1.3 / 1.8 mm (x, y, depth), relative accuracy ~1:270 in plane and 1:120
+in depth; only k1, k2 significant among the additional parameters.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from rimproc.calib.bundle_obs import Observations
+from rimproc.calib.bundle_opencv import OpenCVSolution, calibrate_opencv
+from rimproc.errors import InputError
+from rimproc.model import Distortion, Intrinsics
+
+__all__ = ["BundleOptions", "BundleSolution", "bundle_adjust", "CAL_NAMES", "ADDITIONAL_PARAMETERS",
+           "inner_constraint_covariance"]
+
+#: Cal3DS2 vector order (tangent space is the plain parameter vector).
+CAL_NAMES = ("fx", "fy", "skew", "cx", "cy", "k1", "k2", "p1", "p2")
+#: The additional parameters whose significance is tested.
+ADDITIONAL_PARAMETERS = ("k1", "k2", "p1", "p2", "skew")
+
+
+@dataclass(frozen=True)
+class BundleOptions:
+    """Settings of the adjustment.
+
+    Attributes
+    ----------
+    centroid_sigma_px : float or None
+        A-priori standard deviation of a centroid coordinate [px]; only sets
+        the weights' scale and so the Huber threshold (the covariances are
+        rescaled by the a-posteriori variance factor). None: estimated robustly
+        (1.4826 MAD) from the OpenCV initial solution's residuals.
+    point_prior_sigma_m : float
+        Weak prior on each target at its nominal coordinate [m] (datum).
+    huber_k : float or None
+        Huber threshold in units of sigma (of the 2-D whitened residual norm);
+        None: plain least squares.
+    fixed : tuple of str
+        Additional parameters (of ADDITIONAL_PARAMETERS) held at zero by a
+        strong prior.
+    fixed_sigma : float
+        Standard deviation of that strong prior (parameter units).
+    use_ranges : bool
+        Add the observations' ranges with an unknown offset and scale.
+    range_sigma_m : float
+        A-priori standard deviation of a range [m].
+    max_iterations : int
+    significance_level : float
+        Two-sided level of the t-test of each additional parameter.
+    """
+
+    centroid_sigma_px: float | None = None
+    point_prior_sigma_m: float = 0.01
+    huber_k: float | None = 3.0
+    fixed: tuple[str, ...] = ()
+    fixed_sigma: float = 1e-7
+    use_ranges: bool = False
+    range_sigma_m: float = 0.01
+    max_iterations: int = 100
+    significance_level: float = 0.05
+
+
+@dataclass(frozen=True)
+class BundleSolution:
+    """Result of :func:`bundle_adjust`.
+
+    Attributes
+    ----------
+    params, std : dict name -> float
+        Estimates and a-posteriori standard deviations of CAL_NAMES
+        (fixed parameters: 0 and 0).
+    covariance : (9, 9) float
+        Scaled covariance of the calibration in CAL_NAMES order.
+    correlation : (9, 9) float
+        Correlation matrix of the same (0 for fixed parameters).
+    t_statistic : dict name -> float
+        |estimate| / std for ADDITIONAL_PARAMETERS (NaN when fixed).
+    t_critical : float
+        Two-sided Student-t quantile at ``significance_level``.
+    significant, fixed : tuple of str
+    sigma0 : float
+        A-posteriori standard deviation of unit weight (sqrt(v'Pv / r)).
+    sigma0_px : float
+        The same in pixels (sigma0 * a-priori centroid sigma).
+    redundancy : int
+        r = observations - unknowns + 7 (datum defect of the free network).
+    residuals_px : (N, 2) float
+        Projected minus measured image coordinates.
+    reprojection_rms_px : float
+        RMS over all 2N image coordinates [px].
+    T_board_cam : (S, 4, 4) float
+    points_m : (K, 3) float
+        Adjusted targets (board frame).
+    point_std_m : (K, 3) float
+        Their standard deviations in x, y (board plane) and z (board normal =
+        depth), inner-constraint datum (S-transformation of the joint
+        covariance onto the minimum-trace solution).
+    object_point_std_m : (3,) float
+        RMS over targets of ``point_std_m``.
+    relative_accuracy : (3,) float
+        N of 1:N = board extent / ``object_point_std_m``.
+    range_offset_scale, range_offset_scale_std : (2,) float or None
+        Range offset [m] and scale, with std (range-augmented only).
+    range_residuals_m : (N,) float or None
+    iterations : int
+    seconds : float
+        Wall time of optimisation and marginals.
+    initial : OpenCVSolution
+        The OpenCV solution used as initial values.
+    """
+
+    params: dict
+    std: dict
+    covariance: np.ndarray
+    correlation: np.ndarray
+    t_statistic: dict
+    t_critical: float
+    significant: tuple[str, ...]
+    fixed: tuple[str, ...]
+    sigma0: float
+    sigma0_px: float
+    redundancy: int
+    residuals_px: np.ndarray
+    reprojection_rms_px: float
+    T_board_cam: np.ndarray
+    points_m: np.ndarray
+    point_std_m: np.ndarray
+    object_point_std_m: np.ndarray
+    relative_accuracy: np.ndarray
+    range_offset_scale: np.ndarray | None
+    range_offset_scale_std: np.ndarray | None
+    range_residuals_m: np.ndarray | None
+    iterations: int
+    seconds: float
+    initial: OpenCVSolution = field(repr=False)
+
+    @property
+    def intrinsics(self) -> Intrinsics:
+        p = self.params
+        return Intrinsics(p["fx"], p["fy"], p["cx"], p["cy"], p["skew"])
+
+    @property
+    def distortion(self) -> Distortion:
+        p = self.params
+        return Distortion(k1=p["k1"], k2=p["k2"], p1=p["p1"], p2=p["p2"])
+
+    @property
+    def vector(self) -> np.ndarray:
+        """Estimates in CAL_NAMES order."""
+        return np.array([self.params[n] for n in CAL_NAMES])
+
+
+def inner_constraint_covariance(points_m: np.ndarray, cov: np.ndarray) -> np.ndarray:
+    """S-transform a point covariance onto the inner-constraint (minimum-trace) datum.
+
+    Parameters
+    ----------
+    points_m : (K, 3) float
+        Point coordinates [m] (the approximate values of the Helmert matrix).
+    cov : (3K, 3K) float
+        Their joint covariance in any datum.
+
+    Returns
+    -------
+    (3K, 3K) float
+        ``P cov P^T`` with ``P = I - G (G^T G)^-1 G^T`` and G the 3K x 7
+        Helmert matrix (3 translations, 3 rotations, 1 scale) at the centred
+        points: the covariance freed of the datum's 7 degrees of freedom.
+    """
+    pts = np.asarray(points_m, float)
+    c = pts - pts.mean(axis=0)
+    K = len(pts)
+    G = np.zeros((3 * K, 7))
+    for j, (x, y, z) in enumerate(c):
+        G[3 * j:3 * j + 3, 0:3] = np.eye(3)
+        G[3 * j:3 * j + 3, 3:6] = [[0, z, -y], [-z, 0, x], [y, -x, 0]]
+        G[3 * j:3 * j + 3, 6] = (x, y, z)
+    P = np.eye(3 * K) - G @ np.linalg.solve(G.T @ G, G.T)
+    return P @ cov @ P.T
+
+
+def _pose(T):
+    import gtsam
+    return gtsam.Pose3(gtsam.Rot3(T[:3, :3]), T[:3, 3])
+
+
+def bundle_adjust(obs: Observations, options: BundleOptions = BundleOptions(),
+                  initial: OpenCVSolution | None = None) -> BundleSolution:
+    """Self-calibrating bundle adjustment of a network of stations on planar or 3-D targets.
+
+    Parameters
+    ----------
+    obs : Observations
+        Validated observations (``obs.validate()``), N image points on S stations.
+    options : BundleOptions
+    initial : OpenCVSolution, optional
+        Initial values; default :func:`calibrate_opencv` on ``obs``.
+
+    Returns
+    -------
+    BundleSolution
+
+    Raises
+    ------
+    InputError
+        Under-determined network (singular normal equations), or no ranges
+        with ``use_ranges``.
+
+    Notes
+    -----
+    Observation equations ``u_ij = pi(K, T_board_cam_i^-1 X_j) + v_ij`` with
+    ``pi`` the Cal3DS2 projection (Brown-Conrady, OpenCV's k1, k2, p1, p2) and
+    weights ``1 / sigma_c^2``; priors ``X_j ~ N(X_j^0, sigma_X^2 I)``.
+    A-posteriori variance factor ``sigma0^2 = v'Pv / r`` over image (and range)
+    residuals, Huber weights included, with ``r = n - u + 7`` (the priors act
+    as the datum of the free network); every covariance from GTSAM's
+    ``Marginals`` is multiplied by ``sigma0^2``. Significance of an additional
+    parameter p: ``|p| / sigma_p > t_{1 - alpha/2, r}``.
+    """
+    import gtsam
+    from scipy import stats
+
+    for name in options.fixed:
+        if name not in ADDITIONAL_PARAMETERS:
+            raise ValueError(f"only additional parameters can be fixed, not {name!r}")
+    if options.use_ranges and (obs.range_m is None or not np.any(np.isfinite(obs.range_m))):
+        raise InputError("range-augmented adjustment asked for, but the observations carry no ranges")
+    t_start = time.perf_counter()
+    init = initial if initial is not None else calibrate_opencv(obs)
+    sigma_c = options.centroid_sigma_px
+    if sigma_c is None:
+        res = _opencv_residuals(obs, init)
+        sigma_c = float(1.4826 * np.median(np.abs(res - np.median(res))))
+        sigma_c = max(sigma_c, 1e-6)
+
+    Xk = lambda j: gtsam.symbol("l", j)  # noqa: E731
+    Pk = lambda i: gtsam.symbol("x", i)  # noqa: E731
+    Kk = gtsam.symbol("K", 0)
+    Rk = gtsam.symbol("r", 0)
+
+    graph = gtsam.NonlinearFactorGraph()
+    values = gtsam.Values()
+    base = gtsam.noiseModel.Isotropic.Sigma(2, sigma_c)
+    pix_noise = (gtsam.noiseModel.Robust.Create(gtsam.noiseModel.mEstimator.Huber.Create(options.huber_k), base)
+                 if options.huber_k else base)
+    reproj = []
+    for n in range(obs.num_observations):
+        f = gtsam.GeneralSFMFactor2Cal3DS2(obs.uv_px[n], pix_noise, Pk(int(obs.station_index[n])),
+                                           Xk(int(obs.target_index[n])), Kk)
+        graph.add(f)
+        reproj.append(f)
+    seen = np.unique(obs.target_index)
+    prior_noise = gtsam.noiseModel.Isotropic.Sigma(3, options.point_prior_sigma_m)
+    for j in seen:
+        graph.add(gtsam.PriorFactorPoint3(Xk(int(j)), obs.object_points_m[j], prior_noise))
+        values.insert(Xk(int(j)), obs.object_points_m[j].astype(float))
+    for i in range(obs.num_stations):
+        values.insert(Pk(i), _pose(init.T_board_cam[i]))
+    p0 = init.params
+    cal0 = {"fx": p0["fx"], "fy": p0["fy"], "skew": 0.0, "cx": p0["cx"], "cy": p0["cy"],
+            "k1": p0["k1"], "k2": p0["k2"], "p1": p0["p1"], "p2": p0["p2"]}
+    for name in options.fixed:
+        cal0[name] = 0.0
+    values.insert(Kk, gtsam.Cal3DS2(np.array([cal0[n] for n in CAL_NAMES], float)))
+    if options.fixed:
+        prec = np.array([options.fixed_sigma ** -2 if n in options.fixed else 0.0 for n in CAL_NAMES])
+        graph.add(gtsam.PriorFactorCal3DS2(Kk, gtsam.Cal3DS2(np.array([cal0[n] for n in CAL_NAMES], float)),
+                                           gtsam.noiseModel.Diagonal.Precisions(prec)))
+    range_idx = np.zeros(0, dtype=int)
+    if options.use_ranges:
+        from rimproc.calib.bundle_range import make_range_factor
+        rnoise = gtsam.noiseModel.Isotropic.Sigma(1, options.range_sigma_m)
+        if options.huber_k:
+            rnoise = gtsam.noiseModel.Robust.Create(gtsam.noiseModel.mEstimator.Huber.Create(options.huber_k),
+                                                    rnoise)
+        range_idx = np.flatnonzero(np.isfinite(obs.range_m))
+        for n in range_idx:
+            graph.add(make_range_factor(rnoise, Pk(int(obs.station_index[n])), Xk(int(obs.target_index[n])), Rk,
+                                        float(obs.range_m[n])))
+        values.insert(Rk, np.zeros(2))
+
+    params = gtsam.LevenbergMarquardtParams()
+    params.setMaxIterations(options.max_iterations)
+    params.setRelativeErrorTol(1e-14)
+    params.setAbsoluteErrorTol(1e-20)
+    params.setVerbosityLM("SILENT")
+    optimizer = gtsam.LevenbergMarquardtOptimizer(graph, values, params)
+    try:
+        result = optimizer.optimize()
+        marginals = gtsam.Marginals(graph, result)
+        cov_k = np.array(marginals.marginalCovariance(Kk))
+        keys = gtsam.KeyVector([Xk(int(j)) for j in seen])
+        cov_x = np.array(marginals.jointMarginalCovariance(keys).fullMatrix())
+        cov_r = np.array(marginals.marginalCovariance(Rk)) if options.use_ranges else None
+    except RuntimeError:
+        raise InputError("under-determined network: the adjustment's normal equations are singular") from None
+    if not (np.all(np.isfinite(cov_k)) and np.all(np.linalg.eigvalsh(cov_k) > 0)):
+        raise InputError("under-determined network: the calibration's covariance is not positive definite")
+
+    # Residuals and the a-posteriori variance factor (Huber weights included).
+    resid = np.array([f.unwhitenedError(result) for f in reproj])  # projected - measured [px]
+    e_norm = np.linalg.norm(resid, axis=1) / sigma_c
+    k = options.huber_k
+    w = np.ones_like(e_norm) if not k else np.where(e_norm <= k, 1.0, k / np.maximum(e_norm, 1e-300))
+    vpv = float(np.sum(w * e_norm ** 2))
+    range_res = None
+    if options.use_ranges:
+        range_res = np.full(obs.num_observations, np.nan)
+        os_est = result.atVector(Rk)
+        for n in range_idx:
+            T = result.atPose3(Pk(int(obs.station_index[n]))).matrix()
+            X = result.atPoint3(Xk(int(obs.target_index[n])))
+            range_res[n] = float(np.linalg.norm(X - T[:3, 3]) * (1 + os_est[1]) + os_est[0] - obs.range_m[n])
+        er = np.abs(range_res[range_idx]) / options.range_sigma_m
+        wr = np.ones_like(er) if not k else np.where(er <= k, 1.0, k / np.maximum(er, 1e-300))
+        vpv += float(np.sum(wr * er ** 2))
+    n_obs = 2 * obs.num_observations + len(range_idx) + len(options.fixed)
+    n_unk = 9 + 6 * obs.num_stations + 3 * len(seen) + (2 if options.use_ranges else 0)
+    redundancy = n_obs - n_unk + 7
+    if redundancy <= 0:
+        raise InputError(f"under-determined network: redundancy {redundancy}")
+    s0sq = vpv / redundancy
+    cal = result.atCal3DS2(Kk).vector()
+    cov = cov_k * s0sq
+    std = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    free = np.array([n not in options.fixed for n in CAL_NAMES])
+    std = np.where(free, std, 0.0)
+    est = np.where(free, cal, 0.0)
+    corr = np.zeros((9, 9))
+    fi = np.flatnonzero(free)
+    corr[np.ix_(fi, fi)] = cov[np.ix_(fi, fi)] / np.outer(std[fi], std[fi])
+    t_crit = float(stats.t.ppf(1.0 - options.significance_level / 2.0, redundancy))
+    names = list(CAL_NAMES)
+    tstat, significant = {}, []
+    for name in ADDITIONAL_PARAMETERS:
+        i = names.index(name)
+        if name in options.fixed:
+            tstat[name] = float("nan")
+            continue
+        tstat[name] = float(abs(est[i]) / std[i])
+        if tstat[name] > t_crit:
+            significant.append(name)
+
+    points = np.array(obs.object_points_m, float).copy()
+    for j in seen:
+        points[j] = result.atPoint3(Xk(int(j)))
+    cov_inner = inner_constraint_covariance(points[seen], cov_x * s0sq)
+    pstd = np.full((obs.num_targets, 3), np.nan)
+    pstd[seen] = np.sqrt(np.clip(np.diag(cov_inner), 0.0, None)).reshape(-1, 3)
+    op_std = np.sqrt(np.nanmean(pstd[seen] ** 2, axis=0))
+    extent = float(np.max(np.ptp(points[seen], axis=0)))
+    poses = np.array([result.atPose3(Pk(i)).matrix() for i in range(obs.num_stations)])
+    ros = ros_std = None
+    if options.use_ranges:
+        ros = np.array(result.atVector(Rk), float)
+        ros_std = np.sqrt(np.clip(np.diag(cov_r * s0sq), 0.0, None))
+    seconds = time.perf_counter() - t_start
+    return BundleSolution(
+        params={n: float(v) for n, v in zip(CAL_NAMES, est)},
+        std={n: float(v) for n, v in zip(CAL_NAMES, std)},
+        covariance=cov, correlation=corr, t_statistic=tstat, t_critical=t_crit,
+        significant=tuple(significant), fixed=tuple(options.fixed),
+        sigma0=float(np.sqrt(s0sq)), sigma0_px=float(np.sqrt(s0sq) * sigma_c), redundancy=int(redundancy),
+        residuals_px=resid, reprojection_rms_px=float(np.sqrt(np.mean(resid ** 2))),
+        T_board_cam=poses, points_m=points, point_std_m=pstd, object_point_std_m=op_std,
+        relative_accuracy=extent / op_std, range_offset_scale=ros, range_offset_scale_std=ros_std,
+        range_residuals_m=range_res, iterations=int(optimizer.iterations()), seconds=seconds, initial=init)
+
+
+def _opencv_residuals(obs: Observations, init: OpenCVSolution) -> np.ndarray:
+    """Residual coordinates (2N,) of the OpenCV solution [px]."""
+    from rimproc.camera import project
+    p = init.params
+    intr = Intrinsics(p["fx"], p["fy"], p["cx"], p["cy"])
+    dist = Distortion(k1=p["k1"], k2=p["k2"], p1=p["p1"], p2=p["p2"])
+    T = init.T_board_cam[obs.station_index]
+    X = obs.object_points_m[obs.target_index]
+    p_cam = np.einsum("nji,nj->ni", T[:, :3, :3], X - T[:, :3, 3])
+    return (project(p_cam, intr, dist) - obs.uv_px).ravel()
