@@ -17,7 +17,7 @@ from rimproc.camera import project
 from rimproc.model import Distortion, Intrinsics
 
 __all__ = ["SR2_INTRINSICS", "SR2_DISTORTION", "SR2_IMAGE_SIZE", "SyntheticNetwork", "synthetic_network",
-           "look_at_T_board_cam"]
+           "look_at_T_board_cam", "draw_led_image", "station_led_uv"]
 
 #: SR-2 class camera: 160 x 124 px of 40 um behind an 8 mm lens -> f ~ 200 px.
 SR2_IMAGE_SIZE = (160, 124)
@@ -174,3 +174,51 @@ def synthetic_network(rng: np.random.Generator, num_stations: int = 35, *,
                        station_index=np.concatenate(si), target_index=np.concatenate(ti), uv_px=uv,
                        range_m=ranges)
     return SyntheticNetwork(obs, intrinsics, distortion, np.array(poses), np.array(pts), uv_true, r_true)
+
+
+def station_led_uv(net: SyntheticNetwork, station: int, board: LedBoard | None = None) -> np.ndarray:
+    """Exact image positions (K+1, 2) [px] of the grid LEDs and the cue LED at a station."""
+    board = board or LedBoard.default()
+    uv, _ = _project_board(board.all_points_m(), net.T_board_cam[station], net.intrinsics, net.distortion)
+    return uv
+
+
+def draw_led_image(uv_px: np.ndarray, image_size: tuple[int, int], rng: np.random.Generator, *,
+                   sigma_px: float = 0.8, peak: float = 2000.0, background: float = 300.0,
+                   noise: float = 5.0, gradient: float = 0.0) -> np.ndarray:
+    """Intensity image of LEDs: pixel-integrated Gaussian spots on a background, plus noise.
+
+    Parameters
+    ----------
+    uv_px : (M, 2) float
+        Spot centres [px] (pixel centres at integers).
+    image_size : (W, H)
+    rng : numpy.random.Generator
+    sigma_px : float
+        Spot standard deviation [px].
+    peak : float
+        Integrated spot flux divided by ``2 pi sigma^2`` (peak height of the continuous spot) [DN].
+    background, noise : float
+        Constant background and Gaussian noise standard deviation [DN].
+    gradient : float
+        Background ramp across the image width [DN] (uneven illumination).
+
+    Returns
+    -------
+    (H, W) float
+    """
+    from scipy.special import erf
+
+    w, h = image_size
+    img = np.full((h, w), float(background)) + gradient * np.arange(w)[None, :] / max(w - 1, 1)
+    edges_u = np.arange(w + 1) - 0.5
+    edges_v = np.arange(h + 1) - 0.5
+    flux = peak * 2.0 * np.pi * sigma_px ** 2
+    s = np.sqrt(2.0) * sigma_px
+    for u, v in np.asarray(uv_px, float):
+        cu = 0.5 * np.diff(erf((edges_u - u) / s))
+        cv = 0.5 * np.diff(erf((edges_v - v) / s))
+        img += flux * np.outer(cv, cu)
+    if noise > 0:
+        img += rng.normal(0.0, noise, img.shape)
+    return img

@@ -18,7 +18,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["LedBoard"]
+from rimproc.errors import input_error
+
+__all__ = ["LedBoard", "TargetParams", "Blobs", "detect_blobs", "identify_board", "extract_station",
+           "station_of_frames", "observations_from_recording"]
 
 
 @dataclass(frozen=True)
@@ -109,3 +112,393 @@ class LedBoard:
     def all_points_m(self) -> np.ndarray:
         """(K+1, 3) grid points followed by the cue point [m]."""
         return np.vstack([self.points_m, self.cue_point_m[None, :]])
+
+
+@dataclass(frozen=True)
+class TargetParams:
+    """Settings of LED extraction.
+
+    Attributes
+    ----------
+    threshold : {"global", "adaptive"}
+        "global": one threshold for the image, ``median + k * sigma``;
+        "adaptive": the same on the image minus its local median background
+        (``background_px`` wide), for uneven illumination.
+    k_sigma : float
+        Threshold in robust noise sigmas (1.4826 * MAD of the background).
+    background_px : int
+        Window of the local median background (adaptive mode) [px].
+    min_area_px, max_area_px : int
+        Accepted blob sizes (pixels above threshold).
+    max_elongation : float
+        Largest ratio of the blob's principal standard deviations (round LEDs).
+    border_px : int
+        Blobs touching this margin of the image are dropped (cut centroids).
+    grid_tolerance : float
+        Largest distance of an LED from its grid node after the homography, in pitches.
+    """
+
+    threshold: str = "global"
+    k_sigma: float = 8.0
+    background_px: int = 15
+    min_area_px: int = 1
+    max_area_px: int = 400
+    max_elongation: float = 3.0
+    border_px: int = 1
+    grid_tolerance: float = 0.3
+
+
+@dataclass(frozen=True)
+class Blobs:
+    """Connected bright regions of an image.
+
+    Attributes
+    ----------
+    centroid_px : (M, 2) float
+        Intensity-weighted centroids (u, v) [px], background removed.
+    area_px : (M,) int
+        Pixels above threshold.
+    flux : (M,) float
+        Sum of background-subtracted intensity over the centroid window.
+    """
+
+    centroid_px: np.ndarray
+    area_px: np.ndarray
+    flux: np.ndarray
+
+
+def detect_blobs(image: np.ndarray, params: TargetParams = TargetParams()) -> Blobs:
+    """Threshold, connected components, size/shape checks and intensity-weighted centroids.
+
+    Parameters
+    ----------
+    image : (H, W) float
+        Intensity (offset B) image, or the mean over a station's frames.
+    params : TargetParams
+
+    Returns
+    -------
+    Blobs
+
+    Notes
+    -----
+    Background b (global median or local median filter), noise
+    ``sigma = 1.4826 * median(|I - b - median(I - b)|)``; pixels with
+    ``I - b > k * sigma`` form 8-connected components. Each accepted component,
+    grown by one pixel, gives the centroid
+    ``u_c = sum(w u) / sum(w)``, ``w = max(I - b, 0)`` (centroid operator of
+    the seed paper, sec. 3.2).
+    """
+    from scipy import ndimage
+
+    img = np.asarray(image, dtype=float)
+    if img.ndim != 2:
+        raise ValueError(f"image must be (H, W), got {img.shape}")
+    finite = np.isfinite(img)
+    img = np.where(finite, img, np.nanmedian(img) if finite.any() else 0.0)
+    if params.threshold == "adaptive":
+        bg = ndimage.median_filter(img, size=params.background_px, mode="nearest")
+    elif params.threshold == "global":
+        bg = np.full_like(img, np.median(img))
+    else:
+        raise ValueError(f"unknown threshold method {params.threshold!r}")
+    diff = img - bg
+    mad = np.median(np.abs(diff - np.median(diff)))
+    sigma = 1.4826 * mad if mad > 0 else max(np.std(diff), 1e-12)
+    mask = diff > params.k_sigma * sigma
+    labels, n = ndimage.label(mask, structure=np.ones((3, 3)))
+    labels, n = _split_merged(labels, n, diff, params.k_sigma * sigma)
+    h, w = img.shape
+    vv, uu = np.mgrid[0:h, 0:w]
+    cents, areas, fluxes = [], [], []
+    if n:
+        grown = ndimage.grey_dilation(labels, size=(3, 3))
+        slices = ndimage.find_objects(labels)
+        for lab, sl in enumerate(slices, start=1):
+            if sl is None:
+                continue
+            comp = labels[sl] == lab
+            area = int(comp.sum())
+            if not (params.min_area_px <= area <= params.max_area_px):
+                continue
+            if (sl[0].start < params.border_px or sl[1].start < params.border_px
+                    or sl[0].stop > h - params.border_px or sl[1].stop > w - params.border_px):
+                continue
+            # window: the component grown by one pixel (not into another component)
+            r0, r1 = max(sl[0].start - 1, 0), min(sl[0].stop + 1, h)
+            c0, c1 = max(sl[1].start - 1, 0), min(sl[1].stop + 1, w)
+            win = (grown[r0:r1, c0:c1] == lab) & ((labels[r0:r1, c0:c1] == 0) | (labels[r0:r1, c0:c1] == lab))
+            wgt = np.where(win, np.clip(diff[r0:r1, c0:c1], 0.0, None), 0.0)
+            total = wgt.sum()
+            if total <= 0:
+                continue
+            u = float((wgt * uu[r0:r1, c0:c1]).sum() / total)
+            v = float((wgt * vv[r0:r1, c0:c1]).sum() / total)
+            if area >= 3:
+                du, dv = uu[r0:r1, c0:c1] - u, vv[r0:r1, c0:c1] - v
+                cov = np.array([[(wgt * du * du).sum(), (wgt * du * dv).sum()],
+                                [(wgt * du * dv).sum(), (wgt * dv * dv).sum()]]) / total
+                ev = np.linalg.eigvalsh(cov)
+                if ev[0] <= 0 or np.sqrt(ev[1] / ev[0]) > params.max_elongation:
+                    continue
+            cents.append((u, v))
+            areas.append(area)
+            fluxes.append(float(total))
+    return Blobs(np.array(cents, dtype=float).reshape(-1, 2), np.array(areas, dtype=int),
+                 np.array(fluxes, dtype=float))
+
+
+def _split_merged(labels: np.ndarray, n: int, diff: np.ndarray, threshold: float) -> tuple[np.ndarray, int]:
+    """Split components holding several spots (distant, close LEDs) at half their weakest peak."""
+    from scipy import ndimage
+
+    peaks = (diff == ndimage.maximum_filter(diff, size=3)) & (labels > 0) & (diff > threshold)
+    counts = np.bincount(labels[peaks], minlength=n + 1)
+    out = labels.copy()
+    nxt = n
+    for lab in np.flatnonzero(counts > 1):
+        comp = labels == lab
+        level = 0.5 * diff[peaks & comp].min()
+        sub, m = ndimage.label(comp & (diff > level), structure=np.ones((3, 3)))
+        if m < 2:
+            continue
+        out[comp] = 0
+        for k in range(1, m + 1):
+            nxt += 1
+            out[sub == k] = nxt
+    if nxt == n:
+        return labels, n
+    # remap the labels densely (split spots keep their own labels even where they touch)
+    uniq, dense = np.unique(out, return_inverse=True)
+    return dense.reshape(out.shape), len(uniq) - 1
+
+
+def _hull(pts: np.ndarray) -> np.ndarray:
+    """Indices of the convex-hull vertices of ``pts`` (M, 2), in hull order."""
+    import cv2
+
+    return cv2.convexHull(pts.astype(np.float32).reshape(-1, 1, 2), returnPoints=False).ravel()
+
+
+def _quad_corners(pts: np.ndarray) -> np.ndarray | None:
+    """The 4 convex-hull vertices with the sharpest turns (the grid's corners), in hull order.
+
+    Edge LEDs on the hull turn by a few degrees (lens distortion bends the grid's
+    sides), the corners by about 90 degrees.
+    """
+    idx = _hull(pts)
+    if len(idx) < 4:
+        return None
+    h = pts[idx].astype(float)
+    a = h - np.roll(h, 1, axis=0)
+    b = np.roll(h, -1, axis=0) - h
+    turn = np.abs(np.arctan2(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0], np.sum(a * b, axis=1)))
+    keep = np.sort(np.argsort(turn)[-4:])
+    return h[keep]
+
+
+def identify_board(centroid_px: np.ndarray, board: LedBoard | None = None,
+                   params: TargetParams = TargetParams()) -> dict[str, np.ndarray] | None:
+    """Label image blobs with the board's LED ids using the grid and the cue LED.
+
+    Parameters
+    ----------
+    centroid_px : (M, 2) float
+        Blob centroids [px]; exactly the grid LEDs plus the cue are expected.
+    board : LedBoard, optional
+        Default :meth:`LedBoard.default`.
+    params : TargetParams
+        ``grid_tolerance`` is used.
+
+    Returns
+    -------
+    dict id -> (2,) float, or None
+        Centroid of each grid LED and of the cue (id ``board.cue_id``); None
+        when the blobs do not form the board (wrong count, no consistent grid,
+        or the cue does not fix the labelling uniquely).
+
+    Notes
+    -----
+    For each blob taken as the cue, the remaining blobs' convex hull gives the
+    grid's 4 corners; for each of the 8 assignments of these corners to the
+    grid corners (4 rotations, 2 mirror senses) a homography maps the image to
+    grid coordinates; it is accepted when every LED falls within
+    ``grid_tolerance`` pitches of a distinct node, refined on all nodes, and
+    when it maps the candidate cue onto the board's cue position. The cue's
+    place is asymmetric, so exactly one assignment survives.
+    """
+    import cv2
+
+    board = board or LedBoard.default()
+    pts = np.asarray(centroid_px, dtype=float).reshape(-1, 2)
+    n_grid = board.rows * board.cols
+    if len(pts) != n_grid + 1:
+        return None
+    # grid coordinates (col, row) of each board LED and the cue
+    gc = np.column_stack([board.points_m[:, 0] / board.pitch_m + (board.cols - 1) / 2.0,
+                          (board.rows - 1) / 2.0 - board.points_m[:, 1] / board.pitch_m])
+    cue_g = np.array([board.cue_point_m[0] / board.pitch_m + (board.cols - 1) / 2.0,
+                      (board.rows - 1) / 2.0 - board.cue_point_m[1] / board.pitch_m])
+    corners_g = np.array([[0, 0], [board.cols - 1, 0], [board.cols - 1, board.rows - 1],
+                          [0, board.rows - 1]], dtype=float)
+    node_index = {(int(round(c)), int(round(r))): k for k, (c, r) in enumerate(gc)}
+    tol = params.grid_tolerance
+    found = []
+    for ci in _hull(pts):  # the cue lies outside the grid, so on the hull of all blobs
+        rest_idx = np.delete(np.arange(len(pts)), ci)
+        rest = pts[rest_idx]
+        quad = _quad_corners(rest)
+        if quad is None:
+            continue
+        for mirror in (False, True):
+            q = quad[::-1] if mirror else quad
+            for rot in range(4):
+                src = np.roll(q, rot, axis=0)
+                H, _ = cv2.findHomography(src, corners_g, 0)
+                if H is None:
+                    continue
+                g = cv2.perspectiveTransform(rest.reshape(-1, 1, 2), H).reshape(-1, 2)
+                nodes = np.round(g)
+                if np.max(np.abs(g - nodes)) > tol:
+                    continue
+                keys = [(int(a), int(b)) for a, b in nodes]
+                if len(set(keys)) != n_grid or any(k not in node_index for k in keys):
+                    continue
+                order = np.array([node_index[k] for k in keys])
+                H2, _ = cv2.findHomography(rest, gc[order], 0)
+                if H2 is None:
+                    continue
+                g2 = cv2.perspectiveTransform(pts[[ci]].reshape(-1, 1, 2), H2).reshape(2)
+                if np.linalg.norm(g2 - cue_g) > 2 * tol:
+                    continue
+                found.append((ci, rest_idx, order))
+    if len({(c, tuple(o)) for c, _, o in found}) != 1:
+        return None
+    ci, rest_idx, order = found[0]
+    out = {board.ids[order[k]]: pts[rest_idx[k]] for k in range(n_grid)}
+    out[board.cue_id] = pts[ci]
+    return out
+
+
+def extract_station(images: np.ndarray, board: LedBoard | None = None,
+                    params: TargetParams = TargetParams()) -> dict[str, np.ndarray] | None:
+    """LED centroids of one station: mean of its frames, then :func:`detect_blobs` and :func:`identify_board`.
+
+    Parameters
+    ----------
+    images : (F, H, W) or (H, W) float
+        Intensity frames of the station (averaged before thresholding: sqrt(F) less noise).
+
+    Returns
+    -------
+    dict id -> (2,) float or None
+    """
+    imgs = np.asarray(images, dtype=float)
+    mean = imgs if imgs.ndim == 2 else np.nanmean(imgs, axis=0)
+    blobs = detect_blobs(mean, params)
+    return identify_board(blobs.centroid_px, board, params)
+
+
+def station_of_frames(rec) -> np.ndarray:
+    """Station index of each frame of an LED-field recording.
+
+    Uses the root attribute ``frames_per_station`` (real and simulated data),
+    else the per-frame ``truth/station`` dataset, else one frame a station.
+
+    Returns
+    -------
+    (T,) int
+    """
+    fps = rec.attrs.get("frames_per_station")
+    if fps is not None:
+        fps = int(fps)
+        if fps < 1:
+            raise input_error(rec.path, f"frames_per_station must be >= 1, got {fps}")
+        return np.arange(rec.num_frames) // fps
+    if rec.truth is not None and "station" in rec.truth:
+        return np.asarray(rec.read("truth/station"), dtype=int).ravel()
+    return np.arange(rec.num_frames)
+
+
+def _bilinear(img: np.ndarray, uv: np.ndarray) -> float:
+    h, w = img.shape
+    u, v = float(uv[0]), float(uv[1])
+    u0, v0 = int(np.floor(u)), int(np.floor(v))
+    if u0 < 0 or v0 < 0 or u0 + 1 >= w or v0 + 1 >= h:
+        return float("nan")
+    a, b = u - u0, v - v0
+    return float((1 - a) * (1 - b) * img[v0, u0] + a * (1 - b) * img[v0, u0 + 1]
+                 + (1 - a) * b * img[v0 + 1, u0] + a * b * img[v0 + 1, u0 + 1])
+
+
+def observations_from_recording(rec, board: LedBoard | None = None, params: TargetParams = TargetParams(),
+                                with_ranges: bool = True):
+    """Per-station LED observations (and ToF ranges at the centroids) of an LED-field recording.
+
+    Parameters
+    ----------
+    rec : rimproc.io.Recording
+        Intensity from ``/intensity``, else decoded from ``/raw`` (offset B).
+    board : LedBoard, optional
+    params : TargetParams
+    with_ranges : bool
+        Also sample the distance image (``/distance`` or decoded) bilinearly at
+        each centroid, averaged over the station's frames.
+
+    Returns
+    -------
+    observations : Observations
+        Stations where the board was identified (not validated).
+    skipped : list of str
+        Names of stations where it was not.
+    """
+    from rimproc.calib.bundle_obs import Observations
+
+    board = board or LedBoard.default()
+    station = station_of_frames(rec)
+    if station.shape[0] != rec.num_frames:
+        raise input_error(rec.path, "truth/station does not have one entry a frame")
+    if rec.intensity is None and rec.raw is None:
+        raise input_error(rec.path, "has neither /intensity nor /raw: no image to find LEDs in")
+    names, si, ti, uv, rng, skipped = [], [], [], [], [], []
+    for s in np.unique(station):
+        idx = np.flatnonzero(station == s)
+        inten, dist = _station_images(rec, idx, with_ranges)
+        found = extract_station(inten, board, params)
+        name = f"station{int(s):03d}"
+        if found is None:
+            skipped.append(name)
+            continue
+        k = len(names)
+        names.append(name)
+        for t, tid in enumerate(board.ids):
+            si.append(k)
+            ti.append(t)
+            uv.append(found[tid])
+            if with_ranges and dist is not None:
+                rng.append(np.nanmean([_bilinear(d, found[tid]) for d in dist]))
+    if not names:
+        raise input_error(rec.path, "no LED board found in any station (no LEDs above threshold "
+                                    "in the intensity image)")
+    ranges = np.array(rng, dtype=float) if (with_ranges and len(rng) == len(uv)) else None
+    obs = Observations((rec.width, rec.height), board.ids, np.array(board.points_m), tuple(names),
+                       np.array(si, dtype=int), np.array(ti, dtype=int), np.array(uv, dtype=float), ranges)
+    return obs, skipped
+
+
+def _station_images(rec, idx: np.ndarray, with_ranges: bool):
+    """(intensity (F,H,W), distance (F,H,W) or None) of the frames ``idx``."""
+    sl = slice(int(idx[0]), int(idx[-1]) + 1) if np.all(np.diff(idx) == 1) else idx
+    dist = None
+    if rec.intensity is not None:
+        inten = np.asarray(rec.read("intensity", sl), dtype=float)
+        if with_ranges and rec.distance is not None:
+            dist = np.asarray(rec.read("distance", sl), dtype=float)
+    if rec.intensity is None or (with_ranges and dist is None and rec.raw is not None):
+        from rimproc.decode import DecodeParams, decode
+        taps = rec.read("raw", sl)
+        dec = decode(taps, DecodeParams(modulation_hz=rec.sensor.modulation_hz))
+        if rec.intensity is None:
+            inten = np.asarray(dec.offset, dtype=float)
+        dist = np.asarray(dec.distance_m, dtype=float) if with_ranges else None
+    return inten.reshape(-1, rec.height, rec.width), (None if dist is None else dist.reshape(-1, rec.height, rec.width))

@@ -1,0 +1,106 @@
+"""LED extraction (threshold + centroid) and identification against exact synthetic projections."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rimproc.calib.bundle_synth import draw_led_image, station_led_uv, synthetic_network
+from rimproc.calib.targets import LedBoard, TargetParams, detect_blobs, extract_station, identify_board
+
+BOARD = LedBoard.default()
+IDS = BOARD.all_ids()
+
+
+@pytest.fixture(scope="module")
+def net():
+    return synthetic_network(np.random.default_rng(11), 35, centroid_sigma_px=0.0, max_tilt_rad=np.deg2rad(60))
+
+
+def test_board_layout_is_the_documented_one():
+    assert BOARD.ids == tuple(str(i) for i in range(25))
+    np.testing.assert_allclose(BOARD.points_m[0], [-0.2, 0.2, 0.0])
+    np.testing.assert_allclose(BOARD.points_m[4], [0.2, 0.2, 0.0])
+    np.testing.assert_allclose(BOARD.points_m[24], [0.2, -0.2, 0.0])
+    np.testing.assert_allclose(BOARD.cue_point_m, [0.30, 0.15, 0.0])
+    # the cue's grid position differs under all 8 symmetries of the square grid
+    c = BOARD.cue_point_m[:2]
+    images = set()
+    for R in (np.eye(2), [[0, -1], [1, 0]], [[-1, 0], [0, -1]], [[0, 1], [-1, 0]]):
+        for M in (np.eye(2), np.diag([-1, 1])):
+            images.add(tuple(np.round(np.asarray(R) @ M @ c, 9)))
+    assert len(images) == 8
+
+
+def test_every_station_is_identified_with_subpixel_centroids(net):
+    rng = np.random.default_rng(1)
+    errs = []
+    for s in range(net.observations.num_stations):
+        uv = station_led_uv(net, s)
+        img = draw_led_image(uv, net.observations.image_size, rng, noise=5.0)
+        found = extract_station(img)
+        assert found is not None, s
+        got = np.array([found[i] for i in IDS])
+        errs.append(got - uv)
+    errs = np.concatenate(errs)
+    assert np.max(np.abs(errs)) < 0.1
+    assert np.sqrt(np.mean(errs ** 2)) < 0.03
+
+
+def test_identification_ignores_blob_order(net):
+    uv = station_led_uv(net, 3)
+    perm = np.random.default_rng(4).permutation(len(uv))
+    found = identify_board(uv[perm])
+    for k, i in enumerate(IDS):
+        np.testing.assert_allclose(found[i], uv[k])
+
+
+def test_wrong_blob_sets_are_refused(net):
+    uv = station_led_uv(net, 5)
+    assert identify_board(uv[:-2]) is None          # an LED missing
+    extra = np.vstack([uv, uv.mean(axis=0) + [0.5, 0.5]])
+    assert identify_board(extra) is None            # a spurious blob
+    # without the cue the labelling is ambiguous: swapping in a symmetric extra point
+    mirror = uv.copy()
+    mirror[-1] = uv[0] + (uv[0] - uv[6])  # beyond the top-left corner, on the diagonal
+    assert identify_board(mirror) is None
+
+
+def test_averaging_station_frames_reduces_centroid_noise(net):
+    rng = np.random.default_rng(2)
+    uv = station_led_uv(net, 0)
+    size = net.observations.image_size
+    single, mean = [], []
+    for _ in range(6):
+        frames = np.stack([draw_led_image(uv, size, rng, noise=40.0) for _ in range(9)])
+        f1 = extract_station(frames[0])
+        f9 = extract_station(frames)
+        single.append(np.array([f1[i] for i in IDS]) - uv)
+        mean.append(np.array([f9[i] for i in IDS]) - uv)
+    r1, r9 = np.sqrt(np.mean(np.square(single))), np.sqrt(np.mean(np.square(mean)))
+    assert r9 < 0.5 * r1  # sqrt(9) = 3 in theory; allow for centroid bias
+
+
+def test_adaptive_threshold_copes_with_uneven_background(net):
+    rng = np.random.default_rng(3)
+    uv = station_led_uv(net, 7)
+    img = draw_led_image(uv, net.observations.image_size, rng, noise=5.0, gradient=600.0)
+    assert extract_station(img, params=TargetParams(threshold="adaptive")) is not None
+    blobs = detect_blobs(img, TargetParams(threshold="global"))
+    assert len(blobs.centroid_px) != len(uv)  # the ramp's bright half floods a global threshold
+
+
+def test_shape_and_border_checks():
+    rng = np.random.default_rng(5)
+    img = draw_led_image([[40.0, 30.0]], (80, 60), rng, noise=2.0)
+    img[10, 20:30] += 3000.0       # a streak: elongated
+    img[50:53, 0:2] += 3000.0      # touching the border
+    blobs = detect_blobs(img)
+    assert len(blobs.centroid_px) == 1
+    np.testing.assert_allclose(blobs.centroid_px[0], [40.0, 30.0], atol=0.05)
+
+
+def test_no_leds_gives_no_blobs():
+    img = draw_led_image(np.zeros((0, 2)), (160, 124), np.random.default_rng(6), noise=5.0)
+    assert len(detect_blobs(img).centroid_px) <= 1
+    assert extract_station(img) is None
