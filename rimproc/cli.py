@@ -19,6 +19,8 @@ from rimproc.errors import InputError
 COMMANDS: dict[str, tuple[str, str]] = {
     "info": ("rimproc.commands.info", "summarise a recording (sensor, size, frames, datasets, truth)"),
     "decode": ("rimproc.commands.decode", "decode raw taps to distance, amplitude and intensity"),
+    "calibrate": ("rimproc.commands.calibrate", "calibration stages: geometry (bundle adjustment)"),
+    "export": ("rimproc.commands.export", "export intrinsics as OpenCV FileStorage or ROS camera_info YAML"),
 }
 
 

@@ -1,0 +1,134 @@
+"""Plain-number reports of adjustment results (calibration-file ``geometry`` section)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rimproc.calib.bundle import ADDITIONAL_PARAMETERS, CAL_NAMES, BundleSolution
+from rimproc.calib.bundle_opencv import OpenCVSolution
+
+__all__ = ["solution_report", "opencv_report", "calibration_sections", "REPORT_NAMES"]
+
+#: Parameters reported under ``geometry`` (DESIGN.md result keys) plus skew.
+REPORT_NAMES = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "skew")
+
+
+def solution_report(sol: BundleSolution, significance_level: float = 0.05) -> dict:
+    """The adjustment as plain numbers: each parameter {est, std[, t, significant]}, precision, network.
+
+    Parameters
+    ----------
+    sol : BundleSolution
+    significance_level : float
+        Level used for the t-tests (for the record).
+
+    Returns
+    -------
+    dict
+        Keys: every name of REPORT_NAMES -> {est, std} (additional parameters
+        also t and significant, fixed ones ``fixed: true``),
+        ``reprojection_rms_px``, ``sigma0``, ``sigma0_px``, ``redundancy``,
+        ``t_critical``, ``significance_level``, ``significant``, ``fixed``,
+        ``object_point_std_m`` [sx, sy, sz] (z = board normal, the depth
+        direction of the network), ``relative_accuracy`` [Nx, Ny, Nz] (1:N =
+        board extent / std), ``correlation`` {names, matrix}, ``iterations``,
+        ``seconds``; range-augmented solutions add ``range_offset_m`` and
+        ``range_scale`` {est, std} and ``range_rms_m``.
+    """
+    out: dict = {}
+    for name in REPORT_NAMES:
+        entry = {"est": sol.params[name], "std": sol.std[name]}
+        if name in ADDITIONAL_PARAMETERS:
+            if name in sol.fixed:
+                entry["fixed"] = True
+            else:
+                entry["t"] = sol.t_statistic[name]
+                entry["significant"] = name in sol.significant
+        out[name] = entry
+    out.update({
+        "reprojection_rms_px": sol.reprojection_rms_px,
+        "sigma0": sol.sigma0,
+        "sigma0_px": sol.sigma0_px,
+        "redundancy": sol.redundancy,
+        "t_critical": sol.t_critical,
+        "significance_level": significance_level,
+        "significant": list(sol.significant),
+        "fixed": list(sol.fixed),
+        "object_point_std_m": [float(v) for v in sol.object_point_std_m],
+        "object_point_axes": "x, y in the board plane; z = board normal (depth)",
+        "relative_accuracy": [float(v) for v in sol.relative_accuracy],
+        "correlation": {"names": list(CAL_NAMES), "matrix": np.round(sol.correlation, 6).tolist()},
+        "iterations": sol.iterations,
+        "seconds": sol.seconds,
+    })
+    if sol.range_offset_scale is not None:
+        out["range_offset_m"] = {"est": float(sol.range_offset_scale[0]), "std": float(sol.range_offset_scale_std[0])}
+        out["range_scale"] = {"est": float(sol.range_offset_scale[1]), "std": float(sol.range_offset_scale_std[1])}
+        out["range_rms_m"] = float(np.sqrt(np.nanmean(sol.range_residuals_m ** 2)))
+    return out
+
+
+def opencv_report(cv: OpenCVSolution) -> dict:
+    """OpenCV's solution with the same keys (object points are held fixed by OpenCV: no std)."""
+    out = {name: {"est": cv.params[name], "std": cv.std[name]} for name in ("fx", "fy", "cx", "cy", "k1", "k2",
+                                                                          "p1", "p2")}
+    out["skew"] = {"est": 0.0, "std": 0.0, "fixed": True}
+    out.update({"reprojection_rms_px": cv.reprojection_rms_px, "object_point_std_m": None,
+                "significant": None, "seconds": cv.seconds})
+    return out
+
+
+def calibration_sections(sol: BundleSolution, *, sensor: str, image_size, free: BundleSolution | None = None,
+                         ranged: BundleSolution | None = None, stations: list[str] | None = None,
+                         skipped: list[str] | None = None, target_ids=None) -> tuple[dict, dict]:
+    """Sections and sidecar arrays of a calibration file for the adjustment ``sol``.
+
+    Parameters
+    ----------
+    sol : BundleSolution
+        The adopted solution (its intrinsics and distortion become the file's).
+    sensor : str
+    image_size : (W, H)
+    free : BundleSolution, optional
+        The full-model solution when ``sol`` holds insignificant parameters fixed.
+    ranged : BundleSolution, optional
+        The range-augmented solution.
+    stations, skipped : list of str, optional
+        Station names used and those whose board was not found.
+    target_ids : sequence of str, optional
+        Ids of ``sol.points_m`` rows.
+
+    Returns
+    -------
+    sections : dict
+    arrays : dict of ndarray
+    """
+    p, s = sol.params, sol.std
+    geometry = {"method": "self-calibrating bundle adjustment (GTSAM Cal3DS2, free network)",
+                "stations": len(sol.T_board_cam), "observations": int(sol.residuals_px.shape[0])}
+    geometry.update(solution_report(sol))
+    geometry["opencv"] = opencv_report(sol.initial)
+    if free is not None:
+        geometry["full_model"] = solution_report(free)
+    if ranged is not None:
+        geometry["range_augmented"] = solution_report(ranged)
+    if stations is not None:
+        geometry["station_names"] = list(stations)
+    if skipped:
+        geometry["skipped_stations"] = list(skipped)
+    if target_ids is not None:
+        geometry["object_points_m"] = {str(k): [float(c) for c in xyz] for k, xyz in zip(target_ids, sol.points_m)}
+        geometry["object_points_std_m"] = {str(k): [float(c) for c in sd]
+                                           for k, sd in zip(target_ids, sol.point_std_m)}
+    sections = {
+        "sensor": sensor,
+        "image_size": [int(image_size[0]), int(image_size[1])],
+        "intrinsics": {"fx": p["fx"], "fy": p["fy"], "cx": p["cx"], "cy": p["cy"], "skew": p["skew"]},
+        "intrinsics_std": {"fx": s["fx"], "fy": s["fy"], "cx": s["cx"], "cy": s["cy"], "skew": s["skew"]},
+        "distortion": {"k1": p["k1"], "k2": p["k2"], "p1": p["p1"], "p2": p["p2"], "k3": 0.0},
+        "distortion_std": {"k1": s["k1"], "k2": s["k2"], "p1": s["p1"], "p2": s["p2"], "k3": 0.0},
+        "geometry": geometry,
+    }
+    arrays = {"geometry_T_board_cam": sol.T_board_cam, "geometry_residuals_px": sol.residuals_px,
+              "geometry_covariance": sol.covariance}
+    return sections, arrays

@@ -1,0 +1,34 @@
+"""rimproc calibrate geometry ... -- calibration stages (one sub-command each).
+
+rimproc calibrate geometry LEDFIELD.h5 -o CAL.yaml     photogrammetric calibration (bundle adjustment)
+rimproc calibrate geometry --points POINTS.json -o CAL.yaml
+Each stage adds its sections to CAL.yaml (created when missing).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+
+#: sub-command -> (module with add_arguments/run, one-line help).
+SUBCOMMANDS: dict[str, tuple[str, str]] = {
+    "geometry": ("rimproc.commands.calibrate_geometry",
+                 "self-calibrating bundle adjustment on LED targets or 2D-3D points (GTSAM)"),
+}
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add one sub-parser per stage of SUBCOMMANDS."""
+    sub = parser.add_subparsers(dest="stage", metavar="STAGE", parser_class=type(parser))
+    sub.required = True
+    for name, (module_name, help_text) in SUBCOMMANDS.items():
+        module = importlib.import_module(module_name)
+        p = sub.add_parser(name, help=help_text, description=module.__doc__,
+                           formatter_class=argparse.RawDescriptionHelpFormatter)
+        module.add_arguments(p)
+        p.set_defaults(_stage_run=module.run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the chosen stage."""
+    return int(args._stage_run(args) or 0)

@@ -1,0 +1,154 @@
+"""`rimproc calibrate geometry`, `rimproc export` and the geometry score, end to end on synthetic files."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import yaml
+
+from rimproc.calib.bundle_obs import observations_to_mapping
+from rimproc.calib.bundle_synth import draw_led_image, station_led_uv, synthetic_network
+from rimproc.calib.targets import LedBoard
+from rimproc.camera import pixel_rays
+from rimproc.cli import main
+from rimproc.io import RecordingWriter
+from rimproc.model import SensorInfo
+
+
+def write_ledfield(path, net, rng, frames_per_station=3, leds=True):
+    """An LED-field recording: intensity with LED spots, distance to the board plane, truth."""
+    w, h = net.observations.image_size
+    sensor = SensorInfo("SR2", w, h, 20e6, 2e-3, 10.0, None)
+    rays = pixel_rays(w, h, net.intrinsics, net.distortion)[:, :, 0, :]
+    board = LedBoard.default()
+    S = len(net.T_board_cam)
+    with RecordingWriter(path, sensor, attrs={"frames_per_station": frames_per_station}) as wr:
+        t = 0.0
+        centers = []
+        for s in range(S):
+            T = net.T_board_cam[s]
+            n_cam = T[:3, :3].T @ np.array([0.0, 0.0, 1.0])  # board normal in the camera
+            p0 = T[:3, :3].T @ (-T[:3, 3])                  # board origin in the camera
+            dist = (p0 @ n_cam) / (rays @ n_cam)
+            uv = station_led_uv(net, s, board)
+            centers.append(uv[:25])
+            inten = np.stack([draw_led_image(uv if leds else uv[:0], (w, h), rng, noise=20.0)
+                              for _ in range(frames_per_station)]).astype(np.float32)
+            dd = (dist[None] + rng.normal(0, 0.003, (frames_per_station, h, w))).astype(np.float32)
+            times = t + 0.1 * np.arange(frames_per_station)
+            t = times[-1] + 0.1
+            wr.append(times, {"intensity": inten, "distance": dd,
+                              "truth/station": np.full(frames_per_station, s, dtype=np.int32)})
+        i, d = net.intrinsics, net.distortion
+        wr.set_attrs("truth/sensor", {"fx": i.fx, "fy": i.fy, "cx": i.cx, "cy": i.cy, "skew": i.skew,
+                                      "k1": d.k1, "k2": d.k2, "p1": d.p1, "p2": d.p2, "k3": 0.0})
+        wr.write("truth/targets/ids", np.array([int(k) for k in board.ids]))
+        wr.write("truth/targets/position_m", board.points_m)
+        wr.write("truth/targets/center_px", np.repeat(np.array(centers), frames_per_station, axis=0))
+    return path
+
+
+@pytest.fixture(scope="module")
+def ledfield(tmp_path_factory):
+    net = synthetic_network(np.random.default_rng(21), 12, centroid_sigma_px=0.0, max_tilt_rad=np.deg2rad(60))
+    path = tmp_path_factory.mktemp("led") / "ledfield.h5"
+    return write_ledfield(path, net, np.random.default_rng(22)), net
+
+
+def test_calibrate_geometry_from_recording(ledfield, tmp_path, capsys):
+    path, net = ledfield
+    cal = tmp_path / "cal.yaml"
+    assert main(["calibrate", "geometry", str(path), "-o", str(cal), "--plots", str(tmp_path / "plots")]) == 0
+    doc = yaml.safe_load(cal.read_text())
+    geo = doc["geometry"]
+    for name, true in (("fx", net.intrinsics.fx), ("fy", net.intrinsics.fy), ("cx", net.intrinsics.cx),
+                       ("cy", net.intrinsics.cy), ("k1", net.distortion.k1), ("k2", net.distortion.k2)):
+        assert abs(geo[name]["est"] - true) <= 4 * geo[name]["std"], name
+    assert doc["intrinsics"]["fx"] == geo["fx"]["est"]
+    assert geo["reprojection_rms_px"] < 0.1
+    assert set(geo["opencv"]) >= {"fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "reprojection_rms_px"}
+    ra = geo["range_augmented"]
+    assert abs(ra["range_offset_m"]["est"]) <= 4 * ra["range_offset_m"]["std"] + 0.002
+    for f in ("geometry_residuals.png", "geometry_distortion.png", "geometry_network.png"):
+        assert (tmp_path / "plots" / f).stat().st_size > 10000
+    # the score compares with the recording's truth
+    scores = tmp_path / "scores.json"
+    from rimproc.score.geometry import score_geometry
+    sc = score_geometry(path, cal)
+    assert sc["fx"]["true"] == net.intrinsics.fx and sc["fx"]["est"] == geo["fx"]["est"]
+    assert sc["opencv"]["k1"]["true"] == net.distortion.k1
+    assert not scores.exists()
+
+
+def test_fix_insignificant_and_points_json(tmp_path):
+    net = synthetic_network(np.random.default_rng(23), 15, centroid_sigma_px=0.02, max_tilt_rad=np.deg2rad(60))
+    pts = tmp_path / "points.json"
+    pts.write_text(json.dumps(observations_to_mapping(net.observations)))
+    cal = tmp_path / "cal.yaml"
+    assert main(["calibrate", "geometry", "--points", str(pts), "-o", str(cal), "--fix-insignificant",
+                 "--quiet"]) == 0
+    geo = yaml.safe_load(cal.read_text())["geometry"]
+    for n in geo["fixed"]:
+        assert geo[n]["est"] == 0.0 and geo[n].get("fixed") is True
+    assert "k1" in geo["significant"] and "k1" not in geo["fixed"]
+    assert "full_model" in geo and "range_augmented" not in geo
+
+
+def test_export_opencv_and_ros(tmp_path):
+    import cv2
+
+    net = synthetic_network(np.random.default_rng(24), 8, centroid_sigma_px=0.02)
+    pts = tmp_path / "points.json"
+    pts.write_text(json.dumps(observations_to_mapping(net.observations)))
+    cal = tmp_path / "cal.yaml"
+    assert main(["calibrate", "geometry", "--points", str(pts), "-o", str(cal), "--quiet"]) == 0
+    doc = yaml.safe_load(cal.read_text())
+    i, d = doc["intrinsics"], doc["distortion"]
+    assert main(["export", str(cal), "--format", "opencv", "-o", str(tmp_path / "cv.yaml")]) == 0
+    fs = cv2.FileStorage(str(tmp_path / "cv.yaml"), cv2.FILE_STORAGE_READ)
+    K = fs.getNode("camera_matrix").mat()
+    D = fs.getNode("distortion_coefficients").mat().ravel()
+    assert int(fs.getNode("image_width").real()) == 160
+    fs.release()
+    np.testing.assert_allclose(K, [[i["fx"], i["skew"], i["cx"]], [0, i["fy"], i["cy"]], [0, 0, 1]], rtol=1e-12)
+    np.testing.assert_allclose(D, [d["k1"], d["k2"], d["p1"], d["p2"], d["k3"]], rtol=1e-12)
+    assert main(["export", str(cal), "--format", "ros", "-o", str(tmp_path / "ros.yaml")]) == 0
+    ros = yaml.safe_load((tmp_path / "ros.yaml").read_text())
+    assert ros["distortion_model"] == "plumb_bob" and ros["image_height"] == 124
+    np.testing.assert_allclose(np.reshape(ros["camera_matrix"]["data"], (3, 3)), K, rtol=1e-12)
+    np.testing.assert_allclose(np.reshape(ros["projection_matrix"]["data"], (3, 4))[:, :3], K, rtol=1e-12)
+
+
+def _one_line_exit_2(argv, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    assert "Traceback" not in err and "gtsam" not in err.lower() and "Indeterminant" not in err
+    return err
+
+
+def test_bad_inputs_exit_2_with_one_line(tmp_path, capsys):
+    net = synthetic_network(np.random.default_rng(25), 6, centroid_sigma_px=0.02)
+    doc = observations_to_mapping(net.observations)
+    cal = str(tmp_path / "cal.yaml")
+    p = tmp_path / "few.json"
+    p.write_text(json.dumps(dict(doc, stations=doc["stations"][:3])))
+    assert "at least 4" in _one_line_exit_2(["calibrate", "geometry", "--points", str(p), "-o", cal], capsys)
+    st0 = doc["stations"][0]
+    p.write_text(json.dumps(dict(doc, stations=[dict(st0, points={"X": [1, 2], **st0["points"]})]
+                                 + doc["stations"][1:])))
+    assert "unknown target id" in _one_line_exit_2(["calibrate", "geometry", "--points", str(p), "-o", cal],
+                                                   capsys)
+    same = dict(doc, stations=[dict(st0, name=f"s{k}") for k in range(5)])
+    p.write_text(json.dumps(same))
+    assert "under-determined" in _one_line_exit_2(["calibrate", "geometry", "--points", str(p), "-o", cal],
+                                                  capsys)
+    p.write_text("{not json")
+    _one_line_exit_2(["calibrate", "geometry", "--points", str(p), "-o", cal], capsys)
+    dark = write_ledfield(tmp_path / "dark.h5", synthetic_network(np.random.default_rng(26), 4),
+                          np.random.default_rng(27), frames_per_station=1, leds=False)
+    assert "no LED" in _one_line_exit_2(["calibrate", "geometry", str(dark), "-o", cal], capsys)
+    assert not (tmp_path / "cal.yaml").exists()
+    _one_line_exit_2(["export", str(tmp_path / "missing.yaml"), "--format", "ros", "-o", cal], capsys)
