@@ -135,7 +135,6 @@ def test_fixing_insignificant_parameters(sr2_field):
 def test_range_factor_jacobians_match_numerical():
     import gtsam
 
-    rng = np.random.default_rng(5)
     T = gtsam.Pose3(gtsam.Rot3.RzRyRx(0.3, -0.2, 0.9), np.array([0.1, -0.3, 1.7]))
     X = np.array([0.2, 0.1, -0.05])
     os_ = np.array([0.03, 0.01])
@@ -155,7 +154,6 @@ def test_range_factor_jacobians_match_numerical():
     np.testing.assert_allclose(jp, num_p, atol=1e-8)
     np.testing.assert_allclose(jx, num_x, atol=1e-8)
     np.testing.assert_allclose(jo, num_o, atol=1e-8)
-    assert rng is not None
 
 
 def test_range_augmented_estimates_offset_and_scale():

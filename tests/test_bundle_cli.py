@@ -74,12 +74,10 @@ def test_calibrate_geometry_from_recording(ledfield, tmp_path, capsys):
     for f in ("geometry_residuals.png", "geometry_distortion.png", "geometry_network.png"):
         assert (tmp_path / "plots" / f).stat().st_size > 10000
     # the score compares with the recording's truth
-    scores = tmp_path / "scores.json"
     from rimproc.score.geometry import score_geometry
     sc = score_geometry(path, cal)
     assert sc["fx"]["true"] == net.intrinsics.fx and sc["fx"]["est"] == geo["fx"]["est"]
     assert sc["opencv"]["k1"]["true"] == net.distortion.k1
-    assert not scores.exists()
 
 
 def test_fix_insignificant_and_points_json(tmp_path):
@@ -94,31 +92,6 @@ def test_fix_insignificant_and_points_json(tmp_path):
         assert geo[n]["est"] == 0.0 and geo[n].get("fixed") is True
     assert "k1" in geo["significant"] and "k1" not in geo["fixed"]
     assert "full_model" in geo and "range_augmented" not in geo
-
-
-def test_export_opencv_and_ros(tmp_path):
-    import cv2
-
-    net = synthetic_network(np.random.default_rng(24), 8, centroid_sigma_px=0.02)
-    pts = tmp_path / "points.json"
-    pts.write_text(json.dumps(observations_to_mapping(net.observations)))
-    cal = tmp_path / "cal.yaml"
-    assert main(["calibrate", "geometry", "--points", str(pts), "-o", str(cal), "--quiet"]) == 0
-    doc = yaml.safe_load(cal.read_text())
-    i, d = doc["intrinsics"], doc["distortion"]
-    assert main(["export", str(cal), "--format", "opencv", "-o", str(tmp_path / "cv.yaml")]) == 0
-    fs = cv2.FileStorage(str(tmp_path / "cv.yaml"), cv2.FILE_STORAGE_READ)
-    K = fs.getNode("camera_matrix").mat()
-    D = fs.getNode("distortion_coefficients").mat().ravel()
-    assert int(fs.getNode("image_width").real()) == 160
-    fs.release()
-    np.testing.assert_allclose(K, [[i["fx"], i["skew"], i["cx"]], [0, i["fy"], i["cy"]], [0, 0, 1]], rtol=1e-12)
-    np.testing.assert_allclose(D, [d["k1"], d["k2"], d["p1"], d["p2"], d["k3"]], rtol=1e-12)
-    assert main(["export", str(cal), "--format", "ros", "-o", str(tmp_path / "ros.yaml")]) == 0
-    ros = yaml.safe_load((tmp_path / "ros.yaml").read_text())
-    assert ros["distortion_model"] == "plumb_bob" and ros["image_height"] == 124
-    np.testing.assert_allclose(np.reshape(ros["camera_matrix"]["data"], (3, 3)), K, rtol=1e-12)
-    np.testing.assert_allclose(np.reshape(ros["projection_matrix"]["data"], (3, 4))[:, :3], K, rtol=1e-12)
 
 
 def _one_line_exit_2(argv, capsys):

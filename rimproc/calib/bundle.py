@@ -62,6 +62,12 @@ class BundleOptions:
     range_sigma_m : float
         A-priori standard deviation of a range [m].
     max_iterations : int
+    relative_error_tol : float
+        Levenberg-Marquardt stops when the error decreases by less than this fraction.
+    lambda_initial : float
+        Initial damping (small: the OpenCV initial values are close).
+    linear_solver : str
+        GTSAM linear solver type.
     significance_level : float
         Two-sided level of the t-test of each additional parameter.
     """
@@ -74,6 +80,9 @@ class BundleOptions:
     use_ranges: bool = False
     range_sigma_m: float = 0.01
     max_iterations: int = 100
+    relative_error_tol: float = 1e-10
+    lambda_initial: float = 1e-5
+    linear_solver: str = "MULTIFRONTAL_CHOLESKY"
     significance_level: float = 0.05
 
 
@@ -298,7 +307,9 @@ def bundle_adjust(obs: Observations, options: BundleOptions = BundleOptions(),
 
     params = gtsam.LevenbergMarquardtParams()
     params.setMaxIterations(options.max_iterations)
-    params.setRelativeErrorTol(1e-14)
+    params.setRelativeErrorTol(options.relative_error_tol)
+    params.setlambdaInitial(options.lambda_initial)
+    params.setLinearSolverType(options.linear_solver)
     params.setAbsoluteErrorTol(1e-20)
     params.setVerbosityLM("SILENT")
     optimizer = gtsam.LevenbergMarquardtOptimizer(graph, values, params)
