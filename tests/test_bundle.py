@@ -216,3 +216,32 @@ def test_degenerate_network_is_an_input_error():
     same.validate()
     with pytest.raises(InputError, match="under-determined|degenerate"):
         bundle_adjust(same)
+
+
+def _similarity_residuals(a, b):
+    """b - (s R a + t) after the least-squares similarity (Umeyama) that maps a onto b."""
+    ma, mb = a.mean(axis=0), b.mean(axis=0)
+    A, B = a - ma, b - mb
+    U, S, Vt = np.linalg.svd(B.T @ A)
+    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt))])
+    R = U @ D @ Vt
+    s = np.trace(np.diag(S) @ D) / np.sum(A ** 2)
+    return B - s * A @ R.T
+
+
+def test_imperfect_board_is_adjusted_where_opencv_holds_it_fixed():
+    # LEDs placed with 1 mm errors (x, y, z) about the nominal layout: the free network estimates
+    # them, OpenCV keeps the nominal board and leaves the errors in its residuals.
+    sigma = 0.02
+    net = synthetic_network(np.random.default_rng(2), 35, centroid_sigma_px=sigma, max_tilt_rad=np.deg2rad(60),
+                            point_error_m=0.001)
+    sol = bundle_adjust(net.observations, BundleOptions(centroid_sigma_px=sigma))
+    t = truth_vector(net)
+    for n in TRUTH_KEYS:
+        assert abs(sol.params[n] - t[n]) <= 3 * sol.std[n], n
+    assert sol.reprojection_rms_px <= 1.2 * sigma
+    assert sol.initial.reprojection_rms_px > 3 * sigma
+    # adjusted points agree with the true board up to the datum, at their reported precision
+    res = _similarity_residuals(sol.points_m, net.points_m)
+    ratio = np.sqrt(np.mean(res ** 2)) / np.sqrt(np.mean(sol.point_std_m ** 2))
+    assert 0.5 <= ratio <= 1.5, ratio

@@ -104,3 +104,14 @@ def test_no_leds_gives_no_blobs():
     img = draw_led_image(np.zeros((0, 2)), (160, 124), np.random.default_rng(6), noise=5.0)
     assert len(detect_blobs(img).centroid_px) <= 1
     assert extract_station(img) is None
+
+
+def test_faint_stray_spots_are_ignored(net):
+    rng = np.random.default_rng(8)
+    uv = station_led_uv(net, 9)
+    img = draw_led_image(uv, net.observations.image_size, rng, noise=5.0)
+    stray = draw_led_image([[10.0, 100.0], [150.0, 8.0]], net.observations.image_size, rng, noise=0.0,
+                           background=0.0, peak=300.0)
+    found = extract_station(img + stray)
+    assert found is not None
+    np.testing.assert_allclose(np.array([found[i] for i in IDS]), uv, atol=0.1)

@@ -97,7 +97,7 @@ def synthetic_network(rng: np.random.Generator, num_stations: int = 35, *,
                       max_tilt_rad: float = np.deg2rad(40.0),
                       centroid_sigma_px: float = 0.1,
                       range_sigma_m: float = 0.0, range_offset_m: float = 0.0, range_scale: float = 0.0,
-                      margin_px: float = 2.0) -> SyntheticNetwork:
+                      margin_px: float = 2.0, point_error_m: float = 0.0) -> SyntheticNetwork:
     """Stations around a planar LED board, exact projections plus Gaussian centroid noise.
 
     Parameters
@@ -120,6 +120,10 @@ def synthetic_network(rng: np.random.Generator, num_stations: int = 35, *,
         Range measurements: ``d = (1 + scale) * |X - C| + offset + noise`` [m].
     margin_px : float
         Every LED (and the cue) lands at least this far inside the image.
+    point_error_m : float
+        Standard deviation of the true LED positions about their nominal
+        board coordinates, in x, y and z [m] (a board built imperfectly); the
+        observations keep the nominal coordinates.
 
     Returns
     -------
@@ -135,8 +139,10 @@ def synthetic_network(rng: np.random.Generator, num_stations: int = 35, *,
     """
     board = board or LedBoard.default()
     w, h = image_size
-    pts = board.points_m
-    all_pts = board.all_points_m()
+    pts = np.array(board.points_m)
+    if point_error_m > 0:
+        pts = pts + rng.normal(0.0, point_error_m, pts.shape)
+    all_pts = np.vstack([pts, board.cue_point_m[None, :]])
     poses, si, ti, uv_true, r_true = [], [], [], [], []
     attempts = 0
     while len(poses) < num_stations:
@@ -169,7 +175,7 @@ def synthetic_network(rng: np.random.Generator, num_stations: int = 35, *,
     ranges = None
     if range_sigma_m > 0 or range_offset_m != 0 or range_scale != 0:
         ranges = (1.0 + range_scale) * r_true + range_offset_m + rng.normal(0.0, range_sigma_m, r_true.shape)
-    obs = Observations(image_size=(int(w), int(h)), target_ids=board.ids, object_points_m=np.array(pts),
+    obs = Observations(image_size=(int(w), int(h)), target_ids=board.ids, object_points_m=np.array(board.points_m),
                        station_names=tuple(f"station{i:02d}" for i in range(num_stations)),
                        station_index=np.concatenate(si), target_index=np.concatenate(ti), uv_px=uv,
                        range_m=ranges)
@@ -179,7 +185,8 @@ def synthetic_network(rng: np.random.Generator, num_stations: int = 35, *,
 def station_led_uv(net: SyntheticNetwork, station: int, board: LedBoard | None = None) -> np.ndarray:
     """Exact image positions (K+1, 2) [px] of the grid LEDs and the cue LED at a station."""
     board = board or LedBoard.default()
-    uv, _ = _project_board(board.all_points_m(), net.T_board_cam[station], net.intrinsics, net.distortion)
+    pts = np.vstack([net.points_m, board.cue_point_m[None, :]])
+    uv, _ = _project_board(pts, net.T_board_cam[station], net.intrinsics, net.distortion)
     return uv
 
 

@@ -384,6 +384,9 @@ def extract_station(images: np.ndarray, board: LedBoard | None = None,
                     params: TargetParams = TargetParams()) -> dict[str, np.ndarray] | None:
     """LED centroids of one station: mean of its frames, then :func:`detect_blobs` and :func:`identify_board`.
 
+    When there are more spots than LEDs and they do not form the board, the
+    brightest ``K + 1`` are tried (stray reflections are fainter than the LEDs).
+
     Parameters
     ----------
     images : (F, H, W) or (H, W) float
@@ -395,8 +398,15 @@ def extract_station(images: np.ndarray, board: LedBoard | None = None,
     """
     imgs = np.asarray(images, dtype=float)
     mean = imgs if imgs.ndim == 2 else np.nanmean(imgs, axis=0)
+    board = board or LedBoard.default()
     blobs = detect_blobs(mean, params)
-    return identify_board(blobs.centroid_px, board, params)
+    found = identify_board(blobs.centroid_px, board, params)
+    n_leds = board.rows * board.cols + 1
+    if found is None and len(blobs.flux) > n_leds:
+        # stray light (reflections, a lamp) is fainter than the LEDs: retry with the brightest spots
+        keep = np.argsort(blobs.flux)[::-1][:n_leds]
+        found = identify_board(blobs.centroid_px[keep], board, params)
+    return found
 
 
 def station_of_frames(rec) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""rimproc calibrate geometry ... -- calibration stages (one sub-command each).
+"""rimproc calibrate STAGE ... -- calibration stages, one sub-command each.
 
 rimproc calibrate geometry LEDFIELD.h5 -o CAL.yaml     photogrammetric calibration (bundle adjustment)
 rimproc calibrate geometry --points POINTS.json -o CAL.yaml
