@@ -245,3 +245,37 @@ def test_imperfect_board_is_adjusted_where_opencv_holds_it_fixed():
     res = _similarity_residuals(sol.points_m, net.points_m)
     ratio = np.sqrt(np.mean(res ** 2)) / np.sqrt(np.mean(sol.point_std_m ** 2))
     assert 0.5 <= ratio <= 1.5, ratio
+
+
+def test_range_custom_factor_linearisation_matches_numerical():
+    import gtsam
+
+    from rimproc.calib.bundle_range import make_range_factor
+
+    kp, kx, ko = gtsam.symbol("x", 0), gtsam.symbol("l", 0), gtsam.symbol("r", 0)
+    sigma = 0.01
+    f = make_range_factor(gtsam.noiseModel.Isotropic.Sigma(1, sigma), kp, kx, ko, 1.9)
+    v = gtsam.Values()
+    v.insert(kp, gtsam.Pose3(gtsam.Rot3.RzRyRx(-0.4, 0.3, 2.1), np.array([0.3, 0.2, 1.5])))
+    v.insert(kx, np.array([-0.1, 0.2, 0.01]))
+    v.insert(ko, np.array([0.02, -0.003]))
+    A, b = f.linearize(v).jacobian()  # whitened [J_pose | J_point | J_os], b = -e / sigma
+    assert b[0] == pytest.approx(-f.unwhitenedError(v)[0] / sigma)
+    h = 1e-6
+    num = []
+    for key, dim in ((kp, 6), (kx, 3), (ko, 2)):
+        for k in range(dim):
+            d = np.zeros(dim)
+            d[k] = h
+            vp, vm = gtsam.Values(v), gtsam.Values(v)
+            if key == kp:
+                vp.update(key, v.atPose3(key).retract(d))
+                vm.update(key, v.atPose3(key).retract(-d))
+            elif key == kx:
+                vp.update(key, v.atPoint3(key) + d)
+                vm.update(key, v.atPoint3(key) - d)
+            else:
+                vp.update(key, v.atVector(key) + d)
+                vm.update(key, v.atVector(key) - d)
+            num.append((f.unwhitenedError(vp)[0] - f.unwhitenedError(vm)[0]) / (2 * h) / sigma)
+    np.testing.assert_allclose(A.ravel(), num, atol=1e-6)

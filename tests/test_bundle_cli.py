@@ -125,3 +125,15 @@ def test_bad_inputs_exit_2_with_one_line(tmp_path, capsys):
     assert "no LED" in _one_line_exit_2(["calibrate", "geometry", str(dark), "-o", cal], capsys)
     assert not (tmp_path / "cal.yaml").exists()
     _one_line_exit_2(["export", str(tmp_path / "missing.yaml"), "--format", "ros", "-o", cal], capsys)
+
+
+def test_score_geometry_is_none_without_target_truth(tmp_path):
+    from rimproc.score.geometry import score_geometry
+
+    path = tmp_path / "plain.h5"
+    sensor = SensorInfo("SR2", 8, 6, 20e6, 2e-3, 10.0, None)
+    with RecordingWriter(path, sensor) as wr:
+        wr.append([0.0], {"distance": np.ones((1, 6, 8), np.float32)})
+    cal = tmp_path / "cal.yaml"
+    cal.write_text("sensor: SR2\n")
+    assert score_geometry(path, cal) is None
