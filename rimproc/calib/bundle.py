@@ -61,6 +61,10 @@ class BundleOptions:
         Add the observations' ranges with an unknown offset and scale.
     range_sigma_m : float
         A-priori standard deviation of a range [m].
+    estimate_range_sigma : bool
+        Re-weight the ranges by their own a-posteriori precision (two
+        variance-component iterations) so that one variance factor fits both
+        observation groups.
     max_iterations : int
     relative_error_tol : float
         Levenberg-Marquardt stops when the error decreases by less than this fraction.
@@ -79,6 +83,7 @@ class BundleOptions:
     fixed_sigma: float = 1e-7
     use_ranges: bool = False
     range_sigma_m: float = 0.01
+    estimate_range_sigma: bool = True
     max_iterations: int = 100
     relative_error_tol: float = 1e-10
     lambda_initial: float = 1e-5
@@ -128,6 +133,12 @@ class BundleSolution:
     range_offset_scale, range_offset_scale_std : (2,) float or None
         Range offset [m] and scale, with std (range-augmented only).
     range_residuals_m : (N,) float or None
+    range_sigma_m : float or None
+        Range precision the solution weighted the ranges with [m].
+    range_redundancy : float
+        Sum of the redundancy numbers ``1 - h_ii`` of the ranges (0 without ranges).
+    vpv_image : float
+        v'Pv of the image residuals (a-priori weights, Huber included).
     iterations : int
     seconds : float
         Wall time of optimisation and marginals.
@@ -156,6 +167,9 @@ class BundleSolution:
     range_offset_scale: np.ndarray | None
     range_offset_scale_std: np.ndarray | None
     range_residuals_m: np.ndarray | None
+    range_sigma_m: float | None
+    range_redundancy: float
+    vpv_image: float
     iterations: int
     seconds: float
     initial: OpenCVSolution = field(repr=False)
@@ -242,7 +256,32 @@ def bundle_adjust(obs: Observations, options: BundleOptions = BundleOptions(),
     as the datum of the free network); every covariance from GTSAM's
     ``Marginals`` is multiplied by ``sigma0^2``. Significance of an additional
     parameter p: ``|p| / sigma_p > t_{1 - alpha/2, r}``.
+
+    Range-augmented: ``d_ij = (1 + s) |X_j - C_i| + o + e_ij``; with
+    ``estimate_range_sigma`` the ranges are re-weighted (variance components)
+    until their group factor ``v_r'P_r v_r / r_r`` (``r_r`` = sum of their
+    redundancy numbers) equals the images'. The scale s is confounded with
+    the network scale, which only the point priors (the board's nominal size)
+    fix, so its standard deviation reflects ``point_prior_sigma_m``.
     """
+    if options.use_ranges and options.estimate_range_sigma:
+        import dataclasses
+
+        t0 = time.perf_counter()
+        opts = dataclasses.replace(options, estimate_range_sigma=False)
+        init = initial
+        for _ in range(3):
+            sol = bundle_adjust(obs, opts, init)
+            init = sol.initial
+            res = sol.range_residuals_m[np.isfinite(sol.range_residuals_m)]
+            # variance components: each group's v'Pv over its share of the redundancy
+            s0_img = np.sqrt(max(sol.vpv_image, 1e-300) / max(sol.redundancy - sol.range_redundancy, 1e-9))
+            sigma_r = float(np.sqrt(np.sum(res ** 2) / max(sol.range_redundancy, 1e-9)) / s0_img)
+            sigma_r = max(sigma_r, 1e-6)
+            if abs(sigma_r / opts.range_sigma_m - 1.0) < 0.02:
+                break
+            opts = dataclasses.replace(opts, range_sigma_m=sigma_r)
+        return dataclasses.replace(sol, seconds=time.perf_counter() - t0)
     import gtsam
     from scipy import stats
 
@@ -320,6 +359,10 @@ def bundle_adjust(obs: Observations, options: BundleOptions = BundleOptions(),
         keys = gtsam.KeyVector([Xk(int(j)) for j in seen])
         cov_x = np.array(marginals.jointMarginalCovariance(keys).fullMatrix())
         cov_r = np.array(marginals.marginalCovariance(Rk)) if options.use_ranges else None
+        cov_all = None
+        if options.use_ranges:
+            all_keys = gtsam.KeyVector([Pk(i) for i in range(obs.num_stations)] + [Xk(int(j)) for j in seen] + [Rk])
+            cov_all = np.array(marginals.jointMarginalCovariance(all_keys).fullMatrix())
     except RuntimeError:
         raise InputError("under-determined network: the adjustment's normal equations are singular") from None
     if not (np.all(np.isfinite(cov_k)) and np.all(np.linalg.eigvalsh(cov_k) > 0)):
@@ -331,7 +374,9 @@ def bundle_adjust(obs: Observations, options: BundleOptions = BundleOptions(),
     k = options.huber_k
     w = np.ones_like(e_norm) if not k else np.where(e_norm <= k, 1.0, k / np.maximum(e_norm, 1e-300))
     vpv = float(np.sum(w * e_norm ** 2))
+    vpv_image = vpv
     range_res = None
+    range_redundancy = 0.0
     if options.use_ranges:
         range_res = np.full(obs.num_observations, np.nan)
         os_est = result.atVector(Rk)
@@ -342,6 +387,8 @@ def bundle_adjust(obs: Observations, options: BundleOptions = BundleOptions(),
         er = np.abs(range_res[range_idx]) / options.range_sigma_m
         wr = np.ones_like(er) if not k else np.where(er <= k, 1.0, k / np.maximum(er, 1e-300))
         vpv += float(np.sum(wr * er ** 2))
+        range_redundancy = _range_redundancy(obs, range_idx, result, cov_all, seen, wr / options.range_sigma_m ** 2,
+                                             Pk, Xk, Rk)
     n_obs = 2 * obs.num_observations + len(range_idx) + len(options.fixed)
     n_unk = 9 + 6 * obs.num_stations + 3 * len(seen) + (2 if options.use_ranges else 0)
     redundancy = n_obs - n_unk + 7
@@ -392,7 +439,33 @@ def bundle_adjust(obs: Observations, options: BundleOptions = BundleOptions(),
         residuals_px=resid, reprojection_rms_px=float(np.sqrt(np.mean(resid ** 2))),
         T_board_cam=poses, points_m=points, point_std_m=pstd, object_point_std_m=op_std,
         relative_accuracy=extent / op_std, range_offset_scale=ros, range_offset_scale_std=ros_std,
-        range_residuals_m=range_res, iterations=int(optimizer.iterations()), seconds=seconds, initial=init)
+        range_residuals_m=range_res, range_sigma_m=options.range_sigma_m if options.use_ranges else None,
+        range_redundancy=float(range_redundancy), vpv_image=vpv_image,
+        iterations=int(optimizer.iterations()), seconds=seconds, initial=init)
+
+
+def _range_redundancy(obs, range_idx, result, cov_all, seen, weights, Pk, Xk, Rk) -> float:
+    """Sum over the ranges of the redundancy numbers ``r_i = 1 - p_i J_i C J_i^T``.
+
+    ``C`` is the (a-priori, unscaled) joint covariance of poses, points and
+    the range offset/scale; ``J_i`` the range's Jacobian; ``p_i`` its weight.
+    """
+    from rimproc.calib.bundle_range import range_error
+
+    S = obs.num_stations
+    pos = {int(j): 6 * S + 3 * k for k, j in enumerate(seen)}
+    o = 6 * S + 3 * len(seen)
+    os_ = result.atVector(Rk)
+    total = 0.0
+    for n, p in zip(range_idx, weights):
+        i, j = int(obs.station_index[n]), int(obs.target_index[n])
+        T = result.atPose3(Pk(i)).matrix()
+        X = result.atPoint3(Xk(j))
+        _, jp, jx, jo = range_error(T, X, os_, float(obs.range_m[n]), want_jacobians=True)
+        idx = np.r_[6 * i:6 * i + 6, pos[j]:pos[j] + 3, o:o + 2]
+        J = np.hstack([jp, jx, jo])[0]
+        total += 1.0 - p * float(J @ cov_all[np.ix_(idx, idx)] @ J)
+    return total
 
 
 def _opencv_residuals(obs: Observations, init: OpenCVSolution) -> np.ndarray:
