@@ -33,7 +33,8 @@ def solution_report(sol: BundleSolution, significance_level: float = 0.05) -> di
         direction of the network), ``relative_accuracy`` [Nx, Ny, Nz] (1:N =
         board extent / std), ``correlation`` {names, matrix}, ``iterations``,
         ``seconds``; range-augmented solutions add ``range_offset_m`` and
-        ``range_scale`` {est, std} and ``range_rms_m``.
+        ``range_scale`` {est, std}, ``range_rms_m`` and ``range_sigma_m`` (a-posteriori
+        precision of one range, from the variance components).
     """
     out: dict = {}
     for name in REPORT_NAMES:
@@ -65,6 +66,7 @@ def solution_report(sol: BundleSolution, significance_level: float = 0.05) -> di
         out["range_offset_m"] = {"est": float(sol.range_offset_scale[0]), "std": float(sol.range_offset_scale_std[0])}
         out["range_scale"] = {"est": float(sol.range_offset_scale[1]), "std": float(sol.range_offset_scale_std[1])}
         out["range_rms_m"] = float(np.sqrt(np.nanmean(sol.range_residuals_m ** 2)))
+        out["range_sigma_m"] = float(sol.range_sigma_m) * sol.sigma0
     return out
 
 
