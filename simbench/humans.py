@@ -1,0 +1,497 @@
+"""Motion-captured people: the pybullet DeepMimic humanoid walking a path, posed as a trimesh.
+
+A :class:`PersonSpec` says who walks where; a :class:`Humanoid` turns it into
+the posed body at any scene time. The body is pybullet's
+``humanoid/humanoid.urdf`` (loaded at ``globalScaling=0.25``, the scale the
+DeepMimic clips are recorded at), posed from a clip of
+:mod:`simbench.mocap`, its collision shapes (spheres, capsules, boxes) turned
+into trimesh primitives and scaled to the person's height.
+
+Frames
+------
+*Model frame*: the clip's and URDF's own frame, Y up, x forward, z to the
+person's right; root at the pelvis. *World frame*: the scene's, z up, metres.
+A model point p maps to the world as
+
+    x_world = s * Rz(heading) @ R_up @ p + (x_path, y_path, 0),
+
+with R_up (x, y, z) -> (x, -z, y) (Y up to z up, forward stays +x, the
+person's left becomes +y), s = height_m / H0 (H0 the standing height of the
+model) and heading the angle of the facing direction from world +x,
+anticlockwise about z.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from simbench.mocap import REVOLUTE_JOINTS, SPHERICAL_JOINTS, MotionClip, Pose, blend_poses, load_clip
+
+__all__ = ["PersonSpec", "Humanoid", "PathTimeline"]
+
+#: Scale the DeepMimic clips are recorded at (pybullet's DeepMimic environment loads the URDF so).
+URDF_GLOBAL_SCALING = 0.25
+#: Time to blend from standing into the walk at the start and back at the end [s].
+WALK_BLEND_S = 0.4
+#: Arc length over which the heading turns at a waypoint corner [m].
+CORNER_TURN_M = 0.5
+#: Turning rate on the spot at the last waypoint [rad/s]; at least WALK_BLEND_S.
+TURN_RATE_RAD_S = math.pi
+#: Forward lean of the chest half-way through sitting down [rad].
+SIT_LEAN_RAD = 0.35
+#: Seated arms: shoulder flexion and elbow flexion [rad] (hands towards the thighs).
+SIT_SHOULDER_RAD = 0.35
+SIT_ELBOW_RAD = 0.9
+#: Tessellation of the primitives: icosphere subdivisions, capsule (around, along) counts.
+SPHERE_SUBDIVISIONS = 2
+SMALL_SPHERE_SUBDIVISIONS = 1
+CAPSULE_COUNT = (14, 8)
+
+_R_UP = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])  # model (Y up) -> world (z up)
+
+
+@dataclass(frozen=True)
+class PersonSpec:
+    """A person of a scene: who, where, how fast, and whether they sit down at the end.
+
+    Attributes
+    ----------
+    id : int
+        > 0; the instance id in ``/truth/instance`` and ``people/ids``.
+    waypoints_m : tuple of (x, y)
+        World floor points [m] walked along in order (at least one).
+    speed_m_s : float
+        Path speed [m/s]; the clip's cadence is scaled to match it.
+    clip : str
+        DeepMimic clip name (``humanoid3d_<clip>.txt`` in pybullet_data).
+    height_m : float
+        Standing height [m] the body is scaled to.
+    start_s : float
+        Scene time [s] the walk starts; the person stands at the first waypoint before.
+    sit_at_end : bool
+        At the last waypoint, turn and sit down (chair seat below the last waypoint).
+    sit_duration_s : float
+        Time [s] from standing to seated.
+    seat_height_m : float
+        Height of the chair's seat [m]; the thighs rest on it.
+    final_heading_rad : float or None
+        Facing direction [rad] at the end (seated or standing); default the last walking heading.
+    reflectance : float
+        NIR albedo of the clothes, in [0, 1] (used by the renderer).
+    """
+
+    id: int
+    waypoints_m: tuple[tuple[float, float], ...]
+    speed_m_s: float = 1.2
+    clip: str = "walk"
+    height_m: float = 1.75
+    start_s: float = 0.0
+    sit_at_end: bool = False
+    sit_duration_s: float = 1.5
+    seat_height_m: float = 0.45
+    final_heading_rad: float | None = None
+    reflectance: float = 0.45
+
+    def __post_init__(self):
+        if isinstance(self.id, bool) or int(self.id) != self.id or self.id <= 0:
+            raise ValueError(f"PersonSpec.id must be a positive integer, got {self.id!r}")
+        object.__setattr__(self, "id", int(self.id))
+        try:
+            wp = tuple((float(x), float(y)) for x, y in self.waypoints_m)
+        except (TypeError, ValueError):
+            raise ValueError(f"PersonSpec.waypoints_m must be a list of (x, y) pairs, got {self.waypoints_m!r}") from None
+        if not wp or not np.all(np.isfinite(wp)):
+            raise ValueError("PersonSpec.waypoints_m needs at least one finite (x, y) point")
+        object.__setattr__(self, "waypoints_m", wp)
+        for name, lo in (("speed_m_s", 0.0), ("height_m", 0.0), ("sit_duration_s", 0.0), ("seat_height_m", 0.0)):
+            value = float(getattr(self, name))
+            if not (math.isfinite(value) and value > lo):
+                raise ValueError(f"PersonSpec.{name} must be a finite number > {lo:g}, got {getattr(self, name)!r}")
+            object.__setattr__(self, name, value)
+        if not math.isfinite(float(self.start_s)):
+            raise ValueError(f"PersonSpec.start_s must be finite, got {self.start_s!r}")
+        object.__setattr__(self, "start_s", float(self.start_s))
+        if not (0.0 <= float(self.reflectance) <= 1.0):
+            raise ValueError(f"PersonSpec.reflectance must be in [0, 1], got {self.reflectance!r}")
+        object.__setattr__(self, "reflectance", float(self.reflectance))
+        if self.final_heading_rad is not None:
+            if not math.isfinite(float(self.final_heading_rad)):
+                raise ValueError(f"PersonSpec.final_heading_rad must be finite, got {self.final_heading_rad!r}")
+            object.__setattr__(self, "final_heading_rad", float(self.final_heading_rad))
+        if not isinstance(self.clip, str) or not self.clip:
+            raise ValueError(f"PersonSpec.clip must be a clip name, got {self.clip!r}")
+        object.__setattr__(self, "sit_at_end", bool(self.sit_at_end))
+
+
+def _wrap_angle(a: float) -> float:
+    """Angle wrapped to [-pi, pi)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def _smoothstep(u: float) -> float:
+    """3u^2 - 2u^3 on [0, 1] (zero slope at both ends), clamped outside."""
+    u = min(max(u, 0.0), 1.0)
+    return u * u * (3.0 - 2.0 * u)
+
+
+class PathTimeline:
+    """Where on its path a person is at a scene time, and which way they face.
+
+    Parameters
+    ----------
+    spec : PersonSpec
+
+    Notes
+    -----
+    Arc length walked: a(t) = speed * clip(t - start_s, 0, L / speed), L the
+    polyline length; the position is the polyline point at arc length a.
+    The heading is the segment direction atan2(dy, dx), turning linearly in
+    arc length over :data:`CORNER_TURN_M` around each inner waypoint (shorter
+    on short segments). After arriving (t_arrive = start_s + L / speed) the
+    person turns on the spot to ``final_heading_rad`` at
+    :data:`TURN_RATE_RAD_S`, taking at least :data:`WALK_BLEND_S`.
+    """
+
+    def __init__(self, spec: PersonSpec):
+        pts = np.asarray(spec.waypoints_m, dtype=float)
+        keep = np.ones(len(pts), dtype=bool)
+        keep[1:] = np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-9
+        pts = pts[keep]
+        self.points_m = pts
+        seg = np.diff(pts, axis=0)
+        self.segment_length_m = np.linalg.norm(seg, axis=1)
+        self.cumulative_m = np.concatenate([[0.0], np.cumsum(self.segment_length_m)])
+        self.length_m = float(self.cumulative_m[-1])
+        self.segment_heading_rad = np.arctan2(seg[:, 1], seg[:, 0]) if len(seg) else np.zeros(0)
+        walk_end = float(self.segment_heading_rad[-1]) if len(seg) else 0.0
+        walk_start = float(self.segment_heading_rad[0]) if len(seg) else (
+            spec.final_heading_rad if spec.final_heading_rad is not None else 0.0)
+        if not len(seg):
+            walk_end = walk_start
+        self.start_heading_rad = walk_start
+        self.walk_end_heading_rad = walk_end
+        self.final_heading_rad = walk_end if spec.final_heading_rad is None else spec.final_heading_rad
+        self.speed_m_s = spec.speed_m_s
+        self.start_s = spec.start_s
+        self.arrive_s = spec.start_s + self.length_m / spec.speed_m_s
+        turn = abs(_wrap_angle(self.final_heading_rad - walk_end))
+        self.turn_s = max(WALK_BLEND_S, turn / TURN_RATE_RAD_S)
+        #: time the person stands at the last waypoint facing the final heading [s]
+        self.settled_s = self.arrive_s + self.turn_s
+
+    def arc_at(self, time_s: float) -> float:
+        """Arc length walked at a scene time [m]."""
+        return min(max(time_s - self.start_s, 0.0) * self.speed_m_s, self.length_m)
+
+    def point_at_arc(self, arc_m: float) -> np.ndarray:
+        """World (x, y) [m] of the path point at an arc length, shape (2,)."""
+        if self.length_m == 0.0:
+            return self.points_m[0].copy()
+        x = np.interp(arc_m, self.cumulative_m, self.points_m[:, 0])
+        y = np.interp(arc_m, self.cumulative_m, self.points_m[:, 1])
+        return np.array([x, y])
+
+    def heading_at_arc(self, arc_m: float) -> float:
+        """Walking heading [rad] at an arc length, blended around corners."""
+        h = self.segment_heading_rad
+        if len(h) == 0:
+            return self.start_heading_rad
+        i = int(np.clip(np.searchsorted(self.cumulative_m, arc_m, side="right") - 1, 0, len(h) - 1))
+        heading = float(h[i])
+        # corner at the start of segment i (between i-1 and i) and at its end (between i and i+1)
+        for corner in (i, i + 1):
+            if corner <= 0 or corner >= len(h):
+                continue
+            half = min(0.5 * CORNER_TURN_M, 0.5 * self.segment_length_m[corner - 1], 0.5 * self.segment_length_m[corner])
+            d = arc_m - self.cumulative_m[corner]
+            if abs(d) < half:
+                delta = _wrap_angle(float(h[corner] - h[corner - 1]))
+                return _wrap_angle(float(h[corner - 1]) + delta * (d + half) / (2.0 * half))
+        return heading
+
+    def heading_at(self, time_s: float) -> float:
+        """Facing direction [rad] from world +x, anticlockwise, at a scene time."""
+        if time_s <= self.arrive_s:
+            return self.heading_at_arc(self.arc_at(time_s))
+        u = _smoothstep((time_s - self.arrive_s) / self.turn_s)
+        delta = _wrap_angle(self.final_heading_rad - self.walk_end_heading_rad)
+        return _wrap_angle(self.walk_end_heading_rad + u * delta)
+
+
+class Humanoid:
+    """The posed body of one person at any scene time.
+
+    Parameters
+    ----------
+    spec : PersonSpec
+
+    Notes
+    -----
+    Each instance owns a pybullet DIRECT client holding the URDF, used as the
+    kinematic chain: per call the pose goes in with
+    ``resetBasePositionAndOrientation`` / ``resetJointStatesMultiDof`` and the
+    link poses come out of ``getLinkStates``. The primitive meshes are built
+    once in link-local coordinates; a call only transforms their vertices.
+
+    Timeline: standing at the first waypoint until ``start_s``; walking (the
+    clip, blended in and out over :data:`WALK_BLEND_S`) until arrival; turning
+    on the spot to the final heading; then, with ``sit_at_end``, sitting down
+    over ``sit_duration_s`` and staying seated.
+
+    Walking: the clip's horizontal root motion is replaced by the path; its
+    root height (the bobbing) is kept. The clip advances by arc length,
+    clip_time = a / (s * v_clip), v_clip the clip's own root speed over a
+    cycle, so the feet keep their recorded ground speed at any path speed.
+    """
+
+    def __init__(self, spec: PersonSpec):
+        import pybullet
+        import pybullet_data
+        from pybullet_utils import bullet_client
+
+        self.spec = spec
+        self.timeline = PathTimeline(spec)
+        self.clip: MotionClip = load_clip(spec.clip)
+        self._pb = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
+        self._pb.setAdditionalSearchPath(pybullet_data.getDataPath())
+        self._body = self._pb.loadURDF(
+            "humanoid/humanoid.urdf",
+            [0.0, 0.0, 0.0],
+            globalScaling=URDF_GLOBAL_SCALING,
+            useFixedBase=True,
+            flags=self._pb.URDF_MAINTAIN_LINK_ORDER,
+        )
+        n = self._pb.getNumJoints(self._body)
+        names = {self._pb.getJointInfo(self._body, j)[1].decode(): j for j in range(n)}
+        self._links = list(range(n))
+        self._joint_index = [names[nm] for nm, _ in SPHERICAL_JOINTS] + [names[nm] for nm, _ in REVOLUTE_JOINTS]
+        self._build_meshes()
+
+        # standing pose: all joints neutral, root upright, soles on the floor (model y = 0)
+        zero = Pose(np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]), np.tile([0.0, 0.0, 0.0, 1.0], (8, 1)), np.zeros(4))
+        v = self._model_vertices(zero)
+        self._stand_root_y = -float(v[:, 1].min())
+        #: standing height of the unscaled model [model m]
+        self.model_height = float(v[:, 1].max() - v[:, 1].min())
+        #: scale from model to world (height_m / model height)
+        self.scale = spec.height_m / self.model_height
+        self._stand = zero.replace_root(position=np.array([0.0, self._stand_root_y, 0.0]))
+
+        hip = names["right_hip"]
+        knee = names["right_knee"]
+        states = self._pb.getLinkStates(self._body, [hip, knee], computeForwardKinematics=1)
+        self._thigh_length = float(np.linalg.norm(np.subtract(states[1][4], states[0][4])))
+        hip_shapes = self._pb.getCollisionShapeData(self._body, hip)
+        self._thigh_radius = float(hip_shapes[0][3][1])  # capsule (length, radius)
+
+        self._foot_vertices = np.flatnonzero(np.isin(self._vertex_link, [names["right_ankle"], names["left_ankle"]]))
+        self._prepare_clip()
+        self._seated = self._seated_pose()
+
+    # ------------------------------------------------------------------ construction
+    def _build_meshes(self) -> None:
+        import trimesh
+
+        pb = self._pb
+        verts, faces, owner = [], [], []
+        count = 0
+        for link in self._links:
+            for shape in pb.getCollisionShapeData(self._body, link):
+                geom, dims = shape[2], shape[3]
+                if geom == pb.GEOM_SPHERE:
+                    r = dims[0]
+                    sub = SPHERE_SUBDIVISIONS if r > 0.06 else SMALL_SPHERE_SUBDIVISIONS
+                    m = trimesh.creation.icosphere(subdivisions=sub, radius=r)
+                elif geom == pb.GEOM_CAPSULE:
+                    m = trimesh.creation.capsule(height=dims[0], radius=dims[1], count=list(CAPSULE_COUNT))
+                elif geom == pb.GEOM_BOX:
+                    m = trimesh.creation.box(extents=dims[:3])
+                else:
+                    raise ValueError(f"humanoid link {link}: unsupported collision geometry type {geom}")
+                # collision local frame is given relative to the link's centre-of-mass frame
+                R = Rotation.from_quat(shape[6]).as_matrix()
+                v = np.asarray(m.vertices) @ R.T + np.asarray(shape[5])
+                verts.append(v)
+                faces.append(np.asarray(m.faces) + count)
+                owner.append(np.full(len(v), link))
+                count += len(v)
+        self._local_vertices = np.vstack(verts)
+        self.faces = np.vstack(faces).astype(np.int64)
+        self._vertex_link = np.concatenate(owner)
+
+    def _prepare_clip(self) -> None:
+        clip = self.clip
+        d = clip.cycle_displacement
+        horizontal = math.hypot(d[0], d[2])
+        self._progresses = horizontal > 0.1
+        yaw = math.atan2(d[2], d[0]) if self._progresses else 0.0
+        self._clip_yaw = Rotation.from_rotvec([0.0, yaw, 0.0])
+        #: clip's forward root speed [model m/s] (0 for in-place clips)
+        self.clip_speed = horizontal / clip.duration_s if self._progresses else 0.0
+        # floor: lowest body point over the clip's frames, with the root at its recorded height
+        lows = []
+        for k in range(clip.num_frames):
+            pose = self._clip_pose_model(clip.frame_pose(k), floor_y=0.0)
+            lows.append(self._model_vertices(pose)[:, 1].min())
+        self._clip_frame_low_y = np.asarray(lows)
+        self._clip_floor_y = float(np.median(lows))
+
+    def _clip_pose_model(self, pose: Pose, floor_y: float) -> Pose:
+        """Clip pose with horizontal root motion removed and heading along +x."""
+        q = (self._clip_yaw * Rotation.from_quat(pose.root_quat)).as_quat()
+        return pose.replace_root(position=np.array([0.0, pose.root_position[1] - floor_y, 0.0]), quat=q)
+
+    def _seated_pose(self) -> Pose:
+        spec = self.spec
+        root_y = (spec.seat_height_m + self.scale * self._thigh_radius) / self.scale
+        shank = self._stand_root_y - self._thigh_length  # knee joint to sole [model m]
+        # thighs rise (beta > 0) or fall so the shank stands vertical with the sole on the floor
+        sin_beta = np.clip((shank - root_y) / self._thigh_length, -0.9, 0.9)
+        hip = 0.5 * math.pi + math.asin(sin_beta)
+        q_hip = Rotation.from_rotvec([0.0, 0.0, hip]).as_quat()
+        q_sh = Rotation.from_rotvec([0.0, 0.0, SIT_SHOULDER_RAD]).as_quat()
+        joints = np.tile([0.0, 0.0, 0.0, 1.0], (8, 1))
+        order = [nm for nm, _ in SPHERICAL_JOINTS]
+        for nm in ("right_hip", "left_hip"):
+            joints[order.index(nm)] = q_hip
+        for nm in ("right_shoulder", "left_shoulder"):
+            joints[order.index(nm)] = q_sh
+        angles = np.zeros(4)
+        rev = [nm for nm, _ in REVOLUTE_JOINTS]
+        angles[rev.index("right_knee")] = angles[rev.index("left_knee")] = -hip
+        angles[rev.index("right_elbow")] = angles[rev.index("left_elbow")] = SIT_ELBOW_RAD
+        return Pose(np.array([0.0, root_y, 0.0]), np.array([0.0, 0.0, 0.0, 1.0]), joints, angles)
+
+    # ------------------------------------------------------------------ posing
+    def _model_vertices(self, pose: Pose) -> np.ndarray:
+        """All body vertices in the model frame for a pose, shape (V, 3) [model m]."""
+        R, p = self._link_poses(pose)
+        vl = self._vertex_link
+        return np.einsum("nij,nj->ni", R[vl], self._local_vertices) + p[vl]
+
+    def _link_poses(self, pose: Pose) -> tuple[np.ndarray, np.ndarray]:
+        """Centre-of-mass frames of all links in the model frame: R (L, 3, 3), p (L, 3)."""
+        pb = self._pb
+        pb.resetBasePositionAndOrientation(self._body, pose.root_position.tolist(), pose.root_quat.tolist())
+        values = [q.tolist() for q in pose.joint_quat] + [[float(a)] for a in pose.joint_angle_rad]
+        pb.resetJointStatesMultiDof(self._body, self._joint_index, values)
+        states = pb.getLinkStates(self._body, self._links, computeForwardKinematics=1)
+        p = np.array([s[0] for s in states])
+        R = Rotation.from_quat([s[1] for s in states]).as_matrix()
+        return R, p
+
+    def _sole_clearance(self, pose: Pose) -> float:
+        """Height of the root above the lowest foot point for a pose's joints [model m]."""
+        R, p = self._link_poses(pose.replace_root(position=np.zeros(3)))
+        sel = self._foot_vertices
+        vl = self._vertex_link[sel]
+        y = np.einsum("nj,nj->n", R[vl, 1, :], self._local_vertices[sel]) + p[vl, 1]
+        return -float(y.min())
+
+    def _state_at(self, time_s: float) -> tuple[Pose, float, np.ndarray]:
+        """Model-frame pose, heading [rad] and path point (x, y) [m] at a scene time."""
+        tl = self.timeline
+        t = float(time_s)
+        arc = tl.arc_at(t)
+        xy = tl.point_at_arc(arc)
+        heading = tl.heading_at(t)
+        if tl.start_s < t < tl.arrive_s:
+            w = _smoothstep(min(t - tl.start_s, tl.arrive_s - t) / WALK_BLEND_S)
+            if self._progresses:
+                clip_time = arc / (self.scale * self.clip_speed)
+            else:
+                clip_time = t - tl.start_s
+            walk = self._clip_pose_model(self.clip.pose_at(clip_time), self._clip_floor_y)
+            return blend_poses(self._stand, walk, w), heading, xy
+        if not self.spec.sit_at_end or t <= tl.settled_s:
+            return self._stand, heading, xy
+        u_lin = (t - tl.settled_s) / self.spec.sit_duration_s
+        u = _smoothstep(u_lin)
+        pose = blend_poses(self._stand, self._seated, u)
+        # pelvis height from the legs' posture so the soles stay on the floor while sitting down
+        pose = pose.replace_root(position=np.array([0.0, self._sole_clearance(pose), 0.0]))
+        if 0.0 < u_lin < 1.0:
+            lean = Rotation.from_rotvec([0.0, 0.0, -SIT_LEAN_RAD * math.sin(math.pi * u_lin)])
+            q = pose.joint_quat.copy()
+            chest = [nm for nm, _ in SPHERICAL_JOINTS].index("chest")
+            q[chest] = (Rotation.from_quat(q[chest]) * lean).as_quat()
+            pose = Pose(pose.root_position, pose.root_quat, q, pose.joint_angle_rad)
+        return pose, heading, xy
+
+    def _world_affine(self, heading: float, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        c, s = math.cos(heading), math.sin(heading)
+        Rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        return self.scale * (Rz @ _R_UP), np.array([xy[0], xy[1], 0.0])
+
+    # ------------------------------------------------------------------ public
+    @property
+    def id(self) -> int:
+        """Instance id of the person (``spec.id``)."""
+        return self.spec.id
+
+    @property
+    def num_vertices(self) -> int:
+        """Number of vertices of the body mesh (the same at every time)."""
+        return int(self._local_vertices.shape[0])
+
+    def vertices_at(self, time_s: float) -> np.ndarray:
+        """Vertices of the posed body in the world frame, shape (V, 3) [m].
+
+        The faces are :attr:`faces` (constant), so a renderer may update only
+        the vertex buffer each frame.
+        """
+        pose, heading, xy = self._state_at(time_s)
+        R, p = self._link_poses(pose)
+        A, b = self._world_affine(heading, xy)
+        M = A @ R  # (L, 3, 3) link -> world rotation and scale
+        t = p @ A.T + b  # (L, 3)
+        vl = self._vertex_link
+        return np.einsum("nij,nj->ni", M[vl], self._local_vertices) + t[vl]
+
+    def mesh_at(self, time_s: float):
+        """The posed body at a scene time as one trimesh in the world frame (z up) [m].
+
+        Parameters
+        ----------
+        time_s : float
+            Scene time [s].
+
+        Returns
+        -------
+        trimesh.Trimesh
+            Concatenation of the links' closed primitives (spheres, capsules,
+            boxes), not boolean-unioned; faces are the same at every time.
+        """
+        import trimesh
+
+        return trimesh.Trimesh(vertices=self.vertices_at(time_s), faces=self.faces, process=False)
+
+    def position_at(self, time_s: float) -> np.ndarray:
+        """Body centre (root / pelvis joint) in the world frame at a scene time, shape (3,) [m]."""
+        pose, heading, xy = self._state_at(time_s)
+        A, b = self._world_affine(heading, xy)
+        return A @ pose.root_position + b
+
+    def heading_at(self, time_s: float) -> float:
+        """Facing direction [rad] from world +x, anticlockwise about z, in [-pi, pi)."""
+        return self.timeline.heading_at(float(time_s))
+
+    def close(self) -> None:
+        """Disconnect the pybullet client (idempotent)."""
+        pb = getattr(self, "_pb", None)
+        if pb is not None:
+            try:
+                pb.disconnect()
+            except Exception:  # already disconnected by pybullet itself
+                pass
+            self._pb = None
+
+    def __enter__(self) -> "Humanoid":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
