@@ -23,7 +23,10 @@ anticlockwise about z.
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
+import sys
 from dataclasses import dataclass
 
 import numpy as np
@@ -125,6 +128,29 @@ class PersonSpec:
         if not isinstance(self.clip, str) or not self.clip:
             raise ValueError(f"PersonSpec.clip must be a clip name, got {self.clip!r}")
         object.__setattr__(self, "sit_at_end", bool(self.sit_at_end))
+
+
+@contextlib.contextmanager
+def _native_output_silenced():
+    """Send what C code writes to file descriptors 1 and 2 to /dev/null for the duration."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = []
+    try:
+        saved = [os.dup(1), os.dup(2)]
+    except OSError:  # no such descriptors (embedded interpreters): nothing to silence
+        yield
+        return
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        os.dup2(devnull, 2)
+        yield
+    finally:
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for fd in saved + [devnull]:
+            os.close(fd)
 
 
 def _wrap_angle(a: float) -> float:
@@ -249,25 +275,29 @@ class Humanoid:
     """
 
     def __init__(self, spec: PersonSpec):
-        import pybullet
-        import pybullet_data
-        from pybullet_utils import bullet_client
+        with _native_output_silenced():  # pybullet announces its build time on import
+            import pybullet
+            import pybullet_data
+            from pybullet_utils import bullet_client
 
         self.spec = spec
         self.timeline = PathTimeline(spec)
         self.clip: MotionClip = load_clip(spec.clip)
-        self._pb = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
-        self._pb.setAdditionalSearchPath(pybullet_data.getDataPath())
-        self._body = self._pb.loadURDF(
-            "humanoid/humanoid.urdf",
-            [0.0, 0.0, 0.0],
-            globalScaling=URDF_GLOBAL_SCALING,
-            useFixedBase=True,
-            flags=self._pb.URDF_MAINTAIN_LINK_ORDER,
-        )
+        with _native_output_silenced():  # the URDF parser warns on stdout about joints without <axis>
+            self._pb = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
+            self._pb.setAdditionalSearchPath(pybullet_data.getDataPath())
+            self._body = self._pb.loadURDF(
+                "humanoid/humanoid.urdf",
+                [0.0, 0.0, 0.0],
+                globalScaling=URDF_GLOBAL_SCALING,
+                useFixedBase=True,
+                flags=self._pb.URDF_MAINTAIN_LINK_ORDER,
+            )
         n = self._pb.getNumJoints(self._body)
         names = {self._pb.getJointInfo(self._body, j)[1].decode(): j for j in range(n)}
         self._links = list(range(n))
+        #: link names in pybullet link index order
+        self.link_names: tuple[str, ...] = tuple(self._pb.getJointInfo(self._body, j)[12].decode() for j in range(n))
         self._joint_index = [names[nm] for nm, _ in SPHERICAL_JOINTS] + [names[nm] for nm, _ in REVOLUTE_JOINTS]
         self._build_meshes()
 
@@ -406,7 +436,14 @@ class Humanoid:
             else:
                 clip_time = t - tl.start_s
             walk = self._clip_pose_model(self.clip.pose_at(clip_time), self._clip_floor_y)
-            return blend_poses(self._stand, walk, w), heading, xy
+            if w >= 1.0:
+                return walk, heading, xy
+            # blending stand <-> walk: pelvis height from the blended legs, so the soles stay on
+            # the floor, plus the walk's own foot height faded in (continuous at both ends)
+            pose = blend_poses(self._stand, walk, w)
+            walk_low = walk.root_position[1] - self._sole_clearance(walk)
+            root_y = self._sole_clearance(pose) + w * walk_low
+            return pose.replace_root(position=np.array([0.0, root_y, 0.0])), heading, xy
         if not self.spec.sit_at_end or t <= tl.settled_s:
             return self._stand, heading, xy
         u_lin = (t - tl.settled_s) / self.spec.sit_duration_s
@@ -432,6 +469,11 @@ class Humanoid:
     def id(self) -> int:
         """Instance id of the person (``spec.id``)."""
         return self.spec.id
+
+    @property
+    def vertex_link(self) -> np.ndarray:
+        """Link index (into :attr:`link_names`) of every vertex, shape (V,) int."""
+        return self._vertex_link
 
     @property
     def num_vertices(self) -> int:
