@@ -42,6 +42,9 @@ URDF_GLOBAL_SCALING = 0.25
 WALK_BLEND_S = 0.4
 #: Arc length over which the heading turns at a waypoint corner [m].
 CORNER_TURN_M = 0.5
+#: Joints whose mismatch between a clip's last and first frame is spread over the cycle
+#: (the upper body; the legs stay as recorded so planted feet do not slide).
+LOOP_CLOSED_JOINTS = ("chest", "neck", "right_shoulder", "right_elbow", "left_shoulder", "left_elbow")
 #: Turning rate on the spot at the last waypoint [rad/s]; at least WALK_BLEND_S.
 TURN_RATE_RAD_S = math.pi
 #: Forward lean of the chest half-way through sitting down [rad].
@@ -282,7 +285,7 @@ class Humanoid:
 
         self.spec = spec
         self.timeline = PathTimeline(spec)
-        self.clip: MotionClip = load_clip(spec.clip)
+        self.clip: MotionClip = load_clip(spec.clip, close_loop=LOOP_CLOSED_JOINTS)
         with _native_output_silenced():  # the URDF parser warns on stdout about joints without <axis>
             self._pb = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
             self._pb.setAdditionalSearchPath(pybullet_data.getDataPath())

@@ -158,6 +158,12 @@ class MotionClip:
         progression over a cycle accumulates) or ``"none"`` (held at the ends).
     name : str
         Label for messages.
+    close_loop : sequence of str
+        For a wrapping clip, the joints (names of :data:`SPHERICAL_JOINTS` and
+        :data:`REVOLUTE_JOINTS`, or ``"root"`` for the root orientation and
+        height) whose mismatch between the last frame and the first is spread
+        over the cycle so playback does not jump at the wrap (see Notes).
+        Empty by default: the frames are returned as recorded.
 
     Notes
     -----
@@ -166,10 +172,19 @@ class MotionClip:
     (q_k * exp(f * log(q_k^-1 q_{k+1}))) and positions and revolute angles are
     interpolated linearly, as pybullet's ``HumanoidPoseInterpolator.Slerp``
     does. In a wrapping clip the last frame is the first pose of the next
-    cycle, so a cycle lasts t_{N-1}.
+    cycle, so a cycle lasts t_{N-1} = T.
+
+    Loop closure: the recorded last frame differs from the first (the walk's
+    right shoulder by 28 deg). For each joint named in ``close_loop`` its
+    rotation becomes q'_k = q_k * exp((t_k / T) * log(q_{N-1}^-1 q_0)) (an
+    angle, or for ``"root"`` also the root height and lateral offset,
+    x'_k = x_k + (t_k / T) (x_0 - x_{N-1})), so frame 0 is unchanged and
+    frame N-1 equals frame 0 (plus the progression). Spreading the legs'
+    mismatch would make planted feet slide, so a walker closes only its
+    upper body.
     """
 
-    def __init__(self, frames, loop: str = "wrap", name: str = "clip"):
+    def __init__(self, frames, loop: str = "wrap", name: str = "clip", close_loop: tuple[str, ...] = ()):
         frames = np.asarray(frames, dtype=float)
         if frames.ndim != 2 or frames.shape[1] != FRAME_LENGTH or frames.shape[0] < 2:
             raise ValueError(f"{name}: expected at least 2 frames of {FRAME_LENGTH} numbers, got shape {frames.shape}")
@@ -187,14 +202,32 @@ class MotionClip:
         self.duration_s = float(self.frame_times_s[-1])
         #: (3,) root displacement over one cycle [model m]
         self.cycle_displacement = frames[-1, 1:4] - frames[0, 1:4]
-        self._rot = Rotation.from_quat(_frame_rotations(frames).reshape(-1, 4))
         n = frames.shape[0]
-        rot = self._rot
+        rot = Rotation.from_quat(_frame_rotations(frames).reshape(-1, 4))
+        self._root_position = frames[:, 1:4].copy()
+        self._angles = frames[:, [i for _, i in REVOLUTE_JOINTS]].copy()
+        rot_names = ["root"] + [nm for nm, _ in SPHERICAL_JOINTS]
+        ang_names = [nm for nm, _ in REVOLUTE_JOINTS]
+        unknown = set(close_loop) - set(rot_names) - set(ang_names)
+        if unknown:
+            raise ValueError(f"{name}: close_loop names unknown joints {sorted(unknown)}")
+        #: joints whose loop mismatch is spread over the cycle
+        self.closed_joints = tuple(close_loop) if loop == "wrap" else ()
+        if self.closed_joints:
+            w = self.frame_times_s / self.duration_s  # (N,) 0 at the first frame, 1 at the last
+            first, last = rot[0:9], rot[(n - 1) * 9 : n * 9]
+            rot_mask = np.array([nm in self.closed_joints for nm in rot_names], dtype=float)
+            closure = (last.inv() * first).as_rotvec() * rot_mask[:, None]  # (9, 3)
+            rot = rot * Rotation.from_rotvec((w[:, None, None] * closure[None]).reshape(-1, 3))
+            ang_mask = np.array([nm in self.closed_joints for nm in ang_names], dtype=float)
+            self._angles += w[:, None] * (self._angles[0] - self._angles[-1]) * ang_mask
+            if "root" in self.closed_joints:
+                self._root_position[:, 1:] += w[:, None] * (self._root_position[0, 1:] - self._root_position[-1, 1:])
+                self.cycle_displacement = self._root_position[-1] - self._root_position[0]
+        self._rot = rot
         # relative rotation from frame k to frame k+1, as rotation vectors (N-1, 9, 3)
         idx = np.arange((n - 1) * 9)
         self._rel_rotvec = (rot[idx].inv() * rot[idx + 9]).as_rotvec().reshape(n - 1, 9, 3)
-        self._root_position = frames[:, 1:4]
-        self._angles = frames[:, [i for _, i in REVOLUTE_JOINTS]]
 
     @property
     def num_frames(self) -> int:
@@ -202,7 +235,7 @@ class MotionClip:
         return int(self.frames.shape[0])
 
     def frame_pose(self, k: int) -> Pose:
-        """The pose stored in frame ``k`` (quaternions normalised)."""
+        """The pose of frame ``k`` (quaternions normalised; loop-closed if asked for)."""
         q = self._rot[k * 9 : (k + 1) * 9].as_quat()
         return Pose(self._root_position[k].copy(), q[0], q[1:], self._angles[k].copy())
 
@@ -247,8 +280,10 @@ def clip_path(name: str) -> Path:
     return Path(pybullet_data.getDataPath()) / "data" / "motions" / f"humanoid3d_{name}.txt"
 
 
-def load_clip(name_or_path: str | Path) -> MotionClip:
+def load_clip(name_or_path: str | Path, close_loop: tuple[str, ...] = ()) -> MotionClip:
     """Load a DeepMimic clip by name (``"walk"``, ``"run"``, ...) or by file path.
+
+    ``close_loop`` is passed to :class:`MotionClip`.
 
     Raises
     ------
@@ -266,4 +301,4 @@ def load_clip(name_or_path: str | Path) -> MotionClip:
         loop = str(data.get("Loop", "wrap"))
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise ValueError(f"{path}: not a DeepMimic motion clip ({exc.__class__.__name__})") from None
-    return MotionClip(frames, loop=loop, name=str(path))
+    return MotionClip(frames, loop=loop, name=str(path), close_loop=close_loop)

@@ -313,3 +313,37 @@ def test_a_person_with_one_waypoint_stands_there():
             np.testing.assert_allclose(h.position_at(t)[:2], [2.0, -1.0])
             assert h.heading_at(t) == pytest.approx(1.0)
         assert h.vertices_at(3.0)[:, 2].min() == pytest.approx(0.0, abs=1e-9)
+
+
+def _max_joint_angle_deg(a, b) -> float:
+    from scipy.spatial.transform import Rotation
+
+    qa = np.vstack([a.root_quat, a.joint_quat])
+    qb = np.vstack([b.root_quat, b.joint_quat])
+    return float(np.degrees((Rotation.from_quat(qa).inv() * Rotation.from_quat(qb)).magnitude()).max())
+
+
+def test_loop_closure_removes_the_jump_at_the_wrap_and_keeps_frame_zero():
+    from scipy.spatial.transform import Rotation
+
+    upper = ("chest", "neck", "right_shoulder", "right_elbow", "left_shoulder", "left_elbow")
+    raw = load_clip("walk")
+    closed = load_clip("walk", close_loop=upper)
+    end = raw.duration_s - 1e-9
+
+    def angles_deg(a, b):  # per rotation channel: root, then SPHERICAL_JOINTS
+        qa = np.vstack([a.root_quat, a.joint_quat])
+        qb = np.vstack([b.root_quat, b.joint_quat])
+        return np.degrees((Rotation.from_quat(qa).inv() * Rotation.from_quat(qb)).magnitude())
+
+    upper_rot = [1, 2, 5, 8]  # chest, neck, right_shoulder, left_shoulder
+    legs_rot = [0, 3, 4, 6, 7]  # root, hips, ankles
+    assert angles_deg(raw.pose_at(end), raw.pose_at(0.0))[upper_rot].max() > 20.0  # the recorded clip jumps
+    assert angles_deg(closed.pose_at(end), closed.pose_at(0.0))[upper_rot].max() < 1e-3
+    np.testing.assert_allclose(angles_deg(closed.pose_at(end), raw.pose_at(end))[legs_rot], 0.0, atol=1e-6)
+    ang = closed.pose_at(end).joint_angle_rad - closed.pose_at(0.0).joint_angle_rad
+    np.testing.assert_allclose(ang[[1, 3]], 0.0, atol=1e-6)  # elbows
+    assert angles_deg(closed.frame_pose(0), raw.frame_pose(0)).max() < 1e-9
+    np.testing.assert_allclose(closed.cycle_displacement, raw.cycle_displacement, atol=1e-12)
+    with pytest.raises(ValueError, match="unknown joints"):
+        load_clip("walk", close_loop=("tail",))
