@@ -42,6 +42,9 @@ URDF_GLOBAL_SCALING = 0.25
 WALK_BLEND_S = 0.4
 #: Arc length over which the heading turns at a waypoint corner [m].
 CORNER_TURN_M = 0.5
+#: How deep a foot may sink into the floor when blending poses [m] (the recorded walk's own
+#: lowest points scatter by +-1.3 cm about the floor).
+FOOT_SINK_M = 0.015
 #: Joints whose mismatch between a clip's last and first frame is spread over the cycle
 #: (the upper body; the legs stay as recorded so planted feet do not slide).
 LOOP_CLOSED_JOINTS = ("chest", "neck", "right_shoulder", "right_elbow", "left_shoulder", "left_elbow")
@@ -79,7 +82,10 @@ class PersonSpec:
     start_s : float
         Scene time [s] the walk starts; the person stands at the first waypoint before.
     sit_at_end : bool
-        At the last waypoint, turn and sit down (chair seat below the last waypoint).
+        Sit down on a chair whose seat centre is at the last waypoint: the walk
+        stops in front of it (along the final heading, by the seated feet's
+        forward offset, about a quarter of the height), the person turns, and
+        the pelvis moves back and down onto the seat, feet planted.
     sit_duration_s : float
         Time [s] from standing to seated.
     seat_height_m : float
@@ -161,6 +167,14 @@ def _wrap_angle(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
+def _distinct_points(points) -> np.ndarray:
+    """(x, y) points without consecutive duplicates, shape (n, 2)."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    keep = np.ones(len(pts), dtype=bool)
+    keep[1:] = np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-9
+    return pts[keep]
+
+
 def _smoothstep(u: float) -> float:
     """3u^2 - 2u^3 on [0, 1] (zero slope at both ends), clamped outside."""
     u = min(max(u, 0.0), 1.0)
@@ -173,6 +187,11 @@ class PathTimeline:
     Parameters
     ----------
     spec : PersonSpec
+    sit_step_back_m : float
+        With ``spec.sit_at_end``: how far the pelvis moves back while sitting
+        down with the feet planted [m]. The walk then ends that far in front
+        of the last waypoint along the final heading (the seat is at the last
+        waypoint; the person stops in front of it).
 
     Notes
     -----
@@ -185,11 +204,17 @@ class PathTimeline:
     :data:`TURN_RATE_RAD_S`, taking at least :data:`WALK_BLEND_S`.
     """
 
-    def __init__(self, spec: PersonSpec):
-        pts = np.asarray(spec.waypoints_m, dtype=float)
-        keep = np.ones(len(pts), dtype=bool)
-        keep[1:] = np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-9
-        pts = pts[keep]
+    def __init__(self, spec: PersonSpec, sit_step_back_m: float = 0.0):
+        pts = _distinct_points(spec.waypoints_m)
+        #: where the person ends: the last waypoint (the seat's centre when sitting) [m]
+        self.end_xy_m = pts[-1].copy()
+        if spec.sit_at_end and sit_step_back_m > 0.0:
+            seg = np.diff(pts, axis=0)
+            final = spec.final_heading_rad
+            if final is None:
+                final = math.atan2(seg[-1, 1], seg[-1, 0]) if len(seg) else 0.0
+            stand = pts[-1] + sit_step_back_m * np.array([math.cos(final), math.sin(final)])
+            pts = _distinct_points(np.vstack([pts[:-1], stand[None]]))
         self.points_m = pts
         seg = np.diff(pts, axis=0)
         self.segment_length_m = np.linalg.norm(seg, axis=1)
@@ -271,6 +296,16 @@ class Humanoid:
     on the spot to the final heading; then, with ``sit_at_end``, sitting down
     over ``sit_duration_s`` and staying seated.
 
+    Sitting: hips flex and knees bend together (shank vertical) from the
+    standing pose to the seated one, eased with 3u^2 - 2u^3; the pelvis
+    height follows from the legs so the soles stay on the floor, the pelvis
+    moves back as the thighs swing forward so the feet stay planted, and the
+    chest leans forward on the way down. Seated: thighs on the seat (pelvis
+    at seat_height_m + thigh radius), shanks vertical, torso upright, hands
+    towards the thighs. Chair for it: seat centre at the last waypoint, the
+    backrest behind (against the final heading) at least the pelvis radius
+    (0.06 height) away; the knees reach 0.26 height in front.
+
     Walking: the clip's horizontal root motion is replaced by the path; its
     root height (the bobbing) is kept. The clip advances by arc length,
     clip_time = a / (s * v_clip), v_clip the clip's own root speed over a
@@ -284,7 +319,6 @@ class Humanoid:
             from pybullet_utils import bullet_client
 
         self.spec = spec
-        self.timeline = PathTimeline(spec)
         self.clip: MotionClip = load_clip(spec.clip, close_loop=LOOP_CLOSED_JOINTS)
         with _native_output_silenced():  # the URDF parser warns on stdout about joints without <axis>
             self._pb = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
@@ -321,9 +355,14 @@ class Humanoid:
         hip_shapes = self._pb.getCollisionShapeData(self._body, hip)
         self._thigh_radius = float(hip_shapes[0][3][1])  # capsule (length, radius)
 
-        self._foot_vertices = np.flatnonzero(np.isin(self._vertex_link, [names["right_ankle"], names["left_ankle"]]))
+        self._foot_links = [names["right_ankle"], names["left_ankle"]]
+        self._foot_vertices = np.flatnonzero(np.isin(self._vertex_link, self._foot_links))
         self._prepare_clip()
         self._seated = self._seated_pose()
+        self._stand_feet_forward = self._feet_metrics(self._stand)[1]
+        #: how far the pelvis moves back while sitting down, feet planted [m]
+        self.sit_step_back_m = self.scale * (self._feet_metrics(self._seated)[1] - self._stand_feet_forward)
+        self.timeline = PathTimeline(spec, self.sit_step_back_m if spec.sit_at_end else 0.0)
 
     # ------------------------------------------------------------------ construction
     def _build_meshes(self) -> None:
@@ -417,13 +456,23 @@ class Humanoid:
         R = Rotation.from_quat([s[1] for s in states]).as_matrix()
         return R, p
 
-    def _sole_clearance(self, pose: Pose) -> float:
-        """Height of the root above the lowest foot point for a pose's joints [model m]."""
+    def _feet_metrics(self, pose: Pose) -> tuple[float, float]:
+        """For a pose's joints (root at the origin, its orientation kept) [model m]: height of the
+        root above the floor, and the mean forward (x) offset of the feet.
+
+        The floor is under the sole of the standing foot (the foot whose centre is lower), but a
+        toe pointing down behind may sink at most :data:`FOOT_SINK_M` before it lifts the body."""
         R, p = self._link_poses(pose.replace_root(position=np.zeros(3)))
         sel = self._foot_vertices
         vl = self._vertex_link[sel]
-        y = np.einsum("nj,nj->n", R[vl, 1, :], self._local_vertices[sel]) + p[vl, 1]
-        return -float(y.min())
+        xy = np.einsum("nkj,nj->nk", R[vl, :2, :], self._local_vertices[sel]) + p[vl, :2]
+        stance = self._foot_links[int(np.argmin(p[self._foot_links, 1]))]
+        clearance = max(-float(xy[vl == stance, 1].min()), -float(xy[:, 1].min()) - FOOT_SINK_M / self.scale)
+        return clearance, float(xy[:, 0].mean())
+
+    def _sole_clearance(self, pose: Pose) -> float:
+        """Height of the root above the lowest foot point for a pose's joints [model m]."""
+        return self._feet_metrics(pose)[0]
 
     def _state_at(self, time_s: float) -> tuple[Pose, float, np.ndarray]:
         """Model-frame pose, heading [rad] and path point (x, y) [m] at a scene time."""
@@ -452,8 +501,12 @@ class Humanoid:
         u_lin = (t - tl.settled_s) / self.spec.sit_duration_s
         u = _smoothstep(u_lin)
         pose = blend_poses(self._stand, self._seated, u)
-        # pelvis height from the legs' posture so the soles stay on the floor while sitting down
-        pose = pose.replace_root(position=np.array([0.0, self._sole_clearance(pose), 0.0]))
+        # pelvis height and position from the legs' posture: soles on the floor, feet planted,
+        # so the pelvis moves back and down onto the seat
+        clearance, feet_forward = self._feet_metrics(pose)
+        pose = pose.replace_root(position=np.array([0.0, clearance, 0.0]))
+        back_m = self.scale * (feet_forward - self._stand_feet_forward)
+        xy = xy - back_m * np.array([math.cos(heading), math.sin(heading)])
         if 0.0 < u_lin < 1.0:
             lean = Rotation.from_rotvec([0.0, 0.0, -SIT_LEAN_RAD * math.sin(math.pi * u_lin)])
             q = pose.joint_quat.copy()

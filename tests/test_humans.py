@@ -347,3 +347,19 @@ def test_loop_closure_removes_the_jump_at_the_wrap_and_keeps_frame_zero():
     np.testing.assert_allclose(closed.cycle_displacement, raw.cycle_displacement, atol=1e-12)
     with pytest.raises(ValueError, match="unknown joints"):
         load_clip("walk", close_loop=("tail",))
+
+
+def test_sitting_down_keeps_the_feet_planted_and_moves_the_pelvis_back_onto_the_seat(sitter):
+    tl = sitter.timeline
+    spec = sitter.spec
+    feet = np.isin(sitter.vertex_link, [sitter.link_names.index("right_ankle"), sitter.link_names.index("left_ankle")])
+    times = np.linspace(tl.settled_s, tl.settled_s + spec.sit_duration_s, 16)
+    feet_xy = np.array([sitter.vertices_at(t)[feet, :2].mean(axis=0) for t in times])
+    pelvis_xy = np.array([sitter.position_at(t)[:2] for t in times])
+    assert np.max(np.linalg.norm(feet_xy - feet_xy[0], axis=1)) < 0.03
+    back = pelvis_xy[0] - pelvis_xy[-1]
+    facing = np.array([math.cos(spec.final_heading_rad), math.sin(spec.final_heading_rad)])
+    assert back @ facing > 0.3  # moved backwards, away from where it faces
+    np.testing.assert_allclose(pelvis_xy[-1], spec.waypoints_m[-1], atol=1e-9)
+    # the walk itself stopped in front of the seat, by the same distance
+    np.testing.assert_allclose(sitter.position_at(tl.arrive_s)[:2], pelvis_xy[0], atol=1e-9)
