@@ -304,7 +304,7 @@ class Humanoid:
     at seat_height_m + thigh radius), shanks vertical, torso upright, hands
     towards the thighs. Chair for it: seat centre at the last waypoint, the
     backrest behind (against the final heading) at least the pelvis radius
-    (0.06 height) away; the knees reach 0.26 height in front.
+    (0.06 height) away; the knees reach about 0.29 height in front.
 
     Walking: the clip's horizontal root motion is replaced by the path; its
     root height (the bobbing) is kept. The clip advances by arc length,
@@ -404,18 +404,28 @@ class Humanoid:
         self._clip_yaw = Rotation.from_rotvec([0.0, yaw, 0.0])
         #: clip's forward root speed [model m/s] (0 for in-place clips)
         self.clip_speed = horizontal / clip.duration_s if self._progresses else 0.0
-        # floor: lowest body point over the clip's frames, with the root at its recorded height
+        # floor: the median over frames of the lowest body point, root at its recorded height;
+        # frames whose lowest point is below it are lifted onto it (interpolated between frames)
         lows = []
         for k in range(clip.num_frames):
-            pose = self._clip_pose_model(clip.frame_pose(k), floor_y=0.0)
+            pose = self._clip_pose_model(clip.frame_pose(k), lift_y=0.0)
             lows.append(self._model_vertices(pose)[:, 1].min())
         self._clip_frame_low_y = np.asarray(lows)
-        self._clip_floor_y = float(np.median(lows))
+        floor_y = float(np.median(lows))
+        #: (N,) root height correction of each clip frame [model m]: -floor, plus the lift
+        self._clip_frame_lift_y = np.maximum(floor_y - self._clip_frame_low_y, 0.0) - floor_y
 
-    def _clip_pose_model(self, pose: Pose, floor_y: float) -> Pose:
-        """Clip pose with horizontal root motion removed and heading along +x."""
+    def _clip_pose_model(self, pose: Pose, lift_y: float) -> Pose:
+        """Clip pose with horizontal root motion removed, heading along +x, root raised by lift_y."""
         q = (self._clip_yaw * Rotation.from_quat(pose.root_quat)).as_quat()
-        return pose.replace_root(position=np.array([0.0, pose.root_position[1] - floor_y, 0.0]), quat=q)
+        return pose.replace_root(position=np.array([0.0, pose.root_position[1] + lift_y, 0.0]), quat=q)
+
+    def _walk_pose(self, clip_time_s: float) -> Pose:
+        """The clip's pose at a clip time, in place, soles on the floor (model frame)."""
+        clip = self.clip
+        t = clip_time_s % clip.duration_s if clip.loop == "wrap" else clip_time_s
+        lift = float(np.interp(t, clip.frame_times_s, self._clip_frame_lift_y))
+        return self._clip_pose_model(clip.pose_at(clip_time_s), lift)
 
     def _seated_pose(self) -> Pose:
         spec = self.spec
@@ -487,7 +497,7 @@ class Humanoid:
                 clip_time = arc / (self.scale * self.clip_speed)
             else:
                 clip_time = t - tl.start_s
-            walk = self._clip_pose_model(self.clip.pose_at(clip_time), self._clip_floor_y)
+            walk = self._walk_pose(clip_time)
             if w >= 1.0:
                 return walk, heading, xy
             # blending stand <-> walk: pelvis height from the blended legs, so the soles stay on

@@ -164,8 +164,11 @@ def test_clip_wraps_with_the_root_progressing_each_cycle():
 def test_feet_stay_on_the_floor_while_walking(walker):
     spec = walker.spec
     t_arrive = spec.start_s + 7.0 / spec.speed_m_s
-    lows = [walker.vertices_at(t)[:, 2].min() for t in np.arange(spec.start_s, t_arrive + 1.0, 0.05)]
+    times = np.arange(spec.start_s, t_arrive + 1.0, 0.05)
+    lows = np.array([walker.vertices_at(t)[:, 2].min() for t in times])
     np.testing.assert_allclose(lows, 0.0, atol=0.03)
+    steady = lows[(times > spec.start_s + 0.4) & (times < t_arrive - 0.4)]  # away from the blends
+    assert steady.min() > -0.002 and steady.max() < 0.012
 
 
 @pytest.mark.parametrize("speed_m_s", [0.7, 1.6])
@@ -363,3 +366,13 @@ def test_sitting_down_keeps_the_feet_planted_and_moves_the_pelvis_back_onto_the_
     np.testing.assert_allclose(pelvis_xy[-1], spec.waypoints_m[-1], atol=1e-9)
     # the walk itself stopped in front of the seat, by the same distance
     np.testing.assert_allclose(sitter.position_at(tl.arrive_s)[:2], pelvis_xy[0], atol=1e-9)
+
+
+def test_a_runner_has_flight_phases_but_never_sinks_into_the_floor():
+    with Humanoid(PersonSpec(id=1, waypoints_m=((0.0, 0.0), (20.0, 0.0)), speed_m_s=3.0, clip="run")) as h:
+        lows = np.array([h.vertices_at(t)[:, 2].min() for t in np.arange(1.0, 3.0, 0.02)])
+        assert lows.min() > -0.015  # as deep as the blend tolerance, the recorded clip sinks 7 cm
+        assert np.mean(lows < 0.01) > 0.3  # on the ground a good part of the time
+        assert lows.max() > 0.05  # and airborne in between
+        x = np.array([h.position_at(t)[0] for t in (1.0, 3.0)])
+        assert x[1] - x[0] == pytest.approx(6.0, rel=1e-9)
