@@ -50,6 +50,8 @@ FOOT_SINK_M = 0.015
 LOOP_CLOSED_JOINTS = ("chest", "neck", "right_shoulder", "right_elbow", "left_shoulder", "left_elbow")
 #: Turning rate on the spot at the last waypoint [rad/s]; at least WALK_BLEND_S.
 TURN_RATE_RAD_S = math.pi
+#: Largest slope (sine) of the seated thighs; bounds the seat heights a person can sit on.
+MAX_THIGH_SLOPE = 0.7
 #: Forward lean of the chest half-way through sitting down [rad].
 SIT_LEAN_RAD = 0.35
 #: Seated arms: shoulder flexion and elbow flexion [rad] (hands towards the thighs).
@@ -109,34 +111,42 @@ class PersonSpec:
     reflectance: float = 0.45
 
     def __post_init__(self):
-        if isinstance(self.id, bool) or int(self.id) != self.id or self.id <= 0:
+        set_ = object.__setattr__
+        if isinstance(self.id, bool) or not isinstance(self.id, (int, np.integer)) or self.id <= 0:
             raise ValueError(f"PersonSpec.id must be a positive integer, got {self.id!r}")
-        object.__setattr__(self, "id", int(self.id))
+        set_(self, "id", int(self.id))
         try:
             wp = tuple((float(x), float(y)) for x, y in self.waypoints_m)
         except (TypeError, ValueError):
             raise ValueError(f"PersonSpec.waypoints_m must be a list of (x, y) pairs, got {self.waypoints_m!r}") from None
         if not wp or not np.all(np.isfinite(wp)):
             raise ValueError("PersonSpec.waypoints_m needs at least one finite (x, y) point")
-        object.__setattr__(self, "waypoints_m", wp)
-        for name, lo in (("speed_m_s", 0.0), ("height_m", 0.0), ("sit_duration_s", 0.0), ("seat_height_m", 0.0)):
-            value = float(getattr(self, name))
-            if not (math.isfinite(value) and value > lo):
-                raise ValueError(f"PersonSpec.{name} must be a finite number > {lo:g}, got {getattr(self, name)!r}")
-            object.__setattr__(self, name, value)
-        if not math.isfinite(float(self.start_s)):
-            raise ValueError(f"PersonSpec.start_s must be finite, got {self.start_s!r}")
-        object.__setattr__(self, "start_s", float(self.start_s))
-        if not (0.0 <= float(self.reflectance) <= 1.0):
+        set_(self, "waypoints_m", wp)
+        for name in ("speed_m_s", "height_m", "sit_duration_s", "seat_height_m"):
+            set_(self, name, _finite(name, getattr(self, name), positive=True))
+        set_(self, "start_s", _finite("start_s", self.start_s))
+        set_(self, "reflectance", _finite("reflectance", self.reflectance))
+        if not 0.0 <= self.reflectance <= 1.0:
             raise ValueError(f"PersonSpec.reflectance must be in [0, 1], got {self.reflectance!r}")
-        object.__setattr__(self, "reflectance", float(self.reflectance))
         if self.final_heading_rad is not None:
-            if not math.isfinite(float(self.final_heading_rad)):
-                raise ValueError(f"PersonSpec.final_heading_rad must be finite, got {self.final_heading_rad!r}")
-            object.__setattr__(self, "final_heading_rad", float(self.final_heading_rad))
+            set_(self, "final_heading_rad", _finite("final_heading_rad", self.final_heading_rad))
         if not isinstance(self.clip, str) or not self.clip:
             raise ValueError(f"PersonSpec.clip must be a clip name, got {self.clip!r}")
-        object.__setattr__(self, "sit_at_end", bool(self.sit_at_end))
+        if not isinstance(self.sit_at_end, (bool, np.bool_)):
+            raise ValueError(f"PersonSpec.sit_at_end must be true or false, got {self.sit_at_end!r}")
+        set_(self, "sit_at_end", bool(self.sit_at_end))
+
+
+def _finite(name: str, value, positive: bool = False) -> float:
+    """``value`` as a finite float (> 0 if ``positive``), else ValueError naming the field."""
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        number = math.nan
+    if isinstance(value, bool) or not math.isfinite(number) or (positive and number <= 0.0):
+        need = "a finite number > 0" if positive else "a finite number"
+        raise ValueError(f"PersonSpec.{name} must be {need}, got {value!r}")
+    return number
 
 
 @contextlib.contextmanager
@@ -330,39 +340,43 @@ class Humanoid:
                 useFixedBase=True,
                 flags=self._pb.URDF_MAINTAIN_LINK_ORDER,
             )
-        n = self._pb.getNumJoints(self._body)
-        names = {self._pb.getJointInfo(self._body, j)[1].decode(): j for j in range(n)}
-        self._links = list(range(n))
-        #: link names in pybullet link index order
-        self.link_names: tuple[str, ...] = tuple(self._pb.getJointInfo(self._body, j)[12].decode() for j in range(n))
-        self._joint_index = [names[nm] for nm, _ in SPHERICAL_JOINTS] + [names[nm] for nm, _ in REVOLUTE_JOINTS]
-        self._build_meshes()
+        try:
+            n = self._pb.getNumJoints(self._body)
+            names = {self._pb.getJointInfo(self._body, j)[1].decode(): j for j in range(n)}
+            self._links = list(range(n))
+            #: link names in pybullet link index order
+            self.link_names: tuple[str, ...] = tuple(self._pb.getJointInfo(self._body, j)[12].decode() for j in range(n))
+            self._joint_index = [names[nm] for nm, _ in SPHERICAL_JOINTS] + [names[nm] for nm, _ in REVOLUTE_JOINTS]
+            self._build_meshes()
 
-        # standing pose: all joints neutral, root upright, soles on the floor (model y = 0)
-        zero = Pose(np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]), np.tile([0.0, 0.0, 0.0, 1.0], (8, 1)), np.zeros(4))
-        v = self._model_vertices(zero)
-        self._stand_root_y = -float(v[:, 1].min())
-        #: standing height of the unscaled model [model m]
-        self.model_height = float(v[:, 1].max() - v[:, 1].min())
-        #: scale from model to world (height_m / model height)
-        self.scale = spec.height_m / self.model_height
-        self._stand = zero.replace_root(position=np.array([0.0, self._stand_root_y, 0.0]))
+            # standing pose: all joints neutral, root upright, soles on the floor (model y = 0)
+            zero = Pose(np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]), np.tile([0.0, 0.0, 0.0, 1.0], (8, 1)), np.zeros(4))
+            v = self._model_vertices(zero)
+            self._stand_root_y = -float(v[:, 1].min())
+            #: standing height of the unscaled model [model m]
+            self.model_height = float(v[:, 1].max() - v[:, 1].min())
+            #: scale from model to world (height_m / model height)
+            self.scale = spec.height_m / self.model_height
+            self._stand = zero.replace_root(position=np.array([0.0, self._stand_root_y, 0.0]))
 
-        hip = names["right_hip"]
-        knee = names["right_knee"]
-        states = self._pb.getLinkStates(self._body, [hip, knee], computeForwardKinematics=1)
-        self._thigh_length = float(np.linalg.norm(np.subtract(states[1][4], states[0][4])))
-        hip_shapes = self._pb.getCollisionShapeData(self._body, hip)
-        self._thigh_radius = float(hip_shapes[0][3][1])  # capsule (length, radius)
+            hip = names["right_hip"]
+            knee = names["right_knee"]
+            states = self._pb.getLinkStates(self._body, [hip, knee], computeForwardKinematics=1)
+            self._thigh_length = float(np.linalg.norm(np.subtract(states[1][4], states[0][4])))
+            hip_shapes = self._pb.getCollisionShapeData(self._body, hip)
+            self._thigh_radius = float(hip_shapes[0][3][1])  # capsule (length, radius)
 
-        self._foot_links = [names["right_ankle"], names["left_ankle"]]
-        self._foot_vertices = np.flatnonzero(np.isin(self._vertex_link, self._foot_links))
-        self._prepare_clip()
-        self._seated = self._seated_pose()
-        self._stand_feet_forward = self._feet_metrics(self._stand)[1]
-        #: how far the pelvis moves back while sitting down, feet planted [m]
-        self.sit_step_back_m = self.scale * (self._feet_metrics(self._seated)[1] - self._stand_feet_forward)
-        self.timeline = PathTimeline(spec, self.sit_step_back_m if spec.sit_at_end else 0.0)
+            self._foot_links = [names["right_ankle"], names["left_ankle"]]
+            self._foot_vertices = np.flatnonzero(np.isin(self._vertex_link, self._foot_links))
+            self._prepare_clip()
+            self._seated = self._seated_pose()
+            self._stand_feet_forward = self._feet_metrics(self._stand)[1]
+            #: how far the pelvis moves back while sitting down, feet planted [m]
+            self.sit_step_back_m = self.scale * (self._feet_metrics(self._seated)[1] - self._stand_feet_forward)
+            self.timeline = PathTimeline(spec, self.sit_step_back_m if spec.sit_at_end else 0.0)
+        except BaseException:
+            self.close()
+            raise
 
     # ------------------------------------------------------------------ construction
     def _build_meshes(self) -> None:
@@ -432,7 +446,13 @@ class Humanoid:
         root_y = (spec.seat_height_m + self.scale * self._thigh_radius) / self.scale
         shank = self._stand_root_y - self._thigh_length  # knee joint to sole [model m]
         # thighs rise (beta > 0) or fall so the shank stands vertical with the sole on the floor
-        sin_beta = np.clip((shank - root_y) / self._thigh_length, -0.9, 0.9)
+        sin_beta = (shank - root_y) / self._thigh_length
+        if spec.sit_at_end and abs(sin_beta) > MAX_THIGH_SLOPE:
+            lo, hi = (self.scale * (shank + sign * MAX_THIGH_SLOPE * self._thigh_length - self._thigh_radius)
+                      for sign in (-1.0, 1.0))
+            raise ValueError(f"PersonSpec.seat_height_m {spec.seat_height_m:g} m is out of reach for a person of "
+                             f"{spec.height_m:g} m (feet on the floor): needs {lo:.2f} to {hi:.2f} m")
+        sin_beta = float(np.clip(sin_beta, -MAX_THIGH_SLOPE, MAX_THIGH_SLOPE))
         hip = 0.5 * math.pi + math.asin(sin_beta)
         q_hip = Rotation.from_rotvec([0.0, 0.0, hip]).as_quat()
         q_sh = Rotation.from_rotvec([0.0, 0.0, SIT_SHOULDER_RAD]).as_quat()

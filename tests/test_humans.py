@@ -296,6 +296,10 @@ def test_people_of_a_scene_do_not_interfere():
         (dict(height_m=-1.0), "height_m"),
         (dict(reflectance=1.5), "reflectance"),
         (dict(sit_duration_s=0.0), "sit_duration_s"),
+        (dict(id="1"), "id"),
+        (dict(speed_m_s="fast"), "speed_m_s"),
+        (dict(sit_at_end="yes"), "sit_at_end"),
+        (dict(final_heading_rad=float("inf")), "final_heading_rad"),
     ],
 )
 def test_bad_person_specs_are_refused_naming_the_field(kwargs, field):
@@ -303,6 +307,11 @@ def test_bad_person_specs_are_refused_naming_the_field(kwargs, field):
     args.update(kwargs)
     with pytest.raises(ValueError, match=field):
         PersonSpec(**args)
+
+
+def test_a_seat_out_of_reach_is_refused():
+    with pytest.raises(ValueError, match="seat_height_m 1.2 m is out of reach"):
+        Humanoid(PersonSpec(id=1, waypoints_m=((0.0, 0.0),), sit_at_end=True, seat_height_m=1.2))
 
 
 def test_unknown_clip_is_refused():
