@@ -320,6 +320,14 @@ class Humanoid:
     root height (the bobbing) is kept. The clip advances by arc length,
     clip_time = a / (s * v_clip), v_clip the clip's own root speed over a
     cycle, so the feet keep their recorded ground speed at any path speed.
+
+    References
+    ----------
+    Kahlmann, Remondino, Guillaume, "Range imaging technology: new
+    developments and applications for people identification and tracking",
+    section 4: the people walking (and sitting) in front of the SwissRanger
+    whose boxes and 3D trajectories the tracker recovers. Peng et al.,
+    DeepMimic (2018): the motion clips, as shipped with pybullet_data.
     """
 
     def __init__(self, spec: PersonSpec):
@@ -617,6 +625,10 @@ class Humanoid:
             except Exception:  # already disconnected by pybullet itself
                 pass
             self._pb = None
+
+    def __reduce__(self):
+        # the pybullet client cannot be pickled: a copy (e.g. for a worker process) is rebuilt from the spec
+        return (Humanoid, (self.spec,))
 
     def __enter__(self) -> "Humanoid":
         return self

@@ -385,3 +385,11 @@ def test_a_runner_has_flight_phases_but_never_sinks_into_the_floor():
         assert lows.max() > 0.05  # and airborne in between
         x = np.array([h.position_at(t)[0] for t in (1.0, 3.0)])
         assert x[1] - x[0] == pytest.approx(6.0, rel=1e-9)
+
+
+def test_a_pickled_humanoid_is_rebuilt_from_its_spec(walker):
+    import pickle
+
+    with pickle.loads(pickle.dumps(walker)) as copy:
+        assert copy.spec == walker.spec
+        np.testing.assert_array_equal(copy.vertices_at(2.2), walker.vertices_at(2.2))
