@@ -93,7 +93,9 @@ class PersonSpec:
     seat_height_m : float
         Height of the chair's seat [m]; the thighs rest on it.
     final_heading_rad : float or None
-        Facing direction [rad] at the end (seated or standing); default the last walking heading.
+        Facing direction [rad] at the end (seated or standing); default the
+        last walking heading (a sitter then stops past the seat and sits back
+        onto it; to walk up to a chair and sit, give the heading turned round).
     reflectance : float
         NIR albedo of the clothes, in [0, 1] (used by the renderer).
     """
@@ -244,7 +246,7 @@ class PathTimeline:
         self.arrive_s = spec.start_s + self.length_m / spec.speed_m_s
         turn = abs(_wrap_angle(self.final_heading_rad - walk_end))
         self.turn_s = max(WALK_BLEND_S, turn / TURN_RATE_RAD_S)
-        #: time the person stands at the last waypoint facing the final heading [s]
+        #: time the person stands at the end of the walk facing the final heading [s]
         self.settled_s = self.arrive_s + self.turn_s
 
     def arc_at(self, time_s: float) -> float:

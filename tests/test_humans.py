@@ -272,6 +272,7 @@ def test_mesh_is_a_set_of_closed_link_primitives(walker):
     parts = mesh.split(only_watertight=False)
     assert len(parts) == len(walker.link_names)  # one primitive per link of this URDF
     assert all(p.is_watertight for p in parts)
+    assert all(p.volume > 0 for p in parts)  # outward normals, so ray casts see the outside
     assert mesh.vertices.shape == (walker.num_vertices, 3)
 
 
