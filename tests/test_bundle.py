@@ -91,6 +91,15 @@ def sr2_field():
     return net, sol
 
 
+def test_synthetic_sr2_is_the_simulators_sr2():
+    from simbench.sensor import SR2
+
+    from rimproc.calib.bundle_synth import SR2_DISTORTION, SR2_IMAGE_SIZE, SR2_INTRINSICS
+
+    assert (SR2.width, SR2.height) == SR2_IMAGE_SIZE
+    assert SR2.intrinsics == SR2_INTRINSICS and SR2.distortion == SR2_DISTORTION
+
+
 def test_sr2_field_meets_the_seed_targets(sr2_field):
     net, sol = sr2_field
     t = truth_vector(net)

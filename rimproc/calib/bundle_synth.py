@@ -19,11 +19,12 @@ from rimproc.model import Distortion, Intrinsics
 __all__ = ["SR2_INTRINSICS", "SR2_DISTORTION", "SR2_IMAGE_SIZE", "SyntheticNetwork", "synthetic_network",
            "look_at_T_board_cam", "draw_led_image", "station_led_uv"]
 
-#: SR-2 class camera: 160 x 124 px of 40 um behind an 8 mm lens -> f ~ 200 px.
+#: SR-2 class camera: 160 x 124 px of 40 um behind an 8 mm lens -> f ~ 200 px; the true
+#: intrinsics of the simulator's SR-2 preset (a few pixels off nominal).
 SR2_IMAGE_SIZE = (160, 124)
-SR2_INTRINSICS = Intrinsics(fx=201.3, fy=200.6, cx=80.7, cy=61.2, skew=0.0)
-#: Barrel distortion of a wide lens; no decentring (p1 = p2 = 0), as the seed found.
-SR2_DISTORTION = Distortion(k1=-0.33, k2=0.12, p1=0.0, p2=0.0)
+SR2_INTRINSICS = Intrinsics(fx=198.6, fy=199.3, cx=80.9, cy=60.7, skew=0.0)
+#: Barrel distortion of a wide lens; no decentring (p1 = p2 = 0): only k1, k2 significant, as the seed found.
+SR2_DISTORTION = Distortion(k1=-0.26, k2=0.15, p1=0.0, p2=0.0)
 
 
 @dataclass(frozen=True)
