@@ -17,8 +17,12 @@ from rimproc.io import RecordingWriter
 from rimproc.model import SensorInfo
 
 
-def write_ledfield(path, net, rng, frames_per_station=3, leds=True):
-    """An LED-field recording: intensity with LED spots, distance to the board plane, truth."""
+def write_ledfield(path, net, rng, frames_per_station=3, leds=True, raw=False):
+    """An LED-field recording: intensity with LED spots, distance to the board plane, truth.
+
+    ``raw``: write four-tap samples instead (offset B = the intensity, amplitude 400 DN, phase
+    from the distance; the LEDs are unmodulated, so they add to B only).
+    """
     w, h = net.observations.image_size
     sensor = SensorInfo("SR2", w, h, 20e6, 2e-3, 10.0, None)
     rays = pixel_rays(w, h, net.intrinsics, net.distortion)[:, :, 0, :]
@@ -39,8 +43,14 @@ def write_ledfield(path, net, rng, frames_per_station=3, leds=True):
             dd = (dist[None] + rng.normal(0, 0.003, (frames_per_station, h, w))).astype(np.float32)
             times = t + 0.1 * np.arange(frames_per_station)
             t = times[-1] + 0.1
-            wr.append(times, {"intensity": inten, "distance": dd,
-                              "truth/station": np.full(frames_per_station, s, dtype=np.int32)})
+            frames = {"intensity": inten, "distance": dd}
+            if raw:
+                phase = 4 * np.pi * 20e6 * dd / 299_792_458.0
+                k = np.arange(4).reshape(1, 4, 1, 1)
+                taps = inten[:, None] + 400.0 * np.cos(phase[:, None] + k * np.pi / 2)
+                frames = {"raw": np.clip(np.round(taps), 0, 65535).astype(np.uint16)}
+            frames["truth/station"] = np.full(frames_per_station, s, dtype=np.int32)
+            wr.append(times, frames)
         i, d = net.intrinsics, net.distortion
         wr.set_attrs("truth/sensor", {"fx": i.fx, "fy": i.fy, "cx": i.cx, "cy": i.cy, "skew": i.skew,
                                       "k1": d.k1, "k2": d.k2, "p1": d.p1, "p2": d.p2, "k3": 0.0})
@@ -137,3 +147,18 @@ def test_score_geometry_is_none_without_target_truth(tmp_path):
     cal = tmp_path / "cal.yaml"
     cal.write_text("sensor: SR2\n")
     assert score_geometry(path, cal) is None
+
+
+def test_raw_only_recording_is_decoded_for_leds_and_ranges(tmp_path):
+    from rimproc.calib.targets import observations_from_recording
+    from rimproc.io import open_recording
+
+    net = synthetic_network(np.random.default_rng(31), 4, centroid_sigma_px=0.0, max_tilt_rad=np.deg2rad(60))
+    path = write_ledfield(tmp_path / "raw.h5", net, np.random.default_rng(32), frames_per_station=2, raw=True)
+    with open_recording(path) as rec:
+        assert rec.intensity is None
+        obs, skipped = observations_from_recording(rec)
+    assert not skipped and obs.num_stations == 4
+    np.testing.assert_allclose(obs.uv_px, net.uv_true_px, atol=0.1)
+    # decoded distance at the LED = distance to the board plane there (3 mm noise, 2 frames)
+    np.testing.assert_allclose(obs.range_m, net.range_true_m, atol=0.01)
