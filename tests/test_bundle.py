@@ -288,3 +288,19 @@ def test_range_custom_factor_linearisation_matches_numerical():
                 vm.update(key, v.atVector(key) - d)
             num.append((f.unwhitenedError(vp)[0] - f.unwhitenedError(vm)[0]) / (2 * h) / sigma)
     np.testing.assert_allclose(A.ravel(), num, atol=1e-6)
+
+
+def test_non_planar_targets_from_points():
+    # 3-D targets (3 cm out of plane) given with their true coordinates: OpenCV needs an
+    # intrinsic guess there; the adjustment still recovers the camera exactly.
+    from rimproc.calib.bundle_obs import Observations
+
+    net = synthetic_network(np.random.default_rng(41), 20, centroid_sigma_px=0.0, max_tilt_rad=np.deg2rad(50),
+                            point_error_m=0.03)
+    o = net.observations
+    obs = Observations(o.image_size, o.target_ids, net.points_m, o.station_names, o.station_index,
+                       o.target_index, o.uv_px)
+    sol = bundle_adjust(obs, BundleOptions(centroid_sigma_px=0.05))
+    t = truth_vector(net)
+    for n in TRUTH_KEYS:
+        assert abs(sol.params[n] - t[n]) <= 1e-6 * abs(t[n]), n
