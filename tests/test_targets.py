@@ -43,8 +43,26 @@ def test_every_station_is_identified_with_subpixel_centroids(net):
         got = np.array([found[i] for i in IDS])
         errs.append(got - uv)
     errs = np.concatenate(errs)
-    assert np.max(np.abs(errs)) < 0.1
-    assert np.sqrt(np.mean(errs ** 2)) < 0.03
+    # noise 5 DN on spots of 2000 DN peak: the centroid's own noise is ~0.003 px
+    assert np.max(np.abs(errs)) < 0.03
+    assert np.sqrt(np.mean(errs ** 2)) < 0.008
+
+
+def test_close_spots_of_far_stations_are_deblended(net):
+    # wide spots (sigma 1.2 px) 5-8 px apart: their tails pull plain centroids by up to ~0.2 px
+    far = [s for s in range(net.observations.num_stations)
+           if np.median(net.range_true_m[net.observations.station_index == s]) > 2.0]
+    assert len(far) >= 5
+    plain, refined = [], []
+    for s in far:
+        uv = station_led_uv(net, s)
+        img = draw_led_image(uv, net.observations.image_size, np.random.default_rng(s), noise=0.0, sigma_px=1.2)
+        for out, refine in ((plain, False), (refined, True)):
+            found = extract_station(img, params=TargetParams(refine=refine))
+            if found is not None:
+                out.append(np.array([found[i] for i in IDS]) - uv)
+    assert np.max(np.abs(np.concatenate(refined))) < 0.01
+    assert np.max(np.abs(np.concatenate(plain))) > 0.05
 
 
 def test_identification_ignores_blob_order(net):

@@ -136,6 +136,10 @@ class TargetParams:
         Blobs touching this margin of the image are dropped (cut centroids).
     grid_tolerance : float
         Largest distance of an LED from its grid node after the homography, in pitches.
+    refine : bool
+        Refine the centroids by a Gaussian-windowed centroid with neighbouring
+        spots subtracted (see :func:`detect_blobs`); False: the plain
+        intensity-weighted centroid over the thresholded spot grown by one pixel.
     """
 
     threshold: str = "global"
@@ -146,6 +150,7 @@ class TargetParams:
     max_elongation: float = 3.0
     border_px: int = 1
     grid_tolerance: float = 0.3
+    refine: bool = True
 
 
 @dataclass(frozen=True)
@@ -187,7 +192,8 @@ def detect_blobs(image: np.ndarray, params: TargetParams = TargetParams()) -> Bl
     ``I - b > k * sigma`` form 8-connected components. Each accepted component,
     grown by one pixel, gives the centroid
     ``u_c = sum(w u) / sum(w)``, ``w = max(I - b, 0)`` (centroid operator of
-    the seed paper, sec. 3.2).
+    the seed paper, sec. 3.2). With ``params.refine`` these are refined by
+    :func:`_refine_centroids` (windowed centroid, close spots deblended).
     """
     from scipy import ndimage
 
@@ -244,8 +250,72 @@ def detect_blobs(image: np.ndarray, params: TargetParams = TargetParams()) -> Bl
             cents.append((u, v))
             areas.append(area)
             fluxes.append(float(total))
-    return Blobs(np.array(cents, dtype=float).reshape(-1, 2), np.array(areas, dtype=int),
-                 np.array(fluxes, dtype=float))
+    cents = np.array(cents, dtype=float).reshape(-1, 2)
+    fluxes = np.array(fluxes, dtype=float)
+    if params.refine and len(cents):
+        cents, fluxes = _refine_centroids(diff, cents, fluxes)
+    return Blobs(cents, np.array(areas, dtype=int), fluxes)
+
+
+def _spot_model(shape_hw, window, centre, flux, sigma_px):
+    """Pixel-integrated Gaussian spot on the patch ``window`` = (r0, r1, c0, c1)."""
+    from scipy.special import erf
+
+    r0, r1, c0, c1 = window
+    s = np.sqrt(2.0) * sigma_px
+    cu = 0.5 * np.diff(erf((np.arange(c0, c1 + 1) - 0.5 - centre[0]) / s))
+    cv = 0.5 * np.diff(erf((np.arange(r0, r1 + 1) - 0.5 - centre[1]) / s))
+    return flux * np.outer(cv, cu)
+
+
+def _refine_centroids(diff: np.ndarray, cents: np.ndarray, fluxes: np.ndarray, iterations: int = 6):
+    """Gaussian-windowed centroids with neighbouring spots subtracted (deblending).
+
+    Notes
+    -----
+    The spot width sigma is the median over spots of
+    ``sqrt(flux / (2 pi peak))`` (a Gaussian's flux-to-peak ratio). Each
+    iteration subtracts every other spot's model (pixel-integrated Gaussian of
+    the current centre and flux) from a patch of +-4 sigma and moves the centre
+    by ``2 sum(w (x - c)) / sum(w)`` with ``w = I g(x - c)``, ``g`` a Gaussian
+    window of the spot's sigma: the fixed point of this windowed centroid is
+    the centre of any symmetric spot (it is SExtractor's XWIN), unbiased by
+    the tails of close LEDs at far stations and by the threshold's truncation.
+    """
+    h, w = diff.shape
+    peaks = []
+    for (u, v) in cents:
+        iu, iv = int(round(u)), int(round(v))
+        peaks.append(diff[min(max(iv, 0), h - 1), min(max(iu, 0), w - 1)])
+    peaks = np.maximum(np.array(peaks), 1e-12)
+    sigma = float(np.median(np.sqrt(fluxes / (2.0 * np.pi * peaks))))
+    sigma = min(max(sigma, 0.4), 5.0)
+    half = int(np.ceil(4.0 * sigma))
+    cents = cents.copy()
+    fluxes = fluxes.copy()
+    near = np.linalg.norm(cents[:, None] - cents[None], axis=2) < 2 * half + 1
+    np.fill_diagonal(near, False)
+    for _ in range(iterations):
+        new = cents.copy()
+        for k, (u, v) in enumerate(cents):
+            iu, iv = int(round(u)), int(round(v))
+            win = (max(iv - half, 0), min(iv + half + 1, h), max(iu - half, 0), min(iu + half + 1, w))
+            r0, r1, c0, c1 = win
+            patch = diff[r0:r1, c0:c1].copy()
+            for j in np.flatnonzero(near[k]):
+                patch -= _spot_model(diff.shape, win, cents[j], fluxes[j], sigma)
+            vv, uu = np.mgrid[r0:r1, c0:c1]
+            g = np.exp(-((uu - u) ** 2 + (vv - v) ** 2) / (2.0 * sigma ** 2))
+            wgt = patch * g
+            tot = wgt.sum()
+            if tot <= 0:
+                continue
+            step = 2.0 * np.array([(wgt * (uu - u)).sum(), (wgt * (vv - v)).sum()]) / tot
+            if np.all(np.abs(step) < 1.0):
+                new[k] = (u + step[0], v + step[1])
+            fluxes[k] = max(float(np.clip(patch, 0.0, None).sum()), 1e-12)
+        cents = new
+    return cents, fluxes
 
 
 def _split_merged(labels: np.ndarray, n: int, diff: np.ndarray, threshold: float) -> tuple[np.ndarray, int]:
