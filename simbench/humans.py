@@ -50,6 +50,11 @@ FOOT_SINK_M = 0.015
 LOOP_CLOSED_JOINTS = ("chest", "neck", "right_shoulder", "right_elbow", "left_shoulder", "left_elbow")
 #: Turning rate on the spot at the last waypoint [rad/s]; at least WALK_BLEND_S.
 TURN_RATE_RAD_S = math.pi
+#: A clip whose root advances at least this fast [model m/s] is locomotion: its cadence follows
+#: the path speed; slower clips (dances, get-ups) play at their own rate while carried along.
+LOCOMOTION_MIN_SPEED = 0.25
+#: Bounds of the playback rate of a locomotion clip (outside them the feet slide).
+PLAYBACK_RATE_RANGE = (0.25, 4.0)
 #: Largest slope (sine) of the seated thighs; bounds the seat heights a person can sit on.
 MAX_THIGH_SLOPE = 0.7
 #: Forward lean of the chest half-way through sitting down [rad].
@@ -319,9 +324,11 @@ class Humanoid:
     (0.06 height) away; the knees reach about 0.29 height in front.
 
     Walking: the clip's horizontal root motion is replaced by the path; its
-    root height (the bobbing) is kept. The clip advances by arc length,
-    clip_time = a / (s * v_clip), v_clip the clip's own root speed over a
-    cycle, so the feet keep their recorded ground speed at any path speed.
+    root height (the bobbing) is kept. The clip plays at the rate
+    speed / (s * v_clip), v_clip the clip's own root speed over a cycle, so
+    the feet keep their recorded ground speed at any path speed (bounded by
+    :data:`PLAYBACK_RATE_RANGE`; clips slower than
+    :data:`LOCOMOTION_MIN_SPEED` play at their own rate).
 
     References
     ----------
@@ -423,11 +430,16 @@ class Humanoid:
         clip = self.clip
         d = clip.cycle_displacement
         horizontal = math.hypot(d[0], d[2])
-        self._progresses = horizontal > 0.1
-        yaw = math.atan2(d[2], d[0]) if self._progresses else 0.0
+        progresses = horizontal / clip.duration_s >= LOCOMOTION_MIN_SPEED
+        yaw = math.atan2(d[2], d[0]) if progresses else 0.0
         self._clip_yaw = Rotation.from_rotvec([0.0, yaw, 0.0])
-        #: clip's forward root speed [model m/s] (0 for in-place clips)
-        self.clip_speed = horizontal / clip.duration_s if self._progresses else 0.0
+        #: clip's forward root speed [model m/s] (0 for clips that stay in place)
+        self.clip_speed = horizontal / clip.duration_s if progresses else 0.0
+        #: clip playback rate: path speed over the clip's own (scaled) speed, bounded; 1 in place
+        self.playback_rate = 1.0
+        if progresses:
+            rate = self.spec.speed_m_s / (self.scale * self.clip_speed)
+            self.playback_rate = min(max(rate, PLAYBACK_RATE_RANGE[0]), PLAYBACK_RATE_RANGE[1])
         # floor: the median over frames of the lowest body point, root at its recorded height;
         # frames whose lowest point is below it are lifted onto it (interpolated between frames)
         lows = []
@@ -523,11 +535,7 @@ class Humanoid:
         heading = tl.heading_at(t)
         if tl.start_s < t < tl.arrive_s:
             w = _smoothstep(min(t - tl.start_s, tl.arrive_s - t) / WALK_BLEND_S)
-            if self._progresses:
-                clip_time = arc / (self.scale * self.clip_speed)
-            else:
-                clip_time = t - tl.start_s
-            walk = self._walk_pose(clip_time)
+            walk = self._walk_pose(self.playback_rate * (t - tl.start_s))
             if w >= 1.0:
                 return walk, heading, xy
             # blending stand <-> walk: pelvis height from the blended legs, so the soles stay on

@@ -394,3 +394,13 @@ def test_a_pickled_humanoid_is_rebuilt_from_its_spec(walker):
     with pickle.loads(pickle.dumps(walker)) as copy:
         assert copy.spec == walker.spec
         np.testing.assert_array_equal(copy.vertices_at(2.2), walker.vertices_at(2.2))
+
+
+def test_playback_rate_is_path_speed_over_the_clips_own_speed():
+    frames = np.array(json.loads(WALK.read_text())["Frames"])
+    clip_speed = (frames[-1, 1] - frames[0, 1]) / frames[:-1, 0].sum()  # root advance along x per second
+    with Humanoid(PersonSpec(id=1, waypoints_m=((0.0, 0.0), (5.0, 0.0)), speed_m_s=1.5, height_m=1.7)) as h:
+        assert h.playback_rate == pytest.approx(1.5 / (h.scale * clip_speed), rel=1e-9)
+    # a dance that stays in place plays at its own rate while carried along the path
+    with Humanoid(PersonSpec(id=1, waypoints_m=((0.0, 0.0), (5.0, 0.0)), clip="dance_b")) as h:
+        assert h.playback_rate == 1.0
