@@ -112,6 +112,7 @@ def test_sr2_field_meets_the_seed_targets(sr2_field):
     assert {"k1", "k2"} <= set(sol.significant)
     assert "p1" not in sol.significant and "p2" not in sol.significant
     assert sol.reprojection_rms_px <= 1.2 * 0.01
+    assert np.sqrt(np.mean(sol.station_rms_px ** 2)) == pytest.approx(sol.reprojection_rms_px, rel=1e-12)
     assert np.all(sol.object_point_std_m > 0) and np.all(np.isfinite(sol.relative_accuracy))
 
 
@@ -304,3 +305,25 @@ def test_non_planar_targets_from_points():
     t = truth_vector(net)
     for n in TRUTH_KEYS:
         assert abs(sol.params[n] - t[n]) <= 1e-6 * abs(t[n]), n
+
+
+def test_huber_kernel_bounds_gross_errors():
+    # 6 centroids off by 1.5 px (30 sigma), as from a reflection next to an LED
+    from rimproc.calib.bundle_obs import Observations
+
+    sigma = 0.05
+    net = synthetic_network(np.random.default_rng(13), 25, centroid_sigma_px=sigma, max_tilt_rad=np.deg2rad(60))
+    o = net.observations
+    uv = o.uv_px.copy()
+    bad = np.random.default_rng(14).choice(len(uv), 6, replace=False)
+    uv[bad] += [1.5, -1.0]
+    obs = Observations(o.image_size, o.target_ids, o.object_points_m, o.station_names, o.station_index,
+                       o.target_index, uv)
+    robust = bundle_adjust(obs, BundleOptions(centroid_sigma_px=sigma))
+    plain = bundle_adjust(obs, BundleOptions(centroid_sigma_px=sigma, huber_k=None))
+    t = truth_vector(net)
+    for n in TRUTH_KEYS:
+        assert abs(robust.params[n] - t[n]) <= 3 * robust.std[n], n
+    assert robust.sigma0 < 1.3 < plain.sigma0
+    worst = np.argsort(np.linalg.norm(robust.residuals_px, axis=1))[-6:]
+    assert set(worst) == set(bad)

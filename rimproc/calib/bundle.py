@@ -119,6 +119,9 @@ class BundleSolution:
         Projected minus measured image coordinates.
     reprojection_rms_px : float
         RMS over all 2N image coordinates [px].
+    station_rms_px : (S,) float
+        The same per station (a station far above the rest points at a
+        misidentified or disturbed image).
     T_board_cam : (S, 4, 4) float
     points_m : (K, 3) float
         Adjusted targets (board frame).
@@ -159,6 +162,7 @@ class BundleSolution:
     redundancy: int
     residuals_px: np.ndarray
     reprojection_rms_px: float
+    station_rms_px: np.ndarray
     T_board_cam: np.ndarray
     points_m: np.ndarray
     point_std_m: np.ndarray
@@ -437,6 +441,8 @@ def bundle_adjust(obs: Observations, options: BundleOptions = BundleOptions(),
         significant=tuple(significant), fixed=tuple(options.fixed),
         sigma0=float(np.sqrt(s0sq)), sigma0_px=float(np.sqrt(s0sq) * sigma_c), redundancy=int(redundancy),
         residuals_px=resid, reprojection_rms_px=float(np.sqrt(np.mean(resid ** 2))),
+        station_rms_px=np.sqrt(np.bincount(obs.station_index, np.sum(resid ** 2, axis=1), obs.num_stations)
+                               / np.maximum(2 * np.bincount(obs.station_index, minlength=obs.num_stations), 1)),
         T_board_cam=poses, points_m=points, point_std_m=pstd, object_point_std_m=op_std,
         relative_accuracy=extent / op_std, range_offset_scale=ros, range_offset_scale_std=ros_std,
         range_residuals_m=range_res, range_sigma_m=options.range_sigma_m if options.use_ranges else None,

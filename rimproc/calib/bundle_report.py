@@ -27,7 +27,7 @@ def solution_report(sol: BundleSolution, significance_level: float = 0.05) -> di
     dict
         Keys: every name of REPORT_NAMES -> {est, std} (additional parameters
         also t and significant, fixed ones ``fixed: true``),
-        ``reprojection_rms_px``, ``sigma0``, ``sigma0_px``, ``redundancy``,
+        ``reprojection_rms_px``, ``station_rms_px`` (per station), ``sigma0``, ``sigma0_px``, ``redundancy``,
         ``t_critical``, ``significance_level``, ``significant``, ``fixed``,
         ``object_point_std_m`` [sx, sy, sz] (z = board normal, the depth
         direction of the network), ``relative_accuracy`` [Nx, Ny, Nz] (1:N =
@@ -48,6 +48,7 @@ def solution_report(sol: BundleSolution, significance_level: float = 0.05) -> di
         out[name] = entry
     out.update({
         "reprojection_rms_px": sol.reprojection_rms_px,
+        "station_rms_px": [float(v) for v in sol.station_rms_px],
         "sigma0": sol.sigma0,
         "sigma0_px": sol.sigma0_px,
         "redundancy": sol.redundancy,
