@@ -324,6 +324,6 @@ def test_huber_kernel_bounds_gross_errors():
     t = truth_vector(net)
     for n in TRUTH_KEYS:
         assert abs(robust.params[n] - t[n]) <= 3 * robust.std[n], n
-    assert robust.sigma0 < 1.3 < plain.sigma0
+    assert robust.sigma0 < 0.6 * plain.sigma0  # outliers weigh k|e| instead of e^2
     worst = np.argsort(np.linalg.norm(robust.residuals_px, axis=1))[-6:]
     assert set(worst) == set(bad)
