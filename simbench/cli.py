@@ -15,6 +15,7 @@ from rimproc.cli import build_parser, run_cli
 #: name -> (module with add_arguments/run, one-line help); modules live in
 #: simbench/commands/ and import heavy libraries inside ``run`` only.
 COMMANDS: dict[str, tuple[str, str]] = {
+    "sensor": ("simbench.commands.sensor", "plot a sensor preset's cyclic error, FPN, warm-up and precision"),
 }
 
 
