@@ -569,10 +569,20 @@ def _check_samples(samples: PixelSamples, sensor: SensorModel) -> tuple[np.ndarr
     return r, rho, cosi
 
 
+@functools.lru_cache(maxsize=8)
+def _zeros(n: int) -> np.ndarray:
+    z = np.zeros(n, np.float32)
+    z.setflags(write=False)
+    return z
+
+
 def _per_pixel(value, sensor: SensorModel, what: str) -> np.ndarray:
+    """A scalar or [H, W] input as a contiguous float32 [P] array."""
+    if isinstance(value, float | int) and value == 0:
+        return _zeros(sensor.height * sensor.width)
     a = np.asarray(value, dtype=np.float32)
     if a.ndim == 0:
-        return np.broadcast_to(a, (sensor.height * sensor.width,))
+        return np.full(sensor.height * sensor.width, a, np.float32)
     if a.shape != (sensor.height, sensor.width):
         raise ValueError(f"{what} must be a scalar or [H={sensor.height}, W={sensor.width}], got {a.shape}")
     return np.ascontiguousarray(a).ravel()

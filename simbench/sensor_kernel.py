@@ -242,7 +242,7 @@ def _convert(e: np.ndarray, sensor) -> np.ndarray:
 
 def run_frame(r, rho, cosi, amb, emit, time_s, sensor, static, rng, noise):
     """Taps of one frame (see :func:`simbench.sensor.simulate_taps`); inputs [H, W, S], per-pixel [P]."""
-    from simbench.sensor import GAUSSIAN_MIN_ELECTRONS, warmup_intensity_factor, warmup_offset_m
+    from simbench.sensor import GAUSSIAN_MIN_ELECTRONS
 
     h, w, nsub = r.shape
     npx = h * w
@@ -252,8 +252,9 @@ def run_frame(r, rho, cosi, amb, emit, time_s, sensor, static, rng, noise):
     rho2 = np.ascontiguousarray(rho, np.float32).reshape(shape)
     cos2 = np.ascontiguousarray(cosi, np.float32).reshape(shape)
     tab, tab4 = _tables(sensor)
-    intensity = float(warmup_intensity_factor(time_s, sensor))
-    drift_phase = float(warmup_offset_m(time_s, sensor)) * sensor.phase_per_m
+    decay = math.exp(-max(time_s, 0.0) / sensor.warmup_time_constant_s) if sensor.warmup else 0.0
+    intensity = 1.0 + sensor.warmup_intensity_fraction * decay            # = warmup_intensity_factor
+    drift_phase = sensor.warmup_offset_m * decay * sensor.phase_per_m      # = warmup_offset_m * phase_per_m
     dark_e = float(sensor.dark_current_e_per_s * sensor.integration_time_s) if sensor.dark else 0.0
     amp_coef = float(sensor.amplitude_offset_m * sensor.phase_per_m)
     ln_ref = math.log(sensor.amplitude_reference_e)
@@ -285,19 +286,17 @@ def run_frame(r, rho, cosi, amb, emit, time_s, sensor, static, rng, noise):
         return _convert(e - rem[None].astype(np.float64), sensor).reshape(4, h, w)
     z = np.empty(4 * npx, np.float32)
     if has_noise:
-        bits = rng.integers(0, np.iinfo(np.uint64).max, size=npx, dtype=np.uint64, endpoint=True)
+        bits = rng.bit_generator.random_raw(npx)            # 64 random bits a pixel, 16 a tap
         gauss(bits.view(np.uint16), normal_table32(), z)
     taps = np.empty((4, npx), np.uint16)
     top_e = float(sensor.full_well_e) if sensor.saturation else 3e38
     adc(mean, rem, z, has_noise, 1.0 if sensor.shot_noise else 0.0, float(read_var),
         1.0 / (sensor.adc_gain_e_per_dn * step), step, top_e, taps)
-    if sensor.shot_noise:
-        low = mean < GAUSSIAN_MIN_ELECTRONS
-        if low.any():
-            idx = np.nonzero(low)
-            m64 = mean[idx].astype(np.float64)
-            e = rng.poisson(m64).astype(np.float64)
-            if read_var > 0.0:
-                e += math.sqrt(read_var) * rng.standard_normal(m64.shape)
-            taps[idx] = _convert(e - rem[idx[1]].astype(np.float64), sensor)
+    if sensor.shot_noise and mean.min() < GAUSSIAN_MIN_ELECTRONS:
+        idx = np.nonzero(mean < GAUSSIAN_MIN_ELECTRONS)
+        m64 = mean[idx].astype(np.float64)
+        e = rng.poisson(m64).astype(np.float64)
+        if read_var > 0.0:
+            e += math.sqrt(read_var) * rng.standard_normal(m64.shape)
+        taps[idx] = _convert(e - rem[idx[1]].astype(np.float64), sensor)
     return taps.reshape(4, h, w)
