@@ -163,12 +163,19 @@ def plot_precision(sensor: SensorModel, path, rng: np.random.Generator, frames: 
     return _save(fig, path)
 
 
-def plot_all(sensor: SensorModel, out_dir, rng: np.random.Generator, stem: str | None = None) -> list[Path]:
-    """The four figures of a preset in ``out_dir``: <stem>_cyclic_error, _fpn, _warmup, _precision (.png)."""
+def plot_all(sensor: SensorModel, out_dir, rng: np.random.Generator, stem: str | None = None,
+             frames: int = 200) -> list[Path]:
+    """The four figures of a preset in ``out_dir``: <stem>_cyclic_error, _fpn, _warmup, _precision (.png).
+
+    ``frames`` is the number of wall frames of the precision map (the FPN map averages a quarter of it,
+    at least 10; the warm-up sequence has one frame every 1800 / frames seconds, at most every 5 s).
+    """
     out = Path(out_dir)
     stem = stem or sensor.name.replace("-", "")
+    frames = max(int(frames), 2)
+    duration_s = max(1800.0, 2.0 * warmup_stable_after_s(sensor))
     return [plot_cyclic_error(sensor, out / f"{stem}_cyclic_error.png"),
-            plot_fpn(sensor, out / f"{stem}_fpn.png", rng),
-            plot_warmup(sensor, out / f"{stem}_warmup.png", rng,
-                        duration_s=max(1800.0, 2.0 * warmup_stable_after_s(sensor))),
-            plot_precision(sensor, out / f"{stem}_precision.png", rng)]
+            plot_fpn(sensor, out / f"{stem}_fpn.png", rng, frames=max(frames // 4, 10)),
+            plot_warmup(sensor, out / f"{stem}_warmup.png", rng, duration_s=duration_s,
+                        interval_s=max(5.0, 1800.0 / frames)),
+            plot_precision(sensor, out / f"{stem}_precision.png", rng, frames=frames)]

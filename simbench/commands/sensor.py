@@ -1,4 +1,4 @@
-"""simbench sensor PRESET --plots DIR [--seed S] [--quiet]
+"""simbench sensor PRESET --plots DIR [--frames N] [--seed S] [--quiet]
 
 Simulate the seed paper's sensor measurements with a preset (SR2 or SR3000)
 and write four PNG figures to DIR: the cyclic-error curve from a noise-free
@@ -17,6 +17,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Command-line arguments of ``simbench sensor``."""
     parser.add_argument("preset", metavar="PRESET", help="sensor preset: SR2 or SR3000")
     parser.add_argument("--plots", metavar="DIR", required=True, help="directory for the PNG figures")
+    parser.add_argument("--frames", type=int, default=200,
+                        help="wall frames of the precision map (default 200; fewer is faster and noisier)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the simulated noise (default 0)")
     parser.add_argument("--quiet", action="store_true", help="print nothing but errors")
 
@@ -33,6 +35,8 @@ def run(args: argparse.Namespace) -> int:
     key = args.preset.upper().replace("-", "")
     if key not in PRESETS:
         raise InputError(f"unknown sensor preset {args.preset!r} (choose from {', '.join(PRESETS)})")
+    if args.frames < 2:
+        raise InputError(f"--frames must be at least 2, got {args.frames}")
     out = Path(args.plots)
     if out.exists() and not out.is_dir():
         raise InputError(f"{out}: exists and is not a directory")
@@ -43,7 +47,7 @@ def run(args: argparse.Namespace) -> int:
 
     from simbench.sensor_plots import plot_all
 
-    paths = plot_all(PRESETS[key], out, np.random.default_rng(args.seed), stem=key)
+    paths = plot_all(PRESETS[key], out, np.random.default_rng(args.seed), stem=key, frames=args.frames)
     if not args.quiet:
         for p in paths:
             print(p)
