@@ -1,0 +1,588 @@
+"""The frame loop: scene -> camera rays -> open3d ray casting -> sensor model -> recording.
+
+For each frame: the camera pose and the moving geometry (people, the track-line
+plate) are set for the frame time; the rays of every pixel (k x k sub-rays,
+through the true intrinsics and lens distortion) are cast with
+``open3d.t.geometry.RaycastingScene`` against static + moving meshes; hit
+distance (radial range), incidence cosine, reflectance and instance id per
+sub-ray form :class:`simbench.sensor.PixelSamples`, which
+:func:`simbench.sensor.simulate_taps` turns into four taps. Ground truth goes
+beside the taps (see ``scenes/README.md``).
+
+The open3d scene is rebuilt every frame from the static meshes (kept as
+open3d tensors) and the posed moving meshes: with a few thousand triangles the
+rebuild costs ~2 ms against ~10 ms for casting 25k rays.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from rimproc.camera import pixel_rays
+from rimproc.errors import input_error
+from simbench import geometry as geo
+from simbench import truth as tru
+from simbench.scene import Scene, trackline_steps
+
+__all__ = ["FramePlan", "plan_frames", "build_sensor", "ledfield_stations", "led_layout", "Hits",
+           "cast_parts", "Renderer", "render_scene"]
+
+#: Sub-pixel samples a side for LED disc coverage.
+LED_COVERAGE_SAMPLES = 8
+
+
+@dataclass(frozen=True)
+class FramePlan:
+    """Per-frame schedule of a scene.
+
+    Attributes
+    ----------
+    time_s : (T,) float
+        Recording time of each frame [s], strictly increasing, first 0.
+    time_since_power_on_s : (T,) float
+        Sensor on-time at each frame [s].
+    T_world_cam : (T, 4, 4) float
+        Camera pose of each frame.
+    step : (T,) int
+        Track-line step or LED-field station of each frame (0 otherwise).
+    reference_distance_m : (T,) float or None
+        Perpendicular distance of the plate / wall (track line, wall, warm-up).
+    """
+
+    time_s: np.ndarray
+    time_since_power_on_s: np.ndarray
+    T_world_cam: np.ndarray
+    step: np.ndarray
+    reference_distance_m: np.ndarray | None
+
+
+def _camera_pose(cam, t: float) -> np.ndarray:
+    if not cam.trajectory:
+        return geo.look_at(cam.position_m, cam.look_at_m, cam.up, cam.roll_rad)
+    keys = cam.trajectory
+    ts = np.array([k.time_s for k in keys])
+    pos = np.array([k.position_m for k in keys])
+    tgt = np.array([k.look_at_m for k in keys])
+    p = [np.interp(t, ts, pos[:, j]) for j in range(3)]
+    q = [np.interp(t, ts, tgt[:, j]) for j in range(3)]
+    return geo.look_at(p, q, cam.up, cam.roll_rad)
+
+
+def led_layout(lf) -> tuple[list[str], np.ndarray]:
+    """LED ids and board-frame coordinates (K, 3) [m] of an LED field (grid, then the cue LED)."""
+    if lf.layout == "default":
+        from rimproc.calib.targets import LedBoard
+
+        board = LedBoard.default()
+        ids = list(board.ids) + [board.cue_id]
+        pts = np.vstack([np.asarray(board.points_m, float), np.asarray(board.cue_point_m, float)[None]])
+        return ids, pts
+    return list(lf.layout.ids), np.asarray(lf.layout.points_m, dtype=float)
+
+
+def ledfield_stations(lf, T_world_board: np.ndarray, points_board: np.ndarray, intr, dist,
+                      width: int, height: int) -> np.ndarray:
+    """Camera stations around the LED board, well spread in depth, angle, roll and image position.
+
+    Parameters
+    ----------
+    lf : LedFieldSpec
+    T_world_board : (4, 4) float
+    points_board : (K, 3) float
+        LED coordinates in the board frame [m].
+    intr, dist, width, height
+        True camera model and image size (to keep every LED inside the image).
+
+    Returns
+    -------
+    (count, 4, 4) float
+        ``T_world_cam`` of each station.
+
+    Notes
+    -----
+    Station j (of n): distance from a Weyl sequence over
+    ``[distance_min_m, distance_max_m]``; viewing direction on a Fibonacci
+    spiral over the cap of half-angle ``max_view_angle_rad`` about the board
+    normal; roll cycling through ``rolls_rad``; the optical axis aimed at a
+    board point offset along a Halton (2, 3) sequence so the board appears in
+    different parts of the image (distortion is observed towards the edges),
+    the offset shrunk until every LED is at least ``image_margin_px`` inside.
+    Deterministic: no random numbers (seed sec. 3.2: 35 stations, rotated views).
+    """
+    from rimproc.camera import project
+
+    st = lf.stations
+    n = st.count
+    golden = (np.sqrt(5.0) - 1.0) / 2.0
+    R_b, c_b = T_world_board[:3, :3], T_world_board[:3, 3]
+    pts_w = points_board @ R_b.T + c_b
+    poses = []
+    for j in range(n):
+        frac = (0.5 + j * golden) % 1.0
+        d = st.distance_min_m + (st.distance_max_m - st.distance_min_m) * frac
+        theta = st.max_view_angle_rad * np.sqrt((j + 0.5) / n)
+        phi = j * np.pi * (3.0 - np.sqrt(5.0))
+        v_b = np.array([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)])
+        pos = c_b + d * (R_b @ v_b)
+        roll = st.rolls_rad[j % len(st.rolls_rad)]
+        hx, hy = 2.0 * _halton(j + 1, 2) - 1.0, 2.0 * _halton(j + 1, 3) - 1.0
+        reach = 0.5 * d * (width / intr.fx)  # half the view width at the board [m]
+        pose = None
+        for scale in np.linspace(1.0, 0.0, 11):
+            target = c_b + scale * reach * (hx * R_b[:, 0] + hy * R_b[:, 1]) * 0.6
+            T = geo.look_at(pos, target, R_b[:, 1], roll)
+            p_cam = (pts_w - T[:3, 3]) @ T[:3, :3]
+            if np.any(p_cam[:, 2] <= 0):
+                continue
+            uv = project(p_cam, intr, dist)
+            m = st.image_margin_px
+            if np.all((uv[:, 0] >= m) & (uv[:, 0] <= width - 1 - m) & (uv[:, 1] >= m)
+                      & (uv[:, 1] <= height - 1 - m)):
+                pose = T
+                break
+        if pose is None:
+            pose = geo.look_at(pos, c_b, R_b[:, 1], roll)
+        poses.append(pose)
+    return np.array(poses)
+
+
+def _halton(i: int, base: int) -> float:
+    f, r = 1.0, 0.0
+    while i > 0:
+        f /= base
+        r += f * (i % base)
+        i //= base
+    return r
+
+
+def plan_frames(scene: Scene, intr=None, dist=None, width: int = 0, height: int = 0,
+                max_frames: int | None = None) -> FramePlan:
+    """Frame times, sensor on-times, camera poses and steps of a scene.
+
+    ``max_frames`` keeps the first N frames, or for the LED field the first N stations.
+    The camera model is needed for the LED-field stations only.
+    """
+    dt = 1.0 / scene.frame_rate_hz
+    ref = None
+    if scene.kind == "trackline":
+        tl = scene.trackline
+        steps = trackline_steps(tl)
+        j = np.repeat(np.arange(steps), tl.frames_per_step)
+        f = np.tile(np.arange(tl.frames_per_step), steps)
+        t = j * (tl.frames_per_step * dt + tl.step_time_s) + f * dt
+        ref = tl.start_m + j * tl.step_m
+        step = j
+        poses = np.array([_camera_pose(scene.camera, ti) for ti in t])
+    elif scene.kind == "ledfield":
+        lf = scene.ledfield
+        st = lf.stations
+        nst = st.count if max_frames is None else min(st.count, max_frames)
+        T_wb = geo.board_pose(lf.center_m, lf.normal, lf.up)
+        _, pts = led_layout(lf)
+        stations = ledfield_stations(lf, T_wb, pts, intr, dist, width, height)[:nst]
+        j = np.repeat(np.arange(nst), st.frames_per_station)
+        f = np.tile(np.arange(st.frames_per_station), nst)
+        t = j * st.station_interval_s + f * dt
+        step = j
+        poses = stations[j]
+        max_frames = None
+    else:
+        n = scene.num_frames()
+        t = np.arange(n) * dt
+        step = np.zeros(n, dtype=int)
+        poses = np.array([_camera_pose(scene.camera, ti) for ti in t])
+        if scene.kind in ("wall", "warmup"):
+            ref = np.full(n, scene.wall.distance_m)
+    if max_frames is not None:
+        t, step, poses = t[:max_frames], step[:max_frames], poses[:max_frames]
+        ref = None if ref is None else ref[:max_frames]
+    return FramePlan(np.asarray(t, float), scene.time_since_power_on_s + np.asarray(t, float),
+                     np.asarray(poses, float), np.asarray(step, int),
+                     None if ref is None else np.asarray(ref, float))
+
+
+def build_sensor(scene: Scene):
+    """The true sensor model of a scene and the nominal preset.
+
+    Returns
+    -------
+    sensor : simbench.sensor.SensorModel
+        Preset with the scene's overrides (effects off when ``effects: false``).
+    nominal : simbench.sensor.SensorModel
+        The preset as shipped (its intrinsics go to ``/camera``).
+
+    Raises
+    ------
+    InputError
+        Unknown preset, unknown override key or an override of the wrong type.
+    """
+    from rimproc.model import Distortion, Intrinsics
+    from simbench.sensor import PRESETS, SensorModel
+
+    spec = scene.sensor
+    if spec.preset not in PRESETS:
+        raise input_error(scene.path, f"sensor.preset: unknown preset {spec.preset!r} "
+                                      f"(known: {', '.join(sorted(PRESETS))})")
+    nominal = PRESETS[spec.preset]
+    names = {f.name: f for f in dataclasses.fields(SensorModel)}
+    kw = {}
+    for k, v in spec.overrides.items():
+        key = f"sensor.overrides.{k}"
+        if k not in names or k == "name":
+            raise input_error(scene.path, f"{key}: unknown key (allowed: "
+                                          f"{', '.join(sorted(n for n in names if n != 'name'))})")
+        cur = getattr(nominal, k)
+        try:
+            if isinstance(cur, (Intrinsics, Distortion)):
+                if not isinstance(v, dict):
+                    raise TypeError("expected a mapping")
+                allowed = {f.name for f in dataclasses.fields(type(cur))}
+                bad = set(v) - allowed
+                if bad:
+                    raise TypeError(f"unknown key {sorted(bad)[0]!r}")
+                kw[k] = dataclasses.replace(cur, **{a: float(b) for a, b in v.items()})
+            elif isinstance(cur, bool):
+                if not isinstance(v, bool):
+                    raise TypeError("expected true or false")
+                kw[k] = v
+            elif isinstance(cur, int):
+                if isinstance(v, bool) or not isinstance(v, int):
+                    raise TypeError("expected an integer")
+                kw[k] = v
+            elif isinstance(cur, float):
+                if isinstance(v, bool) or not isinstance(v, (int, float)):
+                    raise TypeError("expected a number")
+                kw[k] = float(v)
+            else:
+                kw[k] = v
+        except (TypeError, ValueError) as exc:
+            raise input_error(scene.path, f"{key}: {exc}") from None
+    sensor = nominal.replace(**kw) if kw else nominal
+    if not spec.effects:
+        sensor = sensor.with_effects_off()
+    return sensor, nominal
+
+
+@dataclass
+class Hits:
+    """Ray-casting result, each ``(N,)``.
+
+    Attributes
+    ----------
+    range_m : float
+        Distance from the origin along the unit ray to the first hit [m]; NaN = no hit.
+    part : int
+        Index into the part list; -1 = no hit.
+    cos_incidence : float
+        ``|cos|`` of the angle between ray and surface normal (0 = no hit).
+    """
+
+    range_m: np.ndarray
+    part: np.ndarray
+    cos_incidence: np.ndarray
+
+
+def _o3d_mesh(mesh):
+    import open3d as o3d
+
+    return o3d.t.geometry.TriangleMesh(o3d.core.Tensor(np.asarray(mesh.vertices, dtype=np.float32)),
+                                       o3d.core.Tensor(np.asarray(mesh.faces, dtype=np.int32)))
+
+
+def cast_parts(meshes_o3d: list, origins: np.ndarray, dirs: np.ndarray) -> Hits:
+    """Cast rays against open3d meshes.
+
+    Parameters
+    ----------
+    meshes_o3d : list of open3d.t.geometry.TriangleMesh
+        Part meshes, world frame.
+    origins : (3,) or (N, 3) float
+        Ray origins [m].
+    dirs : (N, 3) float
+        Unit ray directions.
+
+    Returns
+    -------
+    Hits
+    """
+    import open3d as o3d
+
+    dirs = np.asarray(dirs, dtype=np.float32).reshape(-1, 3)
+    rays = np.empty((dirs.shape[0], 6), dtype=np.float32)
+    rays[:, :3] = origins
+    rays[:, 3:] = dirs
+    scene = o3d.t.geometry.RaycastingScene()
+    gid_to_part = {}
+    for i, m in enumerate(meshes_o3d):
+        gid_to_part[int(scene.add_triangles(m))] = i
+    res = scene.cast_rays(o3d.core.Tensor(rays))
+    t = res["t_hit"].numpy().astype(np.float64)
+    gid = res["geometry_ids"].numpy().astype(np.int64)
+    hit = np.isfinite(t)
+    lut = np.full(max(gid_to_part, default=0) + 2, -1, dtype=np.int64)
+    for g, p in gid_to_part.items():
+        lut[g] = p
+    part = np.where(hit, lut[np.where(hit, gid, len(lut) - 1)], -1)
+    normals = res["primitive_normals"].numpy().astype(np.float64)
+    cos = np.where(hit, np.abs(np.einsum("nj,nj->n", normals, dirs.astype(np.float64))), 0.0)
+    return Hits(np.where(hit, t, np.nan), part, cos)
+
+
+class Renderer:
+    """Renders the frames of one scene (one sensor, one plan).
+
+    Parameters
+    ----------
+    scene : Scene
+    sensor : simbench.sensor.SensorModel
+        True sensor (its intrinsics and distortion shape the rays).
+    plan : FramePlan
+    """
+
+    def __init__(self, scene: Scene, sensor, plan: FramePlan):
+        self.scene = scene
+        self.sensor = sensor
+        self.plan = plan
+        self.width, self.height = int(sensor.width), int(sensor.height)
+        self.k = int(scene.sensor.subsamples)
+        intr, dist = sensor.intrinsics, sensor.distortion
+        sub = pixel_rays(self.width, self.height, intr, dist, self.k)  # (H, W, S, 3)
+        if self.k % 2 == 1:
+            self.center_index = (self.k * self.k) // 2
+            self.rays_cam = sub.reshape(-1, 3)
+        else:
+            self.center_index = None
+            centre = pixel_rays(self.width, self.height, intr, dist, 1)
+            self.rays_cam = np.concatenate([sub.reshape(-1, 3), centre.reshape(-1, 3)])
+        self.n_pix = self.width * self.height
+        base = Path(scene.path).parent if scene.path else Path(".")
+        static: list[geo.Part] = []
+        if scene.room is not None:
+            static += geo.room_parts(scene.room)
+        static += geo.object_parts(scene.objects, base, scene.path or None)
+        self.leds = None
+        if scene.kind == "ledfield":
+            lf = scene.ledfield
+            T_wb = geo.board_pose(lf.center_m, lf.normal, lf.up)
+            ids, pts_b = led_layout(lf)
+            pts_w = pts_b @ T_wb[:3, :3].T + T_wb[:3, 3]
+            self.leds = (ids, pts_w, np.tile(T_wb[:3, 2], (len(ids), 1)))
+            static.append(geo.board_plate_part(T_wb, lf.plate_size_m, lf.plate_reflectance, lf.id))
+        if scene.kind in ("wall", "warmup"):
+            w = scene.wall
+            T0 = plan.T_world_cam[0]
+            static.append(geo.wall_part(T0, w.distance_m, w.size_m, w.reflectance, w.id))
+        self.static = static
+        self.static_o3d = [_o3d_mesh(p.mesh) for p in static]
+        self.humans = []
+        if scene.people:
+            from simbench.humans import Humanoid, PersonSpec
+
+            for p in scene.people:
+                spec = PersonSpec(id=p.id, waypoints_m=p.waypoints_m, speed_m_s=p.speed_m_s, clip=p.clip,
+                                  height_m=p.height_m, start_s=p.start_s, sit_at_end=p.sit_at_end,
+                                  sit_duration_s=p.sit_duration_s, seat_height_m=p.seat_height_m,
+                                  final_heading_rad=p.final_heading_rad, reflectance=p.reflectance)
+                self.humans.append((p, Humanoid(spec)))
+        self._led_cache: dict[bytes, tuple] = {}
+
+    def close(self) -> None:
+        """Release the humanoids (pybullet clients)."""
+        for _, h in self.humans:
+            h.close()
+        self.humans = []
+
+    def __enter__(self) -> "Renderer":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    @property
+    def person_ids(self) -> np.ndarray:
+        """Ids of the scene's people, (N,) int."""
+        return np.array([p.id for p in self.scene.people], dtype=int)
+
+    def dynamic_parts(self, i: int) -> list[geo.Part]:
+        """Moving geometry of frame ``i``: the track-line plate and the people present."""
+        parts = []
+        sc = self.scene
+        if sc.kind == "trackline":
+            tl = sc.trackline
+            parts += geo.trackline_plate_parts(self.plan.T_world_cam[i], float(self.plan.reference_distance_m[i]),
+                                               tl.plate_size_m, tl.reflectance_left, tl.reflectance_right, tl.id)
+        t = float(self.plan.time_s[i])
+        for p, h in self.humans:
+            if t >= p.start_s:
+                parts.append(geo.Part(h.mesh_at(t), p.id, p.reflectance))
+        return parts
+
+    def trace(self, i: int) -> dict:
+        """Geometry of frame ``i`` (no sensor): sub-ray and centre-ray results and truth.
+
+        Returns
+        -------
+        dict
+            ``range_sub_m, reflectance_sub, cos_sub`` (H, W, S); ``range_m,
+            reflectance, instance`` (H, W) of the centre rays; ``people_*`` and
+            ``targets_*`` truth; ``emitter_e`` (H, W) or 0.0.
+        """
+        T = self.plan.T_world_cam[i]
+        R, c = T[:3, :3], T[:3, 3]
+        dyn = self.dynamic_parts(i)
+        parts = self.static + dyn
+        meshes = self.static_o3d + [_o3d_mesh(p.mesh) for p in dyn]
+        dirs = self.rays_cam @ R.T
+        hits = cast_parts(meshes, c, dirs)
+        refl_lut = np.array([p.reflectance for p in parts] + [0.0])
+        inst_lut = np.array([p.instance for p in parts] + [0], dtype=np.uint16)
+        h, w, s = self.height, self.width, self.k * self.k
+        nsub = self.n_pix * s
+        rng_sub = hits.range_m[:nsub].reshape(h, w, s)
+        part_sub = hits.part[:nsub].reshape(h, w, s)
+        cos_sub = hits.cos_incidence[:nsub].reshape(h, w, s)
+        if self.center_index is None:
+            rng_c = hits.range_m[nsub:].reshape(h, w)
+            part_c = hits.part[nsub:].reshape(h, w)
+        else:
+            rng_c = rng_sub[:, :, self.center_index]
+            part_c = part_sub[:, :, self.center_index]
+        out = {"range_sub_m": rng_sub, "reflectance_sub": refl_lut[part_sub], "cos_sub": cos_sub,
+               "range_m": rng_c, "reflectance": refl_lut[part_c], "instance": inst_lut[part_c]}
+        centre_dirs = dirs[nsub:] if self.center_index is None else \
+            dirs[:nsub].reshape(h * w, s, 3)[:, self.center_index]
+        out.update(self._people_truth(i, dyn, c, centre_dirs, out["instance"]))
+        out.update(self._target_truth(i, T, meshes))
+        return out
+
+    def _people_truth(self, i, dyn, c, centre_dirs, instance) -> dict:
+        if not self.humans:
+            return {}
+        n = len(self.humans)
+        t = float(self.plan.time_s[i])
+        pos = np.full((n, 3), np.nan)
+        box, visible_px = tru.boxes_from_instance(instance, self.person_ids)
+        unocc = np.zeros(n, dtype=int)
+        meshes = {p.instance: p for p in dyn}
+        for j, (p, hmn) in enumerate(self.humans):
+            if t < p.start_s:
+                box[j] = np.nan
+                continue
+            pos[j] = hmn.position_at(t)
+            alone = cast_parts([_o3d_mesh(meshes[p.id].mesh)], c, centre_dirs)
+            unocc[j] = int(np.count_nonzero(alone.part == 0))
+        vis = tru.visible_fraction(visible_px, unocc)
+        for j, (p, _) in enumerate(self.humans):
+            if t < p.start_s:
+                vis[j] = np.nan
+        return {"people_position_m": pos, "people_box_px": box, "people_visible": vis}
+
+    def _target_truth(self, i, T, meshes) -> dict:
+        if self.leds is None:
+            return {}
+        ids, pts_w, nrm_w = self.leds
+        key = T.tobytes()
+        if key not in self._led_cache:
+            c = T[:3, 3]
+            to_led = pts_w - c
+            dist_m = np.linalg.norm(to_led, axis=1)
+            first = cast_parts(meshes, c, to_led / dist_m[:, None]).range_m
+            intr, dist = self.sensor.intrinsics, self.sensor.distortion
+            center, vis = tru.target_truth(pts_w, nrm_w, T, intr, dist, self.width, self.height, first)
+            lf = self.scene.ledfield
+            emit = tru.led_emitter_electrons(pts_w, nrm_w, vis, T, intr, dist, self.width, self.height,
+                                             lf.led_radius_m, lf.led_emitter_e, LED_COVERAGE_SAMPLES)
+            self._led_cache = {key: (center, vis, emit)}
+        center, vis, emit = self._led_cache[key]
+        return {"targets_center_px": center, "targets_visible": vis, "emitter_e": emit}
+
+    def render(self, i: int, rng: np.random.Generator) -> tuple[np.ndarray, dict]:
+        """Taps ``uint16 [4, H, W]`` and the truth of frame ``i``."""
+        from simbench.sensor import PixelSamples, simulate_taps
+
+        tr = self.trace(i)
+        samples = PixelSamples(range_m=tr["range_sub_m"], reflectance=tr["reflectance_sub"],
+                               cos_incidence=tr["cos_sub"], ambient_w_m2=float(self.scene.ambient_w_m2),
+                               emitter_e=tr.get("emitter_e", 0.0))
+        taps = simulate_taps(samples, float(self.plan.time_since_power_on_s[i]), self.sensor, rng)
+        return taps, tr
+
+
+def frame_rng(seed: int, index: int) -> np.random.Generator:
+    """The random generator of frame ``index``: independent of how many frames are rendered."""
+    return np.random.default_rng([int(seed), int(index)])
+
+
+def render_scene(scene: Scene, out_path, frames: int | None = None, seed: int | None = None,
+                 created: str | None = None, progress: bool = False) -> Path:
+    """Render a scene to a recording.
+
+    Parameters
+    ----------
+    scene : Scene
+    out_path : path-like
+        Recording to write (atomically).
+    frames : int, optional
+        Render only the first N frames (LED field: the first N stations).
+    seed : int, optional
+        Overrides the scene's seed.
+    created : str, optional
+        Fixed value of the root ``created`` attribute (ISO 8601); with it the
+        same scene and seed give identical bytes.
+    progress : bool
+        Show a tqdm progress bar.
+
+    Returns
+    -------
+    Path
+        ``out_path``.
+    """
+    from tqdm import tqdm
+
+    from rimproc.io import RecordingWriter
+    from simbench.sensor import sensor_truth
+
+    seed = scene.seed if seed is None else int(seed)
+    sensor, nominal = build_sensor(scene)
+    plan = plan_frames(scene, sensor.intrinsics, sensor.distortion, sensor.width, sensor.height, frames)
+    info = dataclasses.replace(nominal.sensor_info(), frame_rate_hz=float(scene.frame_rate_hz))
+    attrs = {"scene": scene.name, "seed": seed, "scene_kind": scene.kind}
+    if scene.kind == "ledfield":
+        attrs["frames_per_station"] = int(scene.ledfield.stations.frames_per_station)
+    if created is not None:
+        attrs["created"] = created
+    with Renderer(scene, sensor, plan) as r, RecordingWriter(out_path, info, attrs=attrs) as w:
+        s_attrs, s_data = sensor_truth(sensor)
+        w.set_attrs("truth/sensor", s_attrs)
+        for name, arr in s_data.items():
+            w.write(f"truth/sensor/{name}", arr)
+        if r.humans:
+            w.write("truth/people/ids", r.person_ids.astype(np.int64))
+        if r.leds is not None:
+            w.write("truth/targets/ids", np.array(r.leds[0], dtype="S"))
+            w.write("truth/targets/position_m", r.leds[1])
+        n = plan.time_s.shape[0]
+        for i in tqdm(range(n), desc=scene.name, unit="frame", disable=not progress):
+            taps, tr = r.render(i, frame_rng(seed, i))
+            fr = {"raw": taps[None],
+                  "truth/range_m": tr["range_m"][None].astype(np.float32),
+                  "truth/instance": tr["instance"][None].astype(np.uint16),
+                  "truth/reflectance": tr["reflectance"][None].astype(np.float32),
+                  "truth/camera_pose": plan.T_world_cam[i][None],
+                  "truth/time_since_power_on_s": plan.time_since_power_on_s[i:i + 1]}
+            if plan.reference_distance_m is not None:
+                fr["truth/reference_distance_m"] = plan.reference_distance_m[i:i + 1]
+            if r.humans:
+                fr["truth/people/position_m"] = tr["people_position_m"][None]
+                fr["truth/people/box_px"] = tr["people_box_px"][None]
+                fr["truth/people/visible"] = tr["people_visible"][None]
+            if r.leds is not None:
+                fr["truth/targets/center_px"] = tr["targets_center_px"][None]
+                fr["truth/targets/visible"] = tr["targets_visible"][None]
+                fr["truth/station"] = plan.step[i:i + 1]
+            w.append(time_s=plan.time_s[i:i + 1], frames=fr)
+    return Path(out_path)

@@ -1,0 +1,176 @@
+"""Ground truth from a rendered frame: 2D boxes from the instance mask, visible fractions,
+LED (target) projected centres, visibility and their emitter light on the pixels.
+
+Pure array functions; the frame loop (:mod:`simbench.render`) calls them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rimproc.camera import pixel_to_normalized, project
+from rimproc.model import Distortion, Intrinsics
+
+__all__ = ["boxes_from_instance", "visible_fraction", "target_truth", "led_emitter_electrons"]
+
+
+def boxes_from_instance(instance: np.ndarray, ids) -> tuple[np.ndarray, np.ndarray]:
+    """Boxes of the pixels of each id in an instance mask.
+
+    Parameters
+    ----------
+    instance : (H, W) int
+        Instance mask (0 = background).
+    ids : (N,) int
+        Ids to box.
+
+    Returns
+    -------
+    box_px : (N, 4) float
+        ``u_min, v_min, u_max, v_max`` (inclusive pixel indices); NaN for an id without pixels.
+    count : (N,) int
+        Number of pixels of each id.
+    """
+    ids = np.asarray(ids, dtype=int).ravel()
+    box = np.full((ids.size, 4), np.nan)
+    count = np.zeros(ids.size, dtype=int)
+    for n, i in enumerate(ids):
+        v, u = np.nonzero(instance == i)
+        count[n] = u.size
+        if u.size:
+            box[n] = (u.min(), v.min(), u.max(), v.max())
+    return box, count
+
+
+def visible_fraction(visible_px: np.ndarray, unoccluded_px: np.ndarray) -> np.ndarray:
+    """Fraction of a body's pixels that are visible: ``visible / unoccluded`` (0 when out of view).
+
+    Parameters
+    ----------
+    visible_px : (N,) int
+        Pixels whose centre ray hits the body first (from the instance mask).
+    unoccluded_px : (N,) int
+        Pixels whose centre ray would hit the body with nothing else in the scene.
+    """
+    visible_px = np.asarray(visible_px, dtype=float)
+    unoccluded_px = np.asarray(unoccluded_px, dtype=float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        f = np.where(unoccluded_px > 0, visible_px / np.maximum(unoccluded_px, 1.0), 0.0)
+    return np.clip(f, 0.0, 1.0)
+
+
+def target_truth(points_world: np.ndarray, normals_world: np.ndarray, T_world_cam: np.ndarray,
+                 intr: Intrinsics, dist: Distortion, width: int, height: int,
+                 first_hit_m: np.ndarray | None = None, tol_m: float = 1e-3):
+    """True projected centres and visibility of point targets (LEDs).
+
+    Parameters
+    ----------
+    points_world : (K, 3) float
+        Target centres, world frame [m].
+    normals_world : (K, 3) float
+        Directions the targets face (their emitting side).
+    T_world_cam : (4, 4) float
+        Camera pose.
+    intr, dist : Intrinsics, Distortion
+        True camera model.
+    width, height : int
+        Image size [px].
+    first_hit_m : (K,) float, optional
+        Range of the first surface along the ray from the camera to each target
+        (NaN = nothing hit); a target further than that by more than ``tol_m``
+        is occluded.
+
+    Returns
+    -------
+    center_px : (K, 2) float
+        ``(u, v)`` by :func:`rimproc.camera.project` (distortion included); NaN behind the camera.
+    visible : (K,) bool
+        In front of the camera, inside the image (pixel centres at integers, so
+        ``-0.5 <= u < W - 0.5``), facing the camera and not occluded.
+    """
+    pts = np.asarray(points_world, dtype=float)
+    R, c = T_world_cam[:3, :3], T_world_cam[:3, 3]
+    p_cam = (pts - c) @ R  # R^T (p - c), shape (K, 3)
+    front = p_cam[:, 2] > 1e-6
+    center = np.full((pts.shape[0], 2), np.nan)
+    if front.any():
+        center[front] = project(p_cam[front], intr, dist)
+    to_cam = c - pts
+    range_m = np.linalg.norm(to_cam, axis=1)
+    facing = np.einsum("kj,kj->k", to_cam, np.asarray(normals_world, dtype=float)) > 0
+    inside = front & (center[:, 0] >= -0.5) & (center[:, 0] < width - 0.5) \
+        & (center[:, 1] >= -0.5) & (center[:, 1] < height - 0.5)
+    visible = inside & facing
+    if first_hit_m is not None:
+        hit = np.asarray(first_hit_m, dtype=float)
+        visible &= ~(np.isfinite(hit) & (hit < range_m - tol_m))
+    return center, visible
+
+
+def led_emitter_electrons(points_world: np.ndarray, normals_world: np.ndarray, visible: np.ndarray,
+                          T_world_cam: np.ndarray, intr: Intrinsics, dist: Distortion, width: int,
+                          height: int, radius_m: float, full_pixel_e: float, samples: int = 8) -> np.ndarray:
+    """Unmodulated electrons that self-luminous LED discs add to the pixels they cover.
+
+    Parameters
+    ----------
+    points_world, normals_world : (K, 3) float
+        LED disc centres and the directions they face (board normal).
+    visible : (K,) bool
+        Which LEDs the camera sees (only these add light).
+    T_world_cam : (4, 4) float
+    intr, dist : Intrinsics, Distortion
+    width, height : int
+    radius_m : float
+        Disc radius [m].
+    full_pixel_e : float
+        Electrons a pixel fully covered by an LED seen face-on collects in one exposure [e-].
+    samples : int
+        Sub-pixel samples a side for the coverage (``samples**2`` a pixel).
+
+    Returns
+    -------
+    (H, W) float
+        Extra electrons [e-] for ``PixelSamples.emitter_e``.
+
+    Notes
+    -----
+    A disc of constant radiance L gives a pixel the flux ``L * A_pix_solid``
+    times the fraction of the pixel's footprint it covers, independent of
+    distance (radiance is conserved); a disc smaller than a pixel covers a
+    fraction falling as 1/d^2, which is the inverse-square law. So
+    ``e = full_pixel_e * coverage * cos(theta_e)`` with ``theta_e`` the
+    emission angle from the board normal (a Lambertian emitter's intensity
+    falls as cos; the projected area falls as cos too and is already in
+    ``coverage``, so this keeps one extra cos for a moderately directed LED).
+    Coverage is the fraction of ``samples x samples`` sub-pixel rays (through
+    the lens distortion) that hit the disc.
+    """
+    out = np.zeros((height, width))
+    R, c = T_world_cam[:3, :3], T_world_cam[:3, 3]
+    off = (np.arange(samples) + 0.5) / samples - 0.5
+    for p, n, vis in zip(np.asarray(points_world, float), np.asarray(normals_world, float), visible):
+        if not vis:
+            continue
+        p_cam = R.T @ (p - c)
+        n_cam = R.T @ n
+        u0, v0 = project(p_cam, intr, dist)
+        r_px = max(intr.fx, intr.fy) * radius_m / p_cam[2] * 1.5 + 1.5
+        u_lo, u_hi = max(int(np.floor(u0 - r_px)), 0), min(int(np.ceil(u0 + r_px)), width - 1)
+        v_lo, v_hi = max(int(np.floor(v0 - r_px)), 0), min(int(np.ceil(v0 + r_px)), height - 1)
+        if u_lo > u_hi or v_lo > v_hi:
+            continue
+        vv, uu = np.mgrid[v_lo:v_hi + 1, u_lo:u_hi + 1]
+        su = uu[..., None, None] + off[None, None, None, :]
+        sv = vv[..., None, None] + off[None, None, :, None]
+        su, sv = np.broadcast_arrays(su, sv)
+        xy = pixel_to_normalized(np.stack([su, sv], axis=-1), intr, dist)
+        d = np.concatenate([xy, np.ones(xy.shape[:-1] + (1,))], axis=-1)
+        t = (n_cam @ p_cam) / (d @ n_cam)  # ray-plane intersection, camera at the origin
+        hit = d * t[..., None]
+        inside = (t > 0) & (np.linalg.norm(hit - p_cam, axis=-1) <= radius_m)
+        coverage = inside.mean(axis=(-2, -1))
+        cos_e = float(-(n_cam @ p_cam) / np.linalg.norm(p_cam))
+        out[v_lo:v_hi + 1, u_lo:u_hi + 1] += full_pixel_e * coverage * max(cos_e, 0.0)
+    return out
