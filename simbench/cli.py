@@ -15,6 +15,8 @@ from rimproc.cli import build_parser, run_cli
 #: name -> (module with add_arguments/run, one-line help); modules live in
 #: simbench/commands/ and import heavy libraries inside ``run`` only.
 COMMANDS: dict[str, tuple[str, str]] = {
+    "render": ("simbench.commands.render", "render a scene to raw four-tap data with ground truth"),
+    "preview": ("simbench.commands.preview", "draw range and intensity frames of a recording with the true boxes"),
 }
 
 

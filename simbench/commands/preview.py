@@ -1,0 +1,39 @@
+"""simbench preview REC.h5 -o OUT.png|OUT.gif -- look at a recording: range and intensity with the true boxes.
+
+Decodes /raw (or uses /distance and /intensity when present) and draws, for a
+few frames spread over the recording (PNG) or for every frame (GIF, at most
+--max-frames), the radial distance and the intensity (offset B) side by side,
+with the people's true boxes (truth/people/box_px) and the LEDs' true
+projected centres (truth/targets/center_px) on top.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``simbench preview``."""
+    parser.add_argument("recording", help="recording (HDF5)")
+    parser.add_argument("-o", "--output", required=True, help="OUT.png (a few frames) or OUT.gif (animation)")
+    parser.add_argument("--max-frames", type=int, default=None,
+                        help="frames shown (default 4 for PNG, 60 for GIF), spread evenly")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Draw the preview."""
+    from pathlib import Path
+
+    from rimproc.errors import input_error
+    from rimproc.io import open_recording
+    from simbench.preview import write_preview
+
+    out = Path(args.output)
+    if out.suffix.lower() not in (".png", ".gif"):
+        raise input_error(out, "output must end in .png or .gif")
+    if args.max_frames is not None and args.max_frames < 1:
+        raise input_error(None, f"--max-frames must be at least 1, got {args.max_frames}")
+    with open_recording(args.recording) as rec:
+        write_preview(rec, out, args.max_frames)
+    return 0

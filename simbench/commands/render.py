@@ -1,0 +1,45 @@
+"""simbench render SCENE.yaml -o REC.h5 [--frames N] [--seed S] -- render a scene to raw four-tap data.
+
+Casts a ray through every pixel (k x k sub-rays for mixed pixels, lens
+distortion included) against the scene's meshes, feeds range, incidence,
+reflectance and LED light to the sensor model, and writes the taps (/raw) with
+full ground truth (/truth: range, instance mask, camera pose, sensor truth,
+people boxes and positions, LED centres, reference distances). The schema of
+scene files is in scenes/README.md.
+
+--frames N keeps the first N frames (for the LED field: the first N stations).
+--created fixes the root `created` attribute, so the same scene and seed give
+byte-identical files.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``simbench render``."""
+    parser.add_argument("scene", help="scene file (YAML)")
+    parser.add_argument("-o", "--output", required=True, help="recording to write (HDF5, written atomically)")
+    parser.add_argument("--frames", type=int, default=None,
+                        help="render only the first N frames (LED field: stations)")
+    parser.add_argument("--seed", type=int, default=None, help="random seed (overrides the scene's)")
+    parser.add_argument("--created", default=None,
+                        help="fixed ISO 8601 value of the `created` attribute (reproducible bytes)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Load, validate and render the scene."""
+    import sys
+
+    from rimproc.errors import input_error
+    from simbench.render import render_scene
+    from simbench.scene import load_scene
+
+    if args.frames is not None and args.frames < 1:
+        raise input_error(None, f"--frames must be at least 1, got {args.frames}")
+    scene = load_scene(args.scene)
+    render_scene(scene, args.output, frames=args.frames, seed=args.seed, created=args.created,
+                 progress=not args.quiet and sys.stderr.isatty())
+    return 0
