@@ -416,9 +416,8 @@ class Renderer:
             parts += geo.trackline_plate_parts(self.plan.T_world_cam[i], float(self.plan.reference_distance_m[i]),
                                                tl.plate_size_m, tl.reflectance_left, tl.reflectance_right, tl.id)
         t = float(self.plan.time_s[i])
-        for p, h in self.humans:
-            if t >= p.start_s:
-                parts.append(geo.Part(h.mesh_at(t), p.id, p.reflectance))
+        for p, h in self.humans:  # before start_s a person stands at the first waypoint
+            parts.append(geo.Part(h.mesh_at(t), p.id, p.reflectance))
         return parts
 
     def trace(self, i: int) -> dict:
@@ -435,7 +434,8 @@ class Renderer:
         R, c = T[:3, :3], T[:3, 3]
         dyn = self.dynamic_parts(i)
         parts = self.static + dyn
-        meshes = self.static_o3d + [_o3d_mesh(p.mesh) for p in dyn]
+        dyn_o3d = [_o3d_mesh(p.mesh) for p in dyn]
+        meshes = self.static_o3d + dyn_o3d
         dirs = self.rays_cam @ R.T
         hits = cast_parts(meshes, c, dirs)
         refl_lut = np.array([p.reflectance for p in parts] + [0.0])
@@ -455,11 +455,12 @@ class Renderer:
                "range_m": rng_c, "reflectance": refl_lut[part_c], "instance": inst_lut[part_c]}
         centre_dirs = dirs[nsub:] if self.center_index is None else \
             dirs[:nsub].reshape(h * w, s, 3)[:, self.center_index]
-        out.update(self._people_truth(i, dyn, c, centre_dirs, out["instance"]))
+        out.update(self._people_truth(i, {p.instance: m for p, m in zip(dyn, dyn_o3d)}, c, centre_dirs,
+                                       out["instance"]))
         out.update(self._target_truth(i, T, meshes))
         return out
 
-    def _people_truth(self, i, dyn, c, centre_dirs, instance) -> dict:
+    def _people_truth(self, i, person_meshes, c, centre_dirs, instance) -> dict:
         if not self.humans:
             return {}
         n = len(self.humans)
@@ -467,18 +468,11 @@ class Renderer:
         pos = np.full((n, 3), np.nan)
         box, visible_px = tru.boxes_from_instance(instance, self.person_ids)
         unocc = np.zeros(n, dtype=int)
-        meshes = {p.instance: p for p in dyn}
         for j, (p, hmn) in enumerate(self.humans):
-            if t < p.start_s:
-                box[j] = np.nan
-                continue
             pos[j] = hmn.position_at(t)
-            alone = cast_parts([_o3d_mesh(meshes[p.id].mesh)], c, centre_dirs)
+            alone = cast_parts([person_meshes[p.id]], c, centre_dirs)
             unocc[j] = int(np.count_nonzero(alone.part == 0))
         vis = tru.visible_fraction(visible_px, unocc)
-        for j, (p, _) in enumerate(self.humans):
-            if t < p.start_s:
-                vis[j] = np.nan
         return {"people_position_m": pos, "people_box_px": box, "people_visible": vis}
 
     def _target_truth(self, i, T, meshes) -> dict:
