@@ -111,8 +111,11 @@ class RecordingWriter:
         root["integration_time_s"] = float(sensor.integration_time_s)
         root["frame_rate_hz"] = float(sensor.frame_rate_hz)
         root["source"] = "simbench"
-        root["created"] = datetime.now(timezone.utc).isoformat(timespec="seconds")
-        for k, v in (attrs or {}).items():
+        attrs = dict(attrs or {})
+        # written once: an overwritten attribute leaves its old bytes in the file, and a
+        # caller-given `created` must make the same content give the same bytes
+        root["created"] = attrs.pop("created", None) or datetime.now(timezone.utc).isoformat(timespec="seconds")
+        for k, v in attrs.items():
             root[k] = v
         cam = self._h5.create_group("camera")
         if sensor.intrinsics is not None:
