@@ -1,0 +1,109 @@
+"""End to end: scene file -> `simbench render` -> a valid recording with the truth of the design;
+same scene and seed -> identical bytes; `simbench preview` draws PNG and GIF."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rimproc.io import open_recording
+from simbench.cli import main as simbench_main
+from simbench.scene import load_scene
+
+pytest.importorskip("simbench.sensor")
+pytest.importorskip("simbench.humans")
+
+SCENES = Path(__file__).resolve().parents[1] / "scenes"
+ALL = sorted(p.stem for p in SCENES.glob("*.yaml") if not p.stem.startswith("suite"))
+CREATED = "2026-01-01T00:00:00+00:00"
+
+
+def _render(tmp_path, name, *extra, out="rec.h5"):
+    out = tmp_path / out
+    rc = simbench_main(["render", str(SCENES / f"{name}.yaml"), "-o", str(out), "--quiet", *extra])
+    assert rc == 0
+    return out
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_every_scene_renders(tmp_path, name):
+    out = _render(tmp_path, name, "--frames", "1")
+    scene = load_scene(SCENES / f"{name}.yaml")
+    with open_recording(out) as rec:
+        per = scene.ledfield.stations.frames_per_station if scene.kind == "ledfield" else 1
+        assert rec.num_frames == per
+        assert rec.attrs["scene_kind"] == scene.kind and rec.attrs["scene"] == name
+        t = rec.truth
+        for ds in ("range_m", "instance", "reflectance", "camera_pose", "time_since_power_on_s"):
+            assert ds in t, ds
+        assert rec.raw.shape == (per, 4, rec.height, rec.width) and rec.raw.dtype == np.uint16
+        assert t["instance"].dtype == np.uint16 and t["range_m"].dtype == np.float32
+        assert "sensor" in t and len(t["sensor"].attrs) > 0
+        if scene.kind in ("trackline", "wall", "warmup"):
+            ref = rec.read("truth/reference_distance_m")
+            pose = rec.read("truth/camera_pose")[0]
+            r = rec.read("truth/range_m", 0)
+            # the central pixel sees the plate at about its perpendicular distance
+            assert abs(r[rec.height // 2, rec.width // 2] - ref[0]) < 0.01 * ref[0]
+            assert np.allclose(pose[:3, :3].T @ pose[:3, :3], np.eye(3))
+        if scene.kind == "people":
+            ids = rec.read("truth/people/ids")
+            assert list(ids) == [p.id for p in scene.people]
+            assert rec.read("truth/people/box_px").shape == (1, len(ids), 4)
+        if scene.kind == "ledfield":
+            assert rec.attrs["frames_per_station"] == per
+            assert rec.read("truth/targets/visible").all()
+            assert list(rec.read("truth/station")) == [0] * per
+
+
+def test_same_scene_and_seed_give_identical_bytes(tmp_path):
+    a = _render(tmp_path, "walk_cross", "--frames", "2", "--created", CREATED, out="a.h5")
+    b = _render(tmp_path, "walk_cross", "--frames", "2", "--created", CREATED, out="b.h5")
+    assert a.read_bytes() == b.read_bytes()
+    c = _render(tmp_path, "walk_cross", "--frames", "2", "--created", CREATED, "--seed", "5", out="c.h5")
+    with open_recording(a) as ra, open_recording(c) as rc:
+        assert rc.attrs["seed"] == 5
+        np.testing.assert_array_equal(ra.read("truth/range_m"), rc.read("truth/range_m"))
+
+
+def test_frames_limit_stations_of_the_led_field(tmp_path):
+    out = _render(tmp_path, "ledfield_sr2", "--frames", "2")
+    with open_recording(out) as rec:
+        per = rec.attrs["frames_per_station"]
+        assert rec.num_frames == 2 * per
+        assert list(rec.read("truth/station")) == [0] * per + [1] * per
+        assert rec.read("truth/targets/center_px").shape == (2 * per, 26, 2)
+
+
+def test_led_pixels_stand_out_in_intensity(tmp_path):
+    from rimproc.decode import DecodeParams, decode
+
+    out = _render(tmp_path, "ledfield_sr2", "--frames", "1")
+    with open_recording(out) as rec:
+        dec = decode(rec.read("raw", 0), DecodeParams(modulation_hz=rec.sensor.modulation_hz))
+        c = np.round(rec.read("truth/targets/center_px", 0)).astype(int)
+        board = rec.read("truth/instance", 0) == 200
+        led = dec.offset[c[:, 1], c[:, 0]]
+        plate = np.median(dec.offset[board])
+        assert np.all(led > plate * 1.5)
+
+
+def test_preview_png_and_gif(tmp_path):
+    from PIL import Image
+
+    rec = _render(tmp_path, "walk_cross", "--frames", "3")
+    for suffix in ("png", "gif"):
+        out = tmp_path / f"p.{suffix}"
+        assert simbench_main(["preview", str(rec), "-o", str(out)]) == 0
+        with Image.open(out) as im:
+            assert im.size[0] > 400
+            if suffix == "gif":
+                assert im.n_frames == 3
+
+
+def test_preview_rejects_other_suffix(tmp_path, capsys):
+    rec = _render(tmp_path, "wall_sr2", "--frames", "1")
+    assert simbench_main(["preview", str(rec), "-o", str(tmp_path / "p.jpg")]) == 2
+    assert "p.jpg" in capsys.readouterr().err
