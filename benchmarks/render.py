@@ -99,7 +99,7 @@ def main() -> None:
     tiny = _tiny(scene, args.frames)
     print(json.dumps({"frames_per_s": round(fps1, 3), "frames_per_s_3x3": round(fps3, 3),
                       "tinyrenderer_frames_per_s": round(tiny, 3), "ratio": round(fps1 / tiny, 3),
-                      "scene": scene.name, "frames": args.frames, "width": 176, "height": 144}))
+                      "scene": scene.name, "frames": args.frames}))
 
 
 if __name__ == "__main__":

@@ -9,9 +9,10 @@ sub-ray form :class:`simbench.sensor.PixelSamples`, which
 :func:`simbench.sensor.simulate_taps` turns into four taps. Ground truth goes
 beside the taps (see ``scenes/README.md``).
 
-The open3d scene is rebuilt every frame from the static meshes (kept as
-open3d tensors) and the posed moving meshes: with a few thousand triangles the
-rebuild costs ~2 ms against ~10 ms for casting 25k rays.
+The static geometry is one open3d scene, cast once per camera pose (a still
+camera casts it once per recording); each moving mesh is cast alone, only
+along the rays inside the box of its projected vertices, and replaces the
+static hit where nearer.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ from simbench import truth as tru
 from simbench.scene import Scene, trackline_steps
 
 __all__ = ["FramePlan", "plan_frames", "build_sensor", "ledfield_stations", "led_layout", "Hits",
-           "cast_parts", "Renderer", "render_scene"]
+           "RayScene", "cast_parts", "Renderer", "render_scene", "frame_rng"]
 
 #: Sub-pixel samples a side for LED disc coverage.
 LED_COVERAGE_SAMPLES = 8
@@ -293,15 +294,50 @@ def _o3d_mesh(mesh):
                                        o3d.core.Tensor(np.asarray(mesh.faces, dtype=np.int32)))
 
 
+class RayScene:
+    """An open3d ``RaycastingScene`` over a list of meshes, built once and cast many times.
+
+    Parameters
+    ----------
+    meshes_o3d : list of open3d.t.geometry.TriangleMesh
+        Part meshes, world frame; hits report the index into this list.
+    """
+
+    def __init__(self, meshes_o3d: list):
+        import open3d as o3d
+
+        self._scene = o3d.t.geometry.RaycastingScene()
+        gids = [int(self._scene.add_triangles(m)) for m in meshes_o3d]
+        self._lut = np.full(max(gids, default=0) + 2, -1, dtype=np.int64)
+        for i, g in enumerate(gids):
+            self._lut[g] = i
+
+    def cast(self, origin: np.ndarray, dirs: np.ndarray) -> "Hits":
+        """Cast rays from ``origin`` (3,) [m] along unit ``dirs`` (N, 3); returns :class:`Hits`."""
+        import open3d as o3d
+
+        dirs = np.asarray(dirs).reshape(-1, 3)
+        rays = np.empty((dirs.shape[0], 6), dtype=np.float32)
+        rays[:, :3] = origin
+        rays[:, 3:] = dirs
+        res = self._scene.cast_rays(o3d.core.Tensor(rays))
+        t = res["t_hit"].numpy().astype(np.float64)
+        hit = np.isfinite(t)
+        gid = res["geometry_ids"].numpy().astype(np.int64)
+        part = np.where(hit, self._lut[np.where(hit, gid, len(self._lut) - 1)], -1)
+        cos = np.abs(np.einsum("nj,nj->n", res["primitive_normals"].numpy(), rays[:, 3:]))
+        return Hits(np.where(hit, t, np.nan), part, np.where(hit, cos, 0.0))
+
+
 def cast_parts(meshes_o3d: list, origins: np.ndarray, dirs: np.ndarray) -> Hits:
-    """Cast rays against open3d meshes.
+    """Cast rays against open3d meshes (builds a :class:`RayScene` for one cast).
 
     Parameters
     ----------
     meshes_o3d : list of open3d.t.geometry.TriangleMesh
         Part meshes, world frame.
-    origins : (3,) or (N, 3) float
-        Ray origins [m].
+    origins : (3,) float
+        Ray origin [m].
     dirs : (N, 3) float
         Unit ray directions.
 
@@ -309,27 +345,23 @@ def cast_parts(meshes_o3d: list, origins: np.ndarray, dirs: np.ndarray) -> Hits:
     -------
     Hits
     """
-    import open3d as o3d
+    return RayScene(meshes_o3d).cast(origins, dirs)
 
-    dirs = np.asarray(dirs, dtype=np.float32).reshape(-1, 3)
-    rays = np.empty((dirs.shape[0], 6), dtype=np.float32)
-    rays[:, :3] = origins
-    rays[:, 3:] = dirs
-    scene = o3d.t.geometry.RaycastingScene()
-    gid_to_part = {}
-    for i, m in enumerate(meshes_o3d):
-        gid_to_part[int(scene.add_triangles(m))] = i
-    res = scene.cast_rays(o3d.core.Tensor(rays))
-    t = res["t_hit"].numpy().astype(np.float64)
-    gid = res["geometry_ids"].numpy().astype(np.int64)
-    hit = np.isfinite(t)
-    lut = np.full(max(gid_to_part, default=0) + 2, -1, dtype=np.int64)
-    for g, p in gid_to_part.items():
-        lut[g] = p
-    part = np.where(hit, lut[np.where(hit, gid, len(lut) - 1)], -1)
-    normals = res["primitive_normals"].numpy().astype(np.float64)
-    cos = np.where(hit, np.abs(np.einsum("nj,nj->n", normals, dirs.astype(np.float64))), 0.0)
-    return Hits(np.where(hit, t, np.nan), part, cos)
+
+def _rays_under(mesh_vertices: np.ndarray, T_world_cam: np.ndarray, ray_xy: np.ndarray) -> np.ndarray | None:
+    """Indices of the rays whose direction can meet a mesh: inside the box of its vertices'
+    normalised image coordinates (x/z, y/z). None when a vertex is not in front of the camera.
+
+    A pinhole maps the triangles' projections into the convex hull of the vertices'
+    projections, so no ray outside that box hits the mesh.
+    """
+    v_cam = (np.asarray(mesh_vertices, dtype=float) - T_world_cam[:3, 3]) @ T_world_cam[:3, :3]
+    if np.any(v_cam[:, 2] <= 1e-6):
+        return None
+    xy = v_cam[:, :2] / v_cam[:, 2:3]
+    lo, hi = xy.min(axis=0) - 1e-6, xy.max(axis=0) + 1e-6
+    inside = (ray_xy[:, 0] >= lo[0]) & (ray_xy[:, 0] <= hi[0]) & (ray_xy[:, 1] >= lo[1]) & (ray_xy[:, 1] <= hi[1])
+    return np.flatnonzero(inside)
 
 
 class Renderer:
@@ -378,6 +410,9 @@ class Renderer:
             static.append(geo.wall_part(T0, w.distance_m, w.size_m, w.reflectance, w.id))
         self.static = static
         self.static_o3d = [_o3d_mesh(p.mesh) for p in static]
+        self.static_scene = RayScene(self.static_o3d)
+        self._static_key = None
+        self.ray_xy = self.rays_cam[:, :2] / self.rays_cam[:, 2:3]  # normalised (x/z, y/z) of every ray
         self.humans = []
         if scene.people:
             from simbench.humans import Humanoid, PersonSpec
@@ -420,6 +455,15 @@ class Renderer:
             parts.append(geo.Part(h.mesh_at(t), p.id, p.reflectance))
         return parts
 
+    def _static_hits(self, T: np.ndarray):
+        """World ray directions and static-geometry hits for a camera pose (cached for a still camera)."""
+        key = T.tobytes()
+        if self._static_key != key:
+            dirs = (self.rays_cam @ T[:3, :3].T).astype(np.float32)
+            self._static = (dirs, self.static_scene.cast(T[:3, 3], dirs))
+            self._static_key = key
+        return self._static
+
     def trace(self, i: int) -> dict:
         """Geometry of frame ``i`` (no sensor): sub-ray and centre-ray results and truth.
 
@@ -429,49 +473,69 @@ class Renderer:
             ``range_sub_m, reflectance_sub, cos_sub`` (H, W, S); ``range_m,
             reflectance, instance`` (H, W) of the centre rays; ``people_*`` and
             ``targets_*`` truth; ``emitter_e`` (H, W) or 0.0.
+
+        Notes
+        -----
+        The static geometry is cast once per camera pose. Each moving part is
+        cast alone, only along the rays that can meet it (the box of its
+        vertices in normalised image coordinates), and its hits replace the
+        static ones where nearer. A person's own cast gives, on the centre
+        rays, the pixels the body would cover unoccluded (visible fraction).
         """
         T = self.plan.T_world_cam[i]
-        R, c = T[:3, :3], T[:3, 3]
+        c = T[:3, 3]
+        dirs, st = self._static_hits(T)
         dyn = self.dynamic_parts(i)
         parts = self.static + dyn
-        dyn_o3d = [_o3d_mesh(p.mesh) for p in dyn]
-        meshes = self.static_o3d + dyn_o3d
-        dirs = self.rays_cam @ R.T
-        hits = cast_parts(meshes, c, dirs)
-        refl_lut = np.array([p.reflectance for p in parts] + [0.0])
-        inst_lut = np.array([p.instance for p in parts] + [0], dtype=np.uint16)
+        rng_all = np.where(np.isnan(st.range_m), np.inf, st.range_m)
+        part_all = st.part.copy()
+        cos_all = st.cos_incidence.copy()
+        n_static = len(self.static)
         h, w, s = self.height, self.width, self.k * self.k
         nsub = self.n_pix * s
-        rng_sub = hits.range_m[:nsub].reshape(h, w, s)
-        part_sub = hits.part[:nsub].reshape(h, w, s)
-        cos_sub = hits.cos_incidence[:nsub].reshape(h, w, s)
+        unoccluded = {}
+        dyn_o3d = []
+        for j, p in enumerate(dyn):
+            m = _o3d_mesh(p.mesh)
+            dyn_o3d.append(m)
+            sel = _rays_under(p.mesh.vertices, T, self.ray_xy)
+            if sel is None:
+                sel = np.arange(dirs.shape[0])
+            hits = RayScene([m]).cast(c, dirs[sel])
+            hit = np.isfinite(hits.range_m)
+            nearer = hit & (hits.range_m < rng_all[sel])
+            idx = sel[nearer]
+            rng_all[idx] = hits.range_m[nearer]
+            part_all[idx] = n_static + j
+            cos_all[idx] = hits.cos_incidence[nearer]
+            centre = (sel >= nsub) if self.center_index is None else \
+                (sel < nsub) & (sel % s == self.center_index)
+            unoccluded[p.instance] = int(np.count_nonzero(hit & centre))
+        rng_all = np.where(np.isinf(rng_all), np.nan, rng_all)
+        refl_lut = np.array([p.reflectance for p in parts] + [0.0])
+        inst_lut = np.array([p.instance for p in parts] + [0], dtype=np.uint16)
+        rng_sub = rng_all[:nsub].reshape(h, w, s)
+        part_sub = part_all[:nsub].reshape(h, w, s)
+        cos_sub = cos_all[:nsub].reshape(h, w, s)
         if self.center_index is None:
-            rng_c = hits.range_m[nsub:].reshape(h, w)
-            part_c = hits.part[nsub:].reshape(h, w)
+            rng_c = rng_all[nsub:].reshape(h, w)
+            part_c = part_all[nsub:].reshape(h, w)
         else:
             rng_c = rng_sub[:, :, self.center_index]
             part_c = part_sub[:, :, self.center_index]
         out = {"range_sub_m": rng_sub, "reflectance_sub": refl_lut[part_sub], "cos_sub": cos_sub,
                "range_m": rng_c, "reflectance": refl_lut[part_c], "instance": inst_lut[part_c]}
-        centre_dirs = dirs[nsub:] if self.center_index is None else \
-            dirs[:nsub].reshape(h * w, s, 3)[:, self.center_index]
-        out.update(self._people_truth(i, {p.instance: m for p, m in zip(dyn, dyn_o3d)}, c, centre_dirs,
-                                       out["instance"]))
-        out.update(self._target_truth(i, T, meshes))
+        out.update(self._people_truth(i, unoccluded, out["instance"]))
+        out.update(self._target_truth(i, T, self.static_o3d + dyn_o3d))
         return out
 
-    def _people_truth(self, i, person_meshes, c, centre_dirs, instance) -> dict:
+    def _people_truth(self, i, unoccluded: dict, instance) -> dict:
         if not self.humans:
             return {}
-        n = len(self.humans)
         t = float(self.plan.time_s[i])
-        pos = np.full((n, 3), np.nan)
+        pos = np.array([hmn.position_at(t) for _, hmn in self.humans], dtype=float).reshape(-1, 3)
         box, visible_px = tru.boxes_from_instance(instance, self.person_ids)
-        unocc = np.zeros(n, dtype=int)
-        for j, (p, hmn) in enumerate(self.humans):
-            pos[j] = hmn.position_at(t)
-            alone = cast_parts([person_meshes[p.id]], c, centre_dirs)
-            unocc[j] = int(np.count_nonzero(alone.part == 0))
+        unocc = np.array([unoccluded.get(p.id, 0) for p, _ in self.humans])
         vis = tru.visible_fraction(visible_px, unocc)
         return {"people_position_m": pos, "people_box_px": box, "people_visible": vis}
 
@@ -549,7 +613,9 @@ def render_scene(scene: Scene, out_path, frames: int | None = None, seed: int | 
         attrs["frames_per_station"] = int(scene.ledfield.stations.frames_per_station)
     if created is not None:
         attrs["created"] = created
-    with Renderer(scene, sensor, plan) as r, RecordingWriter(out_path, info, attrs=attrs) as w:
+    # gzip, not lzf: liblzf leaves its hash table uninitialised, so the same chunk can compress
+    # to different (equally valid) bytes from run to run
+    with Renderer(scene, sensor, plan) as r, RecordingWriter(out_path, info, attrs=attrs, compression="gzip") as w:
         s_attrs, s_data = sensor_truth(sensor)
         w.set_attrs("truth/sensor", s_attrs)
         for name, arr in s_data.items():
