@@ -28,9 +28,10 @@ ledfield:
                [-0.2, -0.2, 0.0], [-0.1, -0.2, 0.0], [0.0, -0.2, 0.0], [0.1, -0.2, 0.0], [0.2, -0.2, 0.0],
                [0.3, 0.15, 0.0]]
   plate_size_m: [0.8, 0.6]
-  plate_reflectance: 0.5
+  plate_reflectance: 0.1
   led_radius_m: 0.005
-  led_emitter_e: 60000.0
+  led_intensity_w_sr: 3.0e-6
+  led_cos_power: 4.0
   stations:
     count: 35
     distance_min_m: 0.9

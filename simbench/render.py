@@ -553,10 +553,18 @@ class Renderer:
             center, vis = tru.target_truth(pts_w, nrm_w, T, intr, dist, self.width, self.height, first)
             lf = self.scene.ledfield
             emit = tru.led_emitter_electrons(pts_w, nrm_w, vis, T, intr, dist, self.width, self.height,
-                                             lf.led_radius_m, lf.led_emitter_e, LED_COVERAGE_SAMPLES)
+                                             lf.led_radius_m, self._led_total_e, LED_COVERAGE_SAMPLES)
             self._led_cache = {key: (center, vis, emit)}
         center, vis, emit = self._led_cache[key]
         return {"targets_center_px": center, "targets_visible": vis, "emitter_e": emit}
+
+    def _led_total_e(self, cos_emission: float, distance_m: float) -> float:
+        """Electrons per tap of one whole LED seen at an emission angle and distance."""
+        from simbench.sensor import point_source_electrons
+
+        lf = self.scene.ledfield
+        intensity_w_sr = lf.led_intensity_w_sr * cos_emission ** lf.led_cos_power
+        return float(point_source_electrons(intensity_w_sr, distance_m, self.sensor))
 
     def render(self, i: int, rng: np.random.Generator) -> tuple[np.ndarray, dict]:
         """Taps ``uint16 [4, H, W]`` and the truth of frame ``i``."""
@@ -607,7 +615,7 @@ def render_scene(scene: Scene, out_path, frames: int | None = None, seed: int | 
     seed = scene.seed if seed is None else int(seed)
     sensor, nominal = build_sensor(scene)
     plan = plan_frames(scene, sensor.intrinsics, sensor.distortion, sensor.width, sensor.height, frames)
-    info = dataclasses.replace(nominal.sensor_info(), frame_rate_hz=float(scene.frame_rate_hz))
+    info = nominal.sensor_info(frame_rate_hz=float(scene.frame_rate_hz))
     attrs = {"scene": scene.name, "seed": seed, "scene_kind": scene.kind}
     if scene.kind == "ledfield":
         attrs["frames_per_station"] = int(scene.ledfield.stations.frames_per_station)

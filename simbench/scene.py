@@ -217,7 +217,9 @@ class LedFieldSpec:
 
     ``layout`` is ``"default"`` (:meth:`rimproc.calib.targets.LedBoard.default`, grid
     and cue LED) or explicit coordinates. The board centre is ``center_m``, its
-    LED face looks along ``normal``.
+    LED face looks along ``normal``. Each LED is a disc of ``led_radius_m``
+    with in-band radiant intensity ``led_intensity_w_sr * cos(theta)**led_cos_power``
+    [W/sr] at angle theta from the board normal.
     """
 
     center_m: Vec3
@@ -227,7 +229,8 @@ class LedFieldSpec:
     plate_size_m: Vec2 = (0.8, 0.6)
     plate_reflectance: float = 0.5
     led_radius_m: float = 0.005
-    led_emitter_e: float = 60000.0
+    led_intensity_w_sr: float = 3.0e-6
+    led_cos_power: float = 4.0
     id: int = 200
     stations: StationsSpec = field(default_factory=StationsSpec)
 

@@ -110,7 +110,7 @@ def target_truth(points_world: np.ndarray, normals_world: np.ndarray, T_world_ca
 
 def led_emitter_electrons(points_world: np.ndarray, normals_world: np.ndarray, visible: np.ndarray,
                           T_world_cam: np.ndarray, intr: Intrinsics, dist: Distortion, width: int,
-                          height: int, radius_m: float, full_pixel_e: float, samples: int = 8) -> np.ndarray:
+                          height: int, radius_m: float, total_e, samples: int = 8) -> np.ndarray:
     """Unmodulated electrons that self-luminous LED discs add to the pixels they cover.
 
     Parameters
@@ -124,28 +124,25 @@ def led_emitter_electrons(points_world: np.ndarray, normals_world: np.ndarray, v
     width, height : int
     radius_m : float
         Disc radius [m].
-    full_pixel_e : float
-        Electrons a pixel fully covered by an LED seen face-on collects in one exposure [e-].
+    total_e : callable
+        ``total_e(cos_emission, distance_m) -> electrons per tap`` of one whole LED
+        (e.g. :func:`simbench.sensor.point_source_electrons` of its radiant intensity).
     samples : int
         Sub-pixel samples a side for the coverage (``samples**2`` a pixel).
 
     Returns
     -------
     (H, W) float
-        Extra electrons [e-] for ``PixelSamples.emitter_e``.
+        Extra electrons per tap [e-] for ``PixelSamples.emitter_e``.
 
     Notes
     -----
-    A disc of constant radiance L gives a pixel the flux ``L * A_pix_solid``
-    times the fraction of the pixel's footprint it covers, independent of
-    distance (radiance is conserved); a disc smaller than a pixel covers a
-    fraction falling as 1/d^2, which is the inverse-square law. So
-    ``e = full_pixel_e * coverage * cos(theta_e)`` with ``theta_e`` the
-    emission angle from the board normal (a Lambertian emitter's intensity
-    falls as cos; the projected area falls as cos too and is already in
-    ``coverage``, so this keeps one extra cos for a moderately directed LED).
-    Coverage is the fraction of ``samples x samples`` sub-pixel rays (through
-    the lens distortion) that hit the disc.
+    A disc of uniform radiance spreads its flux over its image in proportion
+    to the area covered: pixel i gets ``total * c_i / sum_j c_j`` with c_i the
+    fraction of pixel i the disc covers. Coverage is the fraction of
+    ``samples x samples`` sub-pixel rays (through the lens distortion) that
+    hit the disc; the sum runs over the whole image of the disc, also outside
+    the sensor, so an LED at the border loses the light that falls off it.
     """
     out = np.zeros((height, width))
     R, c = T_world_cam[:3, :3], T_world_cam[:3, 3]
@@ -157,10 +154,8 @@ def led_emitter_electrons(points_world: np.ndarray, normals_world: np.ndarray, v
         n_cam = R.T @ n
         u0, v0 = project(p_cam, intr, dist)
         r_px = max(intr.fx, intr.fy) * radius_m / p_cam[2] * 1.5 + 1.5
-        u_lo, u_hi = max(int(np.floor(u0 - r_px)), 0), min(int(np.ceil(u0 + r_px)), width - 1)
-        v_lo, v_hi = max(int(np.floor(v0 - r_px)), 0), min(int(np.ceil(v0 + r_px)), height - 1)
-        if u_lo > u_hi or v_lo > v_hi:
-            continue
+        u_lo, u_hi = int(np.floor(u0 - r_px)), int(np.ceil(u0 + r_px))
+        v_lo, v_hi = int(np.floor(v0 - r_px)), int(np.ceil(v0 + r_px))
         vv, uu = np.mgrid[v_lo:v_hi + 1, u_lo:u_hi + 1]
         su = uu[..., None, None] + off[None, None, None, :]
         sv = vv[..., None, None] + off[None, None, :, None]
@@ -171,6 +166,12 @@ def led_emitter_electrons(points_world: np.ndarray, normals_world: np.ndarray, v
         hit = d * t[..., None]
         inside = (t > 0) & (np.linalg.norm(hit - p_cam, axis=-1) <= radius_m)
         coverage = inside.mean(axis=(-2, -1))
-        cos_e = float(-(n_cam @ p_cam) / np.linalg.norm(p_cam))
-        out[v_lo:v_hi + 1, u_lo:u_hi + 1] += full_pixel_e * coverage * max(cos_e, 0.0)
+        total_cov = coverage.sum()
+        if total_cov <= 0:
+            continue
+        dist_m = float(np.linalg.norm(p_cam))
+        cos_e = float(-(n_cam @ p_cam) / dist_m)
+        e = float(total_e(max(cos_e, 0.0), dist_m)) * coverage / total_cov
+        keep = (uu >= 0) & (uu < width) & (vv >= 0) & (vv < height)
+        np.add.at(out, (vv[keep], uu[keep]), e[keep])
     return out

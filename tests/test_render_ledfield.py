@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import yaml
 from pathlib import Path
-from types import SimpleNamespace
 
 import cv2
 import numpy as np
@@ -12,18 +11,19 @@ import numpy as np
 from rimproc.model import Distortion, Intrinsics
 from simbench.render import Renderer, plan_frames
 from simbench.scene import load_scene, parse_scene
+from simbench.sensor import SR2
 
 SCENE = Path(__file__).resolve().parents[1] / "scenes" / "ledfield_sr2.yaml"
-W, H = 160, 124
 INTR = Intrinsics(fx=190.0, fy=189.0, cx=79.3, cy=61.9)
 DIST = Distortion(k1=-0.18, k2=0.05, p1=6e-4, p2=-4e-4, k3=0.0)
+CAM = SR2.replace(intrinsics=INTR, distortion=DIST)  # tangential terms too, unlike the preset
+W, H = CAM.width, CAM.height
 
 
 def _renderer(stations=None):
     scene = load_scene(SCENE)
-    cam = SimpleNamespace(width=W, height=H, intrinsics=INTR, distortion=DIST)
     plan = plan_frames(scene, INTR, DIST, W, H, stations)
-    return scene, Renderer(scene, cam, plan), plan
+    return scene, Renderer(scene, CAM, plan), plan
 
 
 def test_led_centres_equal_opencv_projectpoints():
@@ -66,7 +66,8 @@ def test_led_light_sits_on_the_true_centres():
     for i in (0, 2 * lf.stations.frames_per_station):
         tr = r.trace(i)
         e = tr["emitter_e"]
-        assert e.max() > 0.2 * lf.led_emitter_e
+        plate_e = SR2.electrons_per_w_m2 * lf.plate_reflectance * SR2.emitter_intensity_w_sr / 2.6 ** 2
+        assert e.max() > plate_e  # brighter than the plate lit by the camera at the farthest station
         v, u = np.mgrid[0:H, 0:W]
         for uv in tr["targets_center_px"]:
             win = (np.abs(u - uv[0]) <= 3) & (np.abs(v - uv[1]) <= 3)
@@ -75,6 +76,12 @@ def test_led_light_sits_on_the_true_centres():
             cu, cv = (w * u).sum() / w.sum(), (w * v).sum() / w.sum()
             assert abs(cu - uv[0]) < 0.15 and abs(cv - uv[1]) < 0.15
         assert np.count_nonzero(e) < 26 * 30  # light only where the LEDs are
+        # all the light of the LEDs lands on the pixels: sum = point-source electrons of each
+        T = plan.T_world_cam[i]
+        d = np.linalg.norm(r.leds[1] - T[:3, 3], axis=1)
+        cos_e = (T[:3, 3] - r.leds[1]) @ np.array(lf.normal) / d
+        expected = sum(r._led_total_e(ce, dm) for ce, dm in zip(cos_e, d))
+        np.testing.assert_allclose(e.sum(), expected, rtol=1e-9)
 
 
 def test_occluded_led_is_invisible():
@@ -87,6 +94,5 @@ def test_occluded_led_is_invisible():
     data["objects"] = [{"kind": "box", "id": 300, "center_m": [float(x) for x in blocker],
                         "size_m": [0.03, 0.03, 0.03]}]
     sc = parse_scene(data, SCENE)
-    cam = SimpleNamespace(width=W, height=H, intrinsics=INTR, distortion=DIST)
-    tr = Renderer(sc, cam, plan_frames(sc, INTR, DIST, W, H, 1)).trace(0)
+    tr = Renderer(sc, CAM, plan_frames(sc, INTR, DIST, W, H, 1)).trace(0)
     assert not tr["targets_visible"][12] and tr["targets_visible"].sum() == len(ids) - 1
