@@ -19,7 +19,7 @@ scenes:
   - {name: wall_sr2, scene: wall_sr2.yaml, seed: 21, frames: 20, stages: [decode]}
   - {name: trackline_sr2, scene: trackline_sr2.yaml, seed: 11, stages: [decode, distance], wall: wall_sr2}
   - {name: warmup_sr2, scene: warmup_sr2.yaml, seed: 31, stages: [warmup]}
-  - {name: ledfield_sr2, scene: ledfield_sr2.yaml, seed: 41, frames: 12, stages: [geometry]}
+  - {name: ledfield_sr2, scene: ledfield_sr2.yaml, seed: 41, stages: [geometry]}
   - {name: walk_one, scene: walk_one.yaml, seed: 51, frames: 30, stages: [decode, tracking],
      methods: [condensation, threshold]}
   - {name: walk_cross, scene: walk_cross.yaml, seed: 61, stages: [decode, tracking],

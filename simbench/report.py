@@ -198,7 +198,7 @@ def _distance_figures(entry, art, rec, out_dir) -> list[str]:
             ax.plot(cyc[:, 0], cyc[:, 1] * 1e3, color="0.6", lw=1, label="true cyclic error (sensor model)")
         raw = np.asarray(sec.get("per_distance_raw_mean_m") or [], dtype=float)
         if per.size and raw.shape == (per.shape[0],):
-            ax.plot(per[:, 0], raw * 1e3, "s", ms=3, color="tab:red", label="raw, held-out: mean error")
+            ax.plot(per[:, 0], raw * 1e3, "s", ms=3, color="tab:red", label="raw, held-out: mean error (with FPN mean and amplitude term)")
         if per.size:
             ax.errorbar(per[:, 0], per[:, 1] * 1e3, yerr=per[:, 2] * 1e3, fmt="o-", ms=3, capsize=2,
                         label="corrected, held-out: mean error +/- std")
