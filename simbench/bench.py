@@ -736,7 +736,11 @@ def execute_task(task: Task, dep_results: Mapping[str, dict]) -> dict:
     try:
         res = STAGE_SPECS[stage].runner(workdir=workdir, **kwargs)
     except (StageFailure, InputError) as exc:
-        return {"status": "failed", "reason": str(exc)}
+        reason = str(exc)
+        for role, dep in p["dep_roles"].items():  # name recordings by scene and seed, not by cache file
+            if dep.startswith("render/") and kwargs.get(role):
+                reason = reason.replace(str(kwargs[role]), f"<{dep.split('/', 1)[1].replace('/', ' seed ')}>")
+        return {"status": "failed", "reason": reason.replace(str(workdir.parent.parent.parent) + os.sep, "")}
     res["timing"]["stage_s"] = time.perf_counter() - t0
     return {"status": "ok", **res}
 
