@@ -351,13 +351,43 @@ def _timing_bars(results) -> str | None:
     return _img(_png(fig), "Timings per scene (render and each stage's steps; cached renders take 0 s)")
 
 
+def _sensor_model_figures(recordings: Mapping[str, str]) -> list[str]:
+    """The true cyclic-error curve of each sensor preset the suite used (simbench.sensor_plots)."""
+    import tempfile
+
+    from rimproc.errors import InputError
+    from rimproc.io import open_recording
+
+    try:
+        from simbench.sensor import PRESETS
+        from simbench.sensor_plots import plot_cyclic_error
+    except ImportError:
+        return []
+    names = set()
+    for rec in recordings.values():
+        if rec is None:
+            continue
+        try:
+            with open_recording(rec) as r:
+                names.add(str(r.attrs["sensor"]).upper().replace("-", ""))
+        except InputError:
+            continue
+    figs = []
+    with tempfile.TemporaryDirectory() as d:
+        for name in sorted(n for n in names if n in PRESETS):
+            png = plot_cyclic_error(PRESETS[name], Path(d) / f"{name}.png")
+            figs.append(_img(base64.b64encode(Path(png).read_bytes()).decode(),
+                             f"{name}: the sensor model's cyclic error (truth; simbench.sensor_plots)"))
+    return figs
+
+
 # ---------------------------------------------------------------------------------------------
 # HTML
 # ---------------------------------------------------------------------------------------------
 _CSS = """
 body{font-family:system-ui,sans-serif;margin:24px;max-width:1150px;color:#222}
 table{border-collapse:collapse;margin:8px 0 16px}td,th{border:1px solid #ccc;padding:3px 8px;font-size:13px}
-th{background:#f0f0f0}.ok{color:#060}.failed{color:#b00;font-weight:bold}.na{color:#888}
+th{background:#f0f0f0}span{white-space:nowrap}.ok{color:#060}.failed{color:#b00;font-weight:bold}.na{color:#888}
 .pass{background:#dfd;padding:8px}.fail{background:#fdd;padding:8px}
 figure{display:inline-block;margin:6px;vertical-align:top}figcaption{font-size:12px;color:#555;max-width:560px}
 img{max-width:560px}h2{border-bottom:1px solid #ccc;margin-top:28px}code{font-size:12px}
@@ -439,6 +469,9 @@ def write_report(out_dir, results: dict, run_info: Mapping, baseline: dict | Non
     overview = [f for f in (_tracking_bars(results), _timing_bars(results)) if f]
     if overview:
         parts.append("<h2>Overview</h2>" + "".join(overview))
+    models = _sensor_model_figures(recordings)
+    if models:
+        parts.append("<h2>Sensor models</h2>" + "".join(models))
     for scene, entry in results["scenes"].items():
         parts.append(f"<h2>{html.escape(scene)}</h2><p>scene <code>{html.escape(str(entry['scene']))}</code>, "
                      f"seed {entry['seed']}, frames {entry['frames'] if entry['frames'] else 'all'}</p>")
