@@ -252,13 +252,17 @@ def test_bad_baselines_are_refused(tmp_path, text, needle):
 
 
 # -- executors -------------------------------------------------------------------------------------
-def test_local_processes_and_dask_localcluster_agree(tiny, tmp_path, monkeypatch):
+def test_local_processes_and_a_dask_cluster_agree(tiny, tmp_path, monkeypatch):
     # worker processes must import the synthetic renderer: put the tests directory on their path
     monkeypatch.setenv("PYTHONPATH", str(Path(synth.__file__).parents[1]) + ":" + ":".join(sys.path))
     procs = bench.run_bench(tiny, tmp_path / "p", executor="processes", workers=2, cache_dir=tmp_path / "cp",
                             report=False)
-    dask = bench.run_bench(tiny, tmp_path / "d", executor="dask", workers=2, cache_dir=tmp_path / "cd",
-                           report=False)
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                      silence_logs=40) as cluster:  # a running cluster, reached by its address (--scheduler)
+        dask = bench.run_bench(tiny, tmp_path / "d", executor="dask", scheduler=cluster.scheduler_address,
+                               cache_dir=tmp_path / "cd", report=False)
     assert not any(r["cached"] for r in dask.run_info["renders"].values())
     a = json.loads((tmp_path / "p" / "results.json").read_text())
     b = json.loads((tmp_path / "d" / "results.json").read_text())
