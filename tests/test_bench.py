@@ -116,9 +116,13 @@ def test_cache_key_depends_on_content_seed_frames_and_code(tmp_path):
     assert bench.cache_key(a, 0, 4, "v1") != k
 
 
-def test_code_version_ignores_the_bench_modules():
+def test_code_version_ignores_the_bench_modules(monkeypatch):
+    import simbench
+
     v = bench.code_version()
-    assert v.startswith("0.") and "+" in v and v == bench.code_version()
+    assert v.startswith(simbench.__version__ + "+") and v == bench.code_version()
+    monkeypatch.setattr(bench, "_NOT_RENDER_CODE", set())  # hashing the bench's own modules changes it
+    assert bench.code_version() != v
 
 
 def test_second_run_reuses_the_cache_and_gives_the_same_results(tiny, tmp_path):
