@@ -252,23 +252,52 @@ def code_version() -> str:
     -------
     str
         ``"<simbench version>+<first 12 hex digits of sha256>"`` over the
-        sorted relative paths and contents of every ``.py`` file of
-        ``simbench`` and ``rimproc`` except the bench's own modules, so any
-        change to the renderer, the sensor model or the I/O invalidates cached
-        renders while editing the bench does not.
+        relative paths and contents of every ``.py`` file of ``simbench``
+        except the bench's own modules, and of every ``rimproc`` module those
+        import (directly or through each other, found by parsing their import
+        statements). Any change to the renderer, the sensor model or the I/O
+        invalidates cached renders; editing the bench or a rimproc stage the
+        renderer does not use does not.
     """
     import rimproc
     import simbench
 
+    sim_root = Path(simbench.__file__).resolve().parent
+    rim_root = Path(rimproc.__file__).resolve().parent
+    files = {f for f in sim_root.rglob("*.py") if f"simbench/{f.relative_to(sim_root).as_posix()}" not in _NOT_RENDER_CODE}
+    todo = sorted(files)
+    while todo:
+        for mod in _rimproc_imports(todo.pop()):
+            parts = mod.split(".")[1:]
+            for cand in (rim_root.joinpath(*parts).with_suffix(".py"), rim_root.joinpath(*parts, "__init__.py")):
+                if cand.is_file() and cand not in files:
+                    files.add(cand)
+                    todo.append(cand)
+            for i in range(len(parts)):  # the packages on the way are imported too
+                init = rim_root.joinpath(*parts[:i], "__init__.py")
+                if init.is_file() and init not in files:
+                    files.add(init)
+                    todo.append(init)
     h = hashlib.sha256()
-    for pkg in (simbench, rimproc):
-        root = Path(pkg.__file__).resolve().parent
-        for f in sorted(root.rglob("*.py")):
-            rel = f"{root.name}/{f.relative_to(root).as_posix()}"
-            if rel in _NOT_RENDER_CODE:
-                continue
-            h.update(rel.encode() + b"\0" + f.read_bytes() + b"\0")
+    for f in sorted(files):
+        root = sim_root if f.is_relative_to(sim_root) else rim_root
+        h.update(f"{root.name}/{f.relative_to(root).as_posix()}".encode() + b"\0" + f.read_bytes() + b"\0")
     return f"{simbench.__version__}+{h.hexdigest()[:12]}"
+
+
+def _rimproc_imports(path: Path) -> set[str]:
+    """Dotted names of the rimproc modules a source file imports (anywhere in it)."""
+    import ast
+
+    names: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_bytes())):
+        if isinstance(node, ast.Import):
+            names.update(a.name for a in node.names if a.name.split(".")[0] == "rimproc")
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module \
+                and node.module.split(".")[0] == "rimproc":
+            names.add(node.module)
+            names.update(f"{node.module}.{a.name}" for a in node.names)  # `from rimproc import cli`
+    return names
 
 
 def sha256_file(path: str | os.PathLike, chunk: int = 1 << 20) -> str:
@@ -747,7 +776,8 @@ def execute_task(task: Task, dep_results: Mapping[str, dict]) -> dict:
 
 #: Thread counts of the worker processes: one each, so N processes use N cores and every
 #: executor computes with the same thread count (same floating-point reductions).
-_WORKER_ENV = {v: "1" for v in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
+_WORKER_ENV = {**{v: "1" for v in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")},
+               "NUMBA_THREADING_LAYER": "workqueue"}  # one thread: no need to probe TBB or OpenMP
 
 
 @contextlib.contextmanager

@@ -302,3 +302,22 @@ def test_decode_error_is_taken_modulo_the_unambiguous_range(tmp_path):
     sigma = 299_792_458.0 / synth.MODULATION_HZ / (4 * np.pi) * 20 / (np.sqrt(2) * 2000)
     assert sec["wrapped_fraction"] == 1.0
     assert sec["rms_error_m"] < 2 * sigma
+
+
+def test_code_version_follows_the_rimproc_modules_the_renderer_imports(tmp_path, monkeypatch):
+    import shutil
+
+    import rimproc
+    import simbench
+
+    # a copy of both packages: edit a rimproc module the renderer uses, then one it does not
+    for pkg in (simbench, rimproc):
+        shutil.copytree(Path(pkg.__file__).parent, tmp_path / pkg.__name__,
+                        ignore=shutil.ignore_patterns("__pycache__"))
+    monkeypatch.setattr(simbench, "__file__", str(tmp_path / "simbench" / "__init__.py"))
+    monkeypatch.setattr(rimproc, "__file__", str(tmp_path / "rimproc" / "__init__.py"))
+    v0 = bench.code_version()
+    (tmp_path / "rimproc" / "cli.py").write_text("x = 1\n")  # imported by simbench.cli
+    v1 = bench.code_version()
+    (tmp_path / "rimproc" / "unrelated_stage.py").write_text("x = 2\n")  # imported by nothing in simbench
+    assert v1 != v0 and bench.code_version() == v1
