@@ -3,10 +3,12 @@
 The scene is a white wall at 2.463 m whose per-sub-sample ranges are jittered
 (every pixel different, as in a rendered room), with ambient light, every
 effect and the default "fast" noise on. The process is pinned to one CPU and
-the best of several timed batches is taken (the machine may be shared);
-frames per CPU-second of the process are reported beside it. For reference the
-"exact" noise path (numpy Poisson) is timed too. Prints one JSON object as
-its last line: frames_per_s, frames_per_s_3x3, ...
+runs single-threaded; ``frames_per_s`` is frames per CPU-second of the process
+(``time.process_time``, best of several batches), i.e. the throughput of one
+dedicated core even when the machine is shared; the wall-clock rate of the same
+batches is given as ``wall_frames_per_s`` (lower when other processes share the
+core). For reference the "exact" noise path (numpy Poisson) is timed too.
+Prints one JSON object as its last line: frames_per_s, frames_per_s_3x3, ...
 """
 
 from __future__ import annotations
@@ -54,13 +56,14 @@ def main() -> None:
         s = scene(k, rng)
         simulate_taps(s, np.inf, SR3000, rng)            # compile (cached on disk after the first run)
         wall, cpu = rates(lambda: simulate_taps(s, np.inf, SR3000, rng), frames)
-        out[f"frames_per_s{key}"] = round(wall, 1)
-        out[f"cpu_frames_per_s{key}"] = round(cpu, 1)
+        out[f"frames_per_s{key}"] = round(cpu, 1)
+        out[f"wall_frames_per_s{key}"] = round(wall, 1)
     s = scene(1, rng)
     simulate_taps(s, np.inf, SR3000, rng, noise="exact")
     out["exact_noise_frames_per_s"] = round(rates(lambda: simulate_taps(s, np.inf, SR3000, rng, noise="exact"),
-                                                  50, repeats=3)[0], 1)
+                                                  50, repeats=3)[1], 1)
     out["goal_frames_per_s"] = 2000
+    out["timer"] = "process_time"
     print(json.dumps(out))
 
 

@@ -118,9 +118,11 @@ def _kernels():
             b_out[p] = st + unmod + np.float32(dark_e)
 
     @numba.njit(cache=True, nogil=True, fastmath=fm)
-    def means_one_b(r, fpn_phase, kph, drift_phase, gtab4, amp_coef_rad, ln_amp_ref, use_amp, contrast,
+    def means_one_b(r, fpn_phase, kph, drift_phase, gtab4, odd, amp_coef_rad, ln_amp_ref, use_amp, contrast,
                     s_tot, ln_a, b_in, mean_out):
-        """Pass 2: phase + offsets, the correlation waveform sampled at the four taps (interpolated)."""
+        """Pass 2: phase + offsets, the correlation waveform sampled at the four taps (interpolated).
+
+        With odd harmonics only, g(x + pi) = -g(x): taps 2 and 3 mirror taps 0 and 1."""
         ntab = gtab4.shape[0] - 1
         tab_per_rad = np.float32(ntab / (2.0 * np.pi))
         mask = ntab - 1
@@ -137,11 +139,24 @@ def _kernels():
             n = np.int32(fl) & mask
             b = b_in[p]
             ms = np.float32(contrast) * st
-            for i in range(4):
-                g0 = gtab4[n, i]
-                g = g0 + f * (gtab4[n + 1, i] - g0)
-                m = b + ms * g
-                mean_out[i, p] = m if m > np.float32(0.0) else np.float32(0.0)
+            if odd:
+                a0 = gtab4[n, 0]
+                a1 = gtab4[n, 1]
+                m0 = ms * (a0 + f * (gtab4[n + 1, 0] - a0))
+                m1 = ms * (a1 + f * (gtab4[n + 1, 1] - a1))
+                v = b + m0
+                mean_out[0, p] = v if v > np.float32(0.0) else np.float32(0.0)
+                v = b + m1
+                mean_out[1, p] = v if v > np.float32(0.0) else np.float32(0.0)
+                v = b - m0
+                mean_out[2, p] = v if v > np.float32(0.0) else np.float32(0.0)
+                v = b - m1
+                mean_out[3, p] = v if v > np.float32(0.0) else np.float32(0.0)
+            else:
+                for i in range(4):
+                    g0 = gtab4[n, i]
+                    m = b + ms * (g0 + f * (gtab4[n + 1, i] - g0))
+                    mean_out[i, p] = m if m > np.float32(0.0) else np.float32(0.0)
 
     @numba.njit(cache=True, nogil=True)
     def means_mixed(r, rho, cosi, amb, emit, sig_gain, amb_gain, prnu, fpn_phase,
@@ -221,7 +236,28 @@ def _kernels():
                 q = q if q < np.float32(65535.0) else np.float32(65535.0)
                 taps[i, p] = np.uint16(np.int32(q))
 
-    return log_f32, means_one_a, means_one_b, means_mixed, gauss, adc
+    @numba.njit(cache=True, nogil=True)
+    def frame_one(r, rho, cosi, amb, emit, sig_gain, amb_gain, prnu, fpn_phase, intensity, contrast, use_amb,
+                  dark_e, eta, kph, drift_phase, gtab4, odd, amp_coef_rad, ln_amp_ref, use_amp,
+                  b16, table, use_noise, shot, read_var, inv_gain_step, step, top_e, mean, rem, taps):
+        """One frame, one sub-sample a pixel: all passes in one call (no per-pass dispatch)."""
+        npx = r.shape[0]
+        s_tot = np.empty(npx, np.float32)
+        a_e = np.empty(npx, np.float32)
+        b = np.empty(npx, np.float32)
+        ln_a = np.empty(npx, np.float32)
+        means_one_a(r, rho, cosi, amb, emit, sig_gain, amb_gain, prnu, intensity, contrast, use_amb, dark_e, eta,
+                    s_tot, a_e, b, rem)
+        if use_amp:
+            log_f32(a_e, ln_a)
+        means_one_b(r, fpn_phase, kph, drift_phase, gtab4, odd, amp_coef_rad, ln_amp_ref, use_amp, contrast,
+                    s_tot, ln_a, b, mean)
+        z = np.empty(4 * npx if use_noise else 1, np.float32)
+        if use_noise:
+            gauss(b16, table, z)
+        adc(mean, rem, z, use_noise, shot, read_var, inv_gain_step, step, top_e, taps)
+
+    return frame_one, means_mixed, gauss, adc
 
 
 @functools.lru_cache(maxsize=16)
@@ -231,7 +267,10 @@ def _tables(sensor):
     tab4 = np.ascontiguousarray(tab.T, np.float32)       # [N + 1, 4]: the four taps of one phase together
     tab.setflags(write=False)
     tab4.setflags(write=False)
-    return tab, tab4
+    from simbench.sensor import _harmonic_table
+
+    odd = bool(np.all(_harmonic_table(sensor)[0] % 2 == 1))   # then g(x + pi) = -g(x)
+    return tab, tab4, odd
 
 
 def _convert(e: np.ndarray, sensor) -> np.ndarray:
@@ -246,52 +285,52 @@ def run_frame(r, rho, cosi, amb, emit, time_s, sensor, static, rng, noise):
 
     h, w, nsub = r.shape
     npx = h * w
-    log_f32, means_one_a, means_one_b, means_mixed, gauss, adc = _kernels()
+    frame_one, means_mixed, gauss, adc = _kernels()
     shape = (npx,) if nsub == 1 else (npx, nsub)
     r2 = np.ascontiguousarray(r, np.float32).reshape(shape)
     rho2 = np.ascontiguousarray(rho, np.float32).reshape(shape)
     cos2 = np.ascontiguousarray(cosi, np.float32).reshape(shape)
-    tab, tab4 = _tables(sensor)
+    tab, tab4, odd = _tables(sensor)
     decay = math.exp(-max(time_s, 0.0) / sensor.warmup_time_constant_s) if sensor.warmup else 0.0
     intensity = 1.0 + sensor.warmup_intensity_fraction * decay            # = warmup_intensity_factor
     drift_phase = sensor.warmup_offset_m * decay * sensor.phase_per_m      # = warmup_offset_m * phase_per_m
     dark_e = float(sensor.dark_current_e_per_s * sensor.integration_time_s) if sensor.dark else 0.0
     amp_coef = float(sensor.amplitude_offset_m * sensor.phase_per_m)
     ln_ref = math.log(sensor.amplitude_reference_e)
+    read_var = sensor.read_noise_e ** 2 if sensor.read_noise else 0.0
+    has_noise = sensor.shot_noise or read_var > 0.0
+    step = float(sensor.quantisation_step_dn)
+    top_e = float(sensor.full_well_e) if sensor.saturation else 3e38
+    inv_gain_step = 1.0 / (sensor.adc_gain_e_per_dn * step)
+    shot = 1.0 if sensor.shot_noise else 0.0
     mean = np.empty((4, npx), np.float32)
     rem = np.empty(npx, np.float32)
+    taps = np.empty((4, npx), np.uint16)
+    fast = has_noise and noise == "fast"
     if nsub == 1:
-        s_tot, a_e, b = (np.empty(npx, np.float32) for _ in range(3))
-        means_one_a(r2, rho2, cos2, amb, emit, static.signal_gain, static.ambient_gain, static.prnu, intensity,
-                    float(sensor.demodulation_contrast), bool(sensor.ambient), dark_e,
-                    float(sensor.background_suppression), s_tot, a_e, b, rem)
-        ln_a = np.empty(npx, np.float32)
-        if sensor.amplitude_offset:
-            log_f32(a_e, ln_a)
-        means_one_b(r2, static.fpn_phase, float(sensor.phase_per_m), drift_phase, tab4, amp_coef, ln_ref,
-                    bool(sensor.amplitude_offset), float(sensor.demodulation_contrast), s_tot, ln_a, b, mean)
+        # 64 random bits a pixel, 16 a tap, from the generator's bit stream
+        b16 = (rng.bit_generator.random_raw(npx) if fast else np.zeros(1, np.uint64)).view(np.uint16)
+        frame_one(r2, rho2, cos2, amb, emit, static.signal_gain, static.ambient_gain, static.prnu,
+                  static.fpn_phase, intensity, float(sensor.demodulation_contrast), bool(sensor.ambient), dark_e,
+                  float(sensor.background_suppression), float(sensor.phase_per_m), drift_phase, tab4, odd,
+                  amp_coef, ln_ref, bool(sensor.amplitude_offset), b16, normal_table32(), fast, shot,
+                  float(read_var), inv_gain_step, step, top_e, mean, rem, taps)
     else:
         means_mixed(r2, rho2, cos2, amb, emit, static.signal_gain, static.ambient_gain, static.prnu,
                     static.fpn_phase, float(sensor.phase_per_m), intensity, float(sensor.demodulation_contrast),
                     drift_phase, tab, amp_coef, ln_ref, bool(sensor.amplitude_offset), bool(sensor.ambient),
                     dark_e, float(sensor.background_suppression), mean, rem)
-    read_var = sensor.read_noise_e ** 2 if sensor.read_noise else 0.0
-    has_noise = sensor.shot_noise or read_var > 0.0
-    step = float(sensor.quantisation_step_dn)
+        z = np.empty(4 * npx, np.float32)
+        if fast:
+            gauss(rng.bit_generator.random_raw(npx).view(np.uint16), normal_table32(), z)
+        if not (has_noise and noise == "exact"):
+            adc(mean, rem, z, fast, shot, float(read_var), inv_gain_step, step, top_e, taps)
     if has_noise and noise == "exact":
         m64 = mean.astype(np.float64)
         e = rng.poisson(m64).astype(np.float64) if sensor.shot_noise else m64.copy()
         if read_var > 0.0:
             e += math.sqrt(read_var) * rng.standard_normal(m64.shape)
         return _convert(e - rem[None].astype(np.float64), sensor).reshape(4, h, w)
-    z = np.empty(4 * npx, np.float32)
-    if has_noise:
-        bits = rng.bit_generator.random_raw(npx)            # 64 random bits a pixel, 16 a tap
-        gauss(bits.view(np.uint16), normal_table32(), z)
-    taps = np.empty((4, npx), np.uint16)
-    top_e = float(sensor.full_well_e) if sensor.saturation else 3e38
-    adc(mean, rem, z, has_noise, 1.0 if sensor.shot_noise else 0.0, float(read_var),
-        1.0 / (sensor.adc_gain_e_per_dn * step), step, top_e, taps)
     if sensor.shot_noise and mean.min() < GAUSSIAN_MIN_ELECTRONS:
         idx = np.nonzero(mean < GAUSSIAN_MIN_ELECTRONS)
         m64 = mean[idx].astype(np.float64)

@@ -91,8 +91,8 @@ def plot_fpn(sensor: SensorModel, path, rng: np.random.Generator, frames: int = 
     truth = truth - truth[cy, cx]
     lo, hi = 100 * min(resid.min(), truth.min()), 100 * max(resid.max(), truth.max())
     fig, axes = plt.subplots(1, 2, figsize=(10, 4))
-    for ax, img, title in zip(axes, (resid, truth), (f"simulated: mean of {frames} frames - true range\n(all effects, median 5x5)",
-                                                      "truth: fpn_m")):
+    titles = (f"simulated: mean of {frames} frames - true range\n(all effects, median 5x5)", "truth: fpn_m")
+    for ax, img, title in zip(axes, (resid, truth), titles):
         im = ax.imshow(100 * img, cmap="viridis", vmin=lo, vmax=hi)
         ax.set(title=title, xlabel="column", ylabel="row")
         fig.colorbar(im, ax=ax, label="distance offset [cm]", shrink=0.85)
@@ -118,12 +118,15 @@ def plot_warmup(sensor: SensorModel, path, rng: np.random.Generator, duration_s:
         dist[i] = dec.distance_m[cy, cx]
         inten[i] = dec.offset[cy, cx] / 65535.0
     k = max(int(round(60.0 / interval_s)), 1)
-    smooth = lambda x: np.convolve(np.pad(x, (k // 2, k - 1 - k // 2), mode="edge"), np.ones(k) / k, "valid")  # noqa: E731
+
+    def smooth(x):
+        return np.convolve(np.pad(x, (k // 2, k - 1 - k // 2), mode="edge"), np.ones(k) / k, "valid")
+
     fig, ax = plt.subplots(figsize=(7.5, 4))
     mins = times / 60.0
     ax.plot(mins, dist, ".", ms=2, color="tab:blue", alpha=0.5, label="distance")
     ax.plot(mins, smooth(dist), "-", color="tab:blue", label="distance (filtered)")
-    ax.plot(mins, dist[-1] * 0 + np.median(dist[-k:]) + warmup_offset_m(times, sensor), "--", lw=0.8,
+    ax.plot(mins, np.median(dist[-k:]) + warmup_offset_m(times, sensor), "--", lw=0.8,
             color="k", label="model drift")
     ax.axvline(warmup_stable_after_s(sensor) / 60.0, color="grey", lw=0.8, ls=":")
     ax.set(xlabel="time [min]", ylabel="measured distance [m]",
@@ -154,7 +157,8 @@ def plot_precision(sensor: SensorModel, path, rng: np.random.Generator, frames: 
     hi = 1000 * np.nanpercentile(np.concatenate([std.ravel(), pred.ravel()]), 99.5)
     fig, axes = plt.subplots(1, 2, figsize=(10, 4))
     cy, cx = int(round(sensor.intrinsics.cy)), int(round(sensor.intrinsics.cx))
-    for ax, img, title in zip(axes, (std, pred), (f"simulated: std of {frames} frames", "predicted (photon statistics)")):
+    titles = (f"simulated: std of {frames} frames", "predicted (photon statistics)")
+    for ax, img, title in zip(axes, (std, pred), titles):
         im = ax.imshow(1000 * img, cmap="jet", vmin=0, vmax=hi)
         ax.set(title=f"{title}\ncentre {1000 * img[cy, cx]:.1f} mm", xlabel="column", ylabel="row")
         fig.colorbar(im, ax=ax, label="standard deviation [mm]", shrink=0.85)
