@@ -500,7 +500,7 @@ def prnu_map(sensor: SensorModel) -> np.ndarray:
 
 @dataclass(frozen=True)
 class _Static:
-    """Per-unit maps, computed once per SensorModel (read-only arrays, flattened [P])."""
+    """Per-unit maps, computed once per SensorModel (shared arrays, never modified; flattened [P])."""
 
     signal_gain: np.ndarray   # electrons per tap per (rho cos / r^2 [m^-2]) incl. cone, vignetting, PRNU
     ambient_gain: np.ndarray  # electrons per tap per (rho * E_ambient [W/m^2]) incl. vignetting, PRNU
@@ -517,10 +517,8 @@ def _static_maps(sensor: SensorModel) -> _Static:
     amb = sensor.electrons_per_w_m2 * vig * prnu
     sig = sensor.emitter_intensity_w_sr * cos_t ** sensor.emitter_cos_power * amb
     fpn_phase = fpn_map_m(sensor) * sensor.phase_per_m
+    # shared between calls and never modified; left writeable so that the compiled kernels see one array type
     maps = [np.ascontiguousarray(a.ravel(), np.float32) for a in (sig, amb, prnu, fpn_phase)]
-    for a in maps:
-        a.setflags(write=False)
-    cos_t.setflags(write=False)
     return _Static(*maps, cos_t)
 
 
@@ -571,9 +569,7 @@ def _check_samples(samples: PixelSamples, sensor: SensorModel) -> tuple[np.ndarr
 
 @functools.lru_cache(maxsize=8)
 def _zeros(n: int) -> np.ndarray:
-    z = np.zeros(n, np.float32)
-    z.setflags(write=False)
-    return z
+    return np.zeros(n, np.float32)      # shared, never modified (see _static_maps)
 
 
 def _per_pixel(value, sensor: SensorModel, what: str) -> np.ndarray:

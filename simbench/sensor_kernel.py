@@ -61,9 +61,7 @@ def correlation_table(sensor) -> np.ndarray:
 @functools.lru_cache(maxsize=1)
 def normal_table32() -> np.ndarray:
     """:func:`normal_table` in float32 (what the kernel reads)."""
-    t = normal_table().astype(np.float32)
-    t.setflags(write=False)
-    return t
+    return normal_table().astype(np.float32)     # shared, never modified; writeable: one kernel signature
 
 
 @functools.lru_cache(maxsize=1)
@@ -262,11 +260,9 @@ def _kernels():
 
 @functools.lru_cache(maxsize=16)
 def _tables(sensor):
-    """Per-sensor constant: the correlation table (cached; read-only)."""
+    """Per-sensor constants (cached, never modified): correlation table [4, N+1], its float32 [N+1, 4] copy, odd flag."""
     tab = correlation_table(sensor)
     tab4 = np.ascontiguousarray(tab.T, np.float32)       # [N + 1, 4]: the four taps of one phase together
-    tab.setflags(write=False)
-    tab4.setflags(write=False)
     from simbench.sensor import _harmonic_table
 
     odd = bool(np.all(_harmonic_table(sensor)[0] % 2 == 1))   # then g(x + pi) = -g(x)
@@ -279,6 +275,12 @@ def _convert(e: np.ndarray, sensor) -> np.ndarray:
     return _electrons_to_dn(e, sensor)
 
 
+def _kernel_array(a, shape) -> np.ndarray:
+    """Contiguous, writeable float32 of ``shape`` (so the kernels are compiled for one array type only)."""
+    a = np.ascontiguousarray(a, np.float32).reshape(shape)
+    return a if a.flags.writeable else a.copy()
+
+
 def run_frame(r, rho, cosi, amb, emit, time_s, sensor, static, rng, noise):
     """Taps of one frame (see :func:`simbench.sensor.simulate_taps`); inputs [H, W, S], per-pixel [P]."""
     from simbench.sensor import GAUSSIAN_MIN_ELECTRONS
@@ -287,9 +289,8 @@ def run_frame(r, rho, cosi, amb, emit, time_s, sensor, static, rng, noise):
     npx = h * w
     frame_one, means_mixed, gauss, adc = _kernels()
     shape = (npx,) if nsub == 1 else (npx, nsub)
-    r2 = np.ascontiguousarray(r, np.float32).reshape(shape)
-    rho2 = np.ascontiguousarray(rho, np.float32).reshape(shape)
-    cos2 = np.ascontiguousarray(cosi, np.float32).reshape(shape)
+    r2, rho2, cos2, amb, emit = (_kernel_array(a, s) for a, s in
+                                 ((r, shape), (rho, shape), (cosi, shape), (amb, (npx,)), (emit, (npx,))))
     tab, tab4, odd = _tables(sensor)
     decay = math.exp(-max(time_s, 0.0) / sensor.warmup_time_constant_s) if sensor.warmup else 0.0
     intensity = 1.0 + sensor.warmup_intensity_fraction * decay            # = warmup_intensity_factor
