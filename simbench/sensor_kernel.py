@@ -1,8 +1,20 @@
-"""Compiled per-frame kernel of the sensor model (numba, one core): tap means, noise, ADC.
+"""Compiled per-frame kernels of the sensor model (numba, single-threaded): tap means, noise, ADC.
 
-Implements exactly the chain of :func:`simbench.sensor.tap_means` (the numpy
-reference it is tested against) fused with the noise draw and the conversion
-to uint16, so one frame costs one pass over the pixels.
+They compute the chain of :func:`simbench.sensor.tap_means` (the numpy
+reference they are tested against) in float32, in a few simple passes over
+the pixels that the compiler can vectorise, and fuse the noise draw and the
+conversion to uint16. Choices made for speed, each with its error bound:
+
+* the correlation waveform g is sampled at the four tap phases from a table of
+  ``TABLE_SIZE`` points per period with linear interpolation (phase error
+  below 1e-6 rad, ~1 um); with odd harmonics only, g(x + pi) = -g(x), so taps
+  2 and 3 mirror taps 0 and 1 (exact);
+* ln(amplitude) of the amplitude-dependent offset from the float32 exponent
+  bits and an atanh series of the mantissa (relative error < 1e-7);
+* shot + read noise as one Gaussian of the exact variance per tap, the
+  standard-normal deviate looked up in a 65536-entry quantile table with 16
+  bits of the generator's raw bit stream (64 bits a pixel); taps whose mean
+  is below ``GAUSSIAN_MIN_ELECTRONS`` are redrawn with exact Poisson draws.
 """
 
 from __future__ import annotations
@@ -68,11 +80,6 @@ def normal_table32() -> np.ndarray:
 def _kernels():
     """Compile (once per process, cached on disk) the tap-mean and the noise/ADC kernels."""
     import numba
-
-    @numba.njit(cache=True, nogil=True, inline="always")
-    def _lerp(gtab, i, n, f):
-        a = gtab[i, n]
-        return a + f * (gtab[i, n + 1] - a)
 
     # fastmath without nnan / ninf: NaN ranges (no return) must still compare false
     fm = {"nsz", "arcp", "contract", "afn", "reassoc"}
@@ -156,56 +163,75 @@ def _kernels():
                     m = b + ms * (g0 + f * (gtab4[n + 1, i] - g0))
                     mean_out[i, p] = m if m > np.float32(0.0) else np.float32(0.0)
 
-    @numba.njit(cache=True, nogil=True)
+    @numba.njit(cache=True, nogil=True, fastmath=fm)
     def means_mixed(r, rho, cosi, amb, emit, sig_gain, amb_gain, prnu, fpn_phase,
-                    kph, intensity, contrast, drift_phase, gtab,
+                    kph, intensity, contrast, drift_phase, gtab4, odd,
                     amp_coef_rad, ln_amp_ref, use_amp, use_amb, dark_e, eta, mean_out, rem_out):
         """Tap means [e-] of S sub-samples per pixel (r, rho, cosi [P, S]): returns summed before the taps."""
         npx, nsub = r.shape
-        ntab = gtab.shape[1] - 1
-        tab_per_rad = ntab / (2.0 * np.pi)
+        ntab = gtab4.shape[0] - 1
+        tab_per_rad = np.float32(ntab / (2.0 * np.pi))
         mask = ntab - 1
-        inv_sub = 1.0 / nsub
+        inv_sub = np.float32(1.0 / nsub)
+        zero = np.float32(0.0)
+        w = np.empty(nsub, np.float32)
         for p in range(npx):
-            sw = 0.0
-            srho = 0.0
+            sw = zero
+            srho = zero
             for j in range(nsub):
-                rr = np.float64(r[p, j])
-                if rr > 0.0 and rr < 1e30:
-                    rj = np.float64(rho[p, j])
-                    sw += rj * max(np.float64(cosi[p, j]), 0.0) * inv_sub / (rr * rr)
-                    srho += rj
-            scale = np.float64(sig_gain[p]) * intensity
+                rr = r[p, j]
+                ok = rr > zero and rr < np.float32(1e30)
+                ci = cosi[p, j]
+                ci = ci if ci > zero else zero
+                wj = rho[p, j] * ci * inv_sub / (rr * rr) if ok else zero
+                w[j] = wj
+                sw += wj
+                srho += rho[p, j] if ok else zero
+            scale = sig_gain[p] * np.float32(intensity)
             s_tot = scale * sw
-            delta = np.float64(fpn_phase[p]) + drift_phase
-            if use_amp and s_tot > 0.0:
-                delta += amp_coef_rad * (ln_amp_ref - math.log(max(contrast * s_tot, 1.0)))
-            g0 = 0.0
-            g1 = 0.0
-            g2 = 0.0
-            g3 = 0.0
+            delta = fpn_phase[p] + np.float32(drift_phase)
+            if use_amp and s_tot > zero:
+                a_e = np.float32(contrast) * s_tot
+                a_e = a_e if a_e > np.float32(1.0) else np.float32(1.0)
+                delta += np.float32(amp_coef_rad) * (np.float32(ln_amp_ref) - np.float32(math.log(a_e)))
+            g0 = zero
+            g1 = zero
+            g2 = zero
+            g3 = zero
             for j in range(nsub):
-                rr = np.float64(r[p, j])
-                if rr > 0.0 and rr < 1e30:
-                    w = np.float64(rho[p, j]) * max(np.float64(cosi[p, j]), 0.0) * inv_sub / (rr * rr)
-                    x = (rr * kph + delta) * tab_per_rad
-                    fl = math.floor(x)
-                    f = x - fl
-                    n = np.int64(fl) & mask
-                    g0 += w * _lerp(gtab, 0, n, f)
-                    g1 += w * _lerp(gtab, 1, n, f)
-                    g2 += w * _lerp(gtab, 2, n, f)
-                    g3 += w * _lerp(gtab, 3, n, f)
-            unmod = np.float64(prnu[p]) * np.float64(emit[p])
+                rr = r[p, j]
+                ok = rr > zero and rr < np.float32(1e30)
+                x = ((rr if ok else zero) * np.float32(kph) + delta) * tab_per_rad
+                fl = np.floor(x)
+                f = x - fl
+                n = np.int32(fl) & mask
+                wj = w[j]
+                a0 = gtab4[n, 0]
+                a1 = gtab4[n, 1]
+                g0 += wj * (a0 + f * (gtab4[n + 1, 0] - a0))
+                g1 += wj * (a1 + f * (gtab4[n + 1, 1] - a1))
+                if not odd:
+                    a2 = gtab4[n, 2]
+                    a3 = gtab4[n, 3]
+                    g2 += wj * (a2 + f * (gtab4[n + 1, 2] - a2))
+                    g3 += wj * (a3 + f * (gtab4[n + 1, 3] - a3))
+            if odd:
+                g2 = -g0
+                g3 = -g1
+            unmod = prnu[p] * emit[p]
             if use_amb:
-                unmod += np.float64(amb_gain[p]) * srho * inv_sub * np.float64(amb[p])
-            rem_out[p] = eta * unmod
-            b = s_tot + unmod + dark_e
-            ms = contrast * scale
-            mean_out[0, p] = max(b + ms * g0, 0.0)
-            mean_out[1, p] = max(b + ms * g1, 0.0)
-            mean_out[2, p] = max(b + ms * g2, 0.0)
-            mean_out[3, p] = max(b + ms * g3, 0.0)
+                unmod += amb_gain[p] * srho * inv_sub * amb[p]
+            rem_out[p] = np.float32(eta) * unmod
+            b = s_tot + unmod + np.float32(dark_e)
+            ms = np.float32(contrast) * scale
+            v = b + ms * g0
+            mean_out[0, p] = v if v > zero else zero
+            v = b + ms * g1
+            mean_out[1, p] = v if v > zero else zero
+            v = b + ms * g2
+            mean_out[2, p] = v if v > zero else zero
+            v = b + ms * g3
+            mean_out[3, p] = v if v > zero else zero
 
     @numba.njit(cache=True, nogil=True, fastmath=fm)
     def gauss(b16, table, z):
@@ -260,13 +286,12 @@ def _kernels():
 
 @functools.lru_cache(maxsize=16)
 def _tables(sensor):
-    """Per-sensor constants (cached, never modified): correlation table [4, N+1], its float32 [N+1, 4] copy, odd flag."""
-    tab = correlation_table(sensor)
-    tab4 = np.ascontiguousarray(tab.T, np.float32)       # [N + 1, 4]: the four taps of one phase together
+    """Per-sensor constants (cached, never modified): float32 correlation table [N + 1, 4], odd-harmonics flag."""
+    tab4 = np.ascontiguousarray(correlation_table(sensor).T, np.float32)   # the four taps of one phase together
     from simbench.sensor import _harmonic_table
 
     odd = bool(np.all(_harmonic_table(sensor)[0] % 2 == 1))   # then g(x + pi) = -g(x)
-    return tab, tab4, odd
+    return tab4, odd
 
 
 def _convert(e: np.ndarray, sensor) -> np.ndarray:
@@ -291,7 +316,7 @@ def run_frame(r, rho, cosi, amb, emit, time_s, sensor, static, rng, noise):
     shape = (npx,) if nsub == 1 else (npx, nsub)
     r2, rho2, cos2, amb, emit = (_kernel_array(a, s) for a, s in
                                  ((r, shape), (rho, shape), (cosi, shape), (amb, (npx,)), (emit, (npx,))))
-    tab, tab4, odd = _tables(sensor)
+    tab4, odd = _tables(sensor)
     decay = math.exp(-max(time_s, 0.0) / sensor.warmup_time_constant_s) if sensor.warmup else 0.0
     intensity = 1.0 + sensor.warmup_intensity_fraction * decay            # = warmup_intensity_factor
     drift_phase = sensor.warmup_offset_m * decay * sensor.phase_per_m      # = warmup_offset_m * phase_per_m
@@ -319,7 +344,7 @@ def run_frame(r, rho, cosi, amb, emit, time_s, sensor, static, rng, noise):
     else:
         means_mixed(r2, rho2, cos2, amb, emit, static.signal_gain, static.ambient_gain, static.prnu,
                     static.fpn_phase, float(sensor.phase_per_m), intensity, float(sensor.demodulation_contrast),
-                    drift_phase, tab, amp_coef, ln_ref, bool(sensor.amplitude_offset), bool(sensor.ambient),
+                    drift_phase, tab4, odd, amp_coef, ln_ref, bool(sensor.amplitude_offset), bool(sensor.ambient),
                     dark_e, float(sensor.background_suppression), mean, rem)
         z = np.empty(4 * npx, np.float32)
         if fast:

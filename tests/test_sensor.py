@@ -339,3 +339,24 @@ def test_sensor_truth_contents_and_recording_round_trip(tmp_path):
         np.testing.assert_array_equal(rec.raw[0], taps)
         assert rec.truth["sensor"].attrs["k2"] == SR2.distortion.k2
         np.testing.assert_array_equal(rec.truth["sensor/fpn_m"][()], data["fpn_m"])
+
+
+def test_prnu_and_vignetting_scale_the_signal_as_in_the_truth():
+    """Offset B of an ideal wall with PRNU (or vignetting) on, over the same with it off = the truth map."""
+    base = SR3000.with_effects_off()
+    s = wall_samples(base, 2.0, 0.8)
+    dp = decode_params(base)
+    off = decode(simulate_taps(s, WARM, base, np.random.default_rng(0)), dp).offset
+    for switch in ("prnu", "vignetting"):
+        model = base.replace(**{switch: True})
+        on = decode(simulate_taps(s, WARM, model, np.random.default_rng(0)), dp).offset
+        ratio = on / off
+        if switch == "prnu":
+            expect = sensor_truth(model)[1]["prnu"]
+            assert abs(np.std(expect) - SR3000.prnu_sigma) < 0.1 * SR3000.prnu_sigma
+        else:
+            cz = s.cos_incidence[..., 0].astype(float)            # cos of the field angle (wall face-on)
+            expect = cz ** SR3000.vignetting_cos_power
+        np.testing.assert_allclose(ratio, expect, atol=2.0 / off.min())
+    rel = sensor_truth(SR3000)[1]["relative_illumination"]
+    assert rel.max() <= 1.1 and rel[0, 0] < 0.5 * rel[72, 88]
