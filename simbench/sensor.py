@@ -658,14 +658,16 @@ def _electrons_to_dn(e: np.ndarray, sensor: SensorModel) -> np.ndarray:
 # taps
 # ---------------------------------------------------------------------------
 
-def simulate_taps(samples: PixelSamples, time_since_power_on_s: float, sensor: SensorModel,
-                  rng: np.random.Generator, noise: str = "fast") -> np.ndarray:
+def simulate_taps(samples: PixelSamples | Sequence[PixelSamples], time_since_power_on_s: float,
+                  sensor: SensorModel, rng: np.random.Generator, noise: str = "fast") -> np.ndarray:
     """Four-tap raw samples of one frame.
 
     Parameters
     ----------
-    samples : PixelSamples
-        Rendered sub-samples, arrays [H, W, S] (or [H, W] for S = 1).
+    samples : PixelSamples, or a sequence of four
+        Rendered sub-samples, arrays [H, W, S] (or [H, W] for S = 1). Four
+        PixelSamples (the scene at the four tap instants) give motion
+        artefacts: tap i is integrated from ``samples[i]``.
     time_since_power_on_s : float
         Time since the camera was switched on [s] (warm-up); ``np.inf`` = warm.
     sensor : SensorModel
@@ -689,15 +691,23 @@ def simulate_taps(samples: PixelSamples, time_since_power_on_s: float, sensor: S
     the charge chain described in the module docstring and :func:`tap_means`.
     Fast noise: the table holds the 65536 mid-quantiles of N(0, 1), rescaled to
     unit variance, so the first two moments are exact and the tails stop at
-    4.3 sigma; for means >= 50 e- the Poisson -> Gaussian error in the
-    standard deviation is below 0.1 %. The same generator state gives the same
-    bytes.
+    4.3 sigma; the 16-bit indices are the generator's raw bits
+    (``rng.bit_generator.random_raw``, 64 a pixel). For means >= 50 e- the
+    Poisson -> Gaussian error in the standard deviation is below 0.1 %. The
+    same generator state gives the same bytes. See :mod:`simbench.sensor_kernel`
+    for the compiled implementation and the error bound of each shortcut.
     """
-    from simbench.sensor_kernel import run_frame
+    from simbench.sensor_kernel import run_frame, run_frame_instants
 
-    r, rho, cosi = _check_samples(samples, sensor)
     if noise not in ("fast", "exact"):
         raise ValueError(f"noise must be 'fast' or 'exact', got {noise!r}")
+    if not isinstance(samples, PixelSamples):
+        if len(samples) != 4:
+            raise ValueError(f"give one PixelSamples or four (one per tap instant), got {len(samples)}")
+        inputs = [(*_check_samples(s, sensor), _per_pixel(s.ambient_w_m2, sensor, "ambient_w_m2"),
+                   _per_pixel(s.emitter_e, sensor, "emitter_e")) for s in samples]
+        return run_frame_instants(inputs, float(time_since_power_on_s), sensor, _static_maps(sensor), rng, noise)
+    r, rho, cosi = _check_samples(samples, sensor)
     return run_frame(r, rho, cosi, _per_pixel(samples.ambient_w_m2, sensor, "ambient_w_m2"),
                      _per_pixel(samples.emitter_e, sensor, "emitter_e"), float(time_since_power_on_s),
                      sensor, _static_maps(sensor), rng, noise)
@@ -735,6 +745,8 @@ def simulate_taps_batch(samples: Sequence[PixelSamples] | PixelSamples, times_s,
     uint16 [T, 4, H, W]
     """
     frames = _frames(samples)
+    if len(frames) and not isinstance(frames[0], PixelSamples):
+        raise ValueError("simulate_taps_batch takes PixelSamples frames (use simulate_taps for four instants)")
     times = np.broadcast_to(np.asarray(times_s, dtype=float), (len(frames),))
     out = np.empty((len(frames), 4, sensor.height, sensor.width), np.uint16)
     for t, (fr, ts) in enumerate(zip(frames, times)):

@@ -24,9 +24,9 @@ import math
 
 import numpy as np
 
-from rimproc.decode import ADC_MAX
+from simbench.sensor import GAUSSIAN_MIN_ELECTRONS
 
-__all__ = ["run_frame", "normal_table", "correlation_table", "TABLE_SIZE"]
+__all__ = ["run_frame", "run_frame_instants", "normal_table", "correlation_table", "TABLE_SIZE"]
 
 
 @functools.lru_cache(maxsize=1)
@@ -241,7 +241,9 @@ def _kernels():
 
     @numba.njit(cache=True, nogil=True, fastmath=fm)
     def adc(mean, rem, z, use_noise, shot, read_var, inv_gain_step, step, top_e, taps):
-        """Noise, full-well clamp, conversion gain, rounding to the ADC step, 16-bit clip -> uint16."""
+        """Noise, full-well clamp, conversion gain, rounding to the ADC step, 16-bit clip -> uint16.
+
+        rem [1, P] (the same for the four taps) or [4, P] (taps from four instants)."""
         npx = mean.shape[1]
         shot = np.float32(shot)
         read_var = np.float32(read_var)
@@ -249,9 +251,10 @@ def _kernels():
         stp = np.float32(step)
         top = np.float32(top_e)
         for i in range(4):
+            row = i if rem.shape[0] == 4 else 0
             for p in range(npx):
                 m = mean[i, p]
-                e = m - rem[p]
+                e = m - rem[row, p]
                 if use_noise:
                     e += np.sqrt(shot * m + read_var) * z[i * npx + p]
                 e = e if e > np.float32(0.0) else np.float32(0.0)
@@ -263,23 +266,26 @@ def _kernels():
     @numba.njit(cache=True, nogil=True)
     def frame_one(r, rho, cosi, amb, emit, sig_gain, amb_gain, prnu, fpn_phase, intensity, contrast, use_amb,
                   dark_e, eta, kph, drift_phase, gtab4, odd, amp_coef_rad, ln_amp_ref, use_amp,
-                  b16, table, use_noise, shot, read_var, inv_gain_step, step, top_e, mean, rem, taps):
-        """One frame, one sub-sample a pixel: all passes in one call (no per-pass dispatch)."""
+                  b16, table, use_noise, shot, read_var, inv_gain_step, step, top_e, convert, mean, rem, taps):
+        """One frame, one sub-sample a pixel: all passes in one call (no per-pass dispatch).
+
+        rem [1, P]; with convert False only the tap means (mean, rem) are computed."""
         npx = r.shape[0]
         s_tot = np.empty(npx, np.float32)
         a_e = np.empty(npx, np.float32)
         b = np.empty(npx, np.float32)
         ln_a = np.empty(npx, np.float32)
         means_one_a(r, rho, cosi, amb, emit, sig_gain, amb_gain, prnu, intensity, contrast, use_amb, dark_e, eta,
-                    s_tot, a_e, b, rem)
+                    s_tot, a_e, b, rem[0])
         if use_amp:
             log_f32(a_e, ln_a)
         means_one_b(r, fpn_phase, kph, drift_phase, gtab4, odd, amp_coef_rad, ln_amp_ref, use_amp, contrast,
                     s_tot, ln_a, b, mean)
-        z = np.empty(4 * npx if use_noise else 1, np.float32)
-        if use_noise:
-            gauss(b16, table, z)
-        adc(mean, rem, z, use_noise, shot, read_var, inv_gain_step, step, top_e, taps)
+        if convert:
+            z = np.empty(4 * npx if use_noise else 1, np.float32)
+            if use_noise:
+                gauss(b16, table, z)
+            adc(mean, rem, z, use_noise, shot, read_var, inv_gain_step, step, top_e, taps)
 
     return frame_one, means_mixed, gauss, adc
 
@@ -306,62 +312,96 @@ def _kernel_array(a, shape) -> np.ndarray:
     return a if a.flags.writeable else a.copy()
 
 
-def run_frame(r, rho, cosi, amb, emit, time_s, sensor, static, rng, noise):
-    """Taps of one frame (see :func:`simbench.sensor.simulate_taps`); inputs [H, W, S], per-pixel [P]."""
-    from simbench.sensor import GAUSSIAN_MIN_ELECTRONS
+class _Frame:
+    """Per-call scalars of the chain for one sensor and time (see :func:`run_frame`)."""
 
+    def __init__(self, sensor, time_s: float, noise: str):
+        decay = math.exp(-max(time_s, 0.0) / sensor.warmup_time_constant_s) if sensor.warmup else 0.0
+        self.intensity = 1.0 + sensor.warmup_intensity_fraction * decay          # = warmup_intensity_factor
+        self.drift_phase = sensor.warmup_offset_m * decay * sensor.phase_per_m    # = warmup_offset_m * phase_per_m
+        self.dark_e = float(sensor.dark_current_e_per_s * sensor.integration_time_s) if sensor.dark else 0.0
+        self.amp_coef = float(sensor.amplitude_offset_m * sensor.phase_per_m)
+        self.ln_ref = math.log(sensor.amplitude_reference_e)
+        self.read_var = float(sensor.read_noise_e ** 2 if sensor.read_noise else 0.0)
+        self.has_noise = sensor.shot_noise or self.read_var > 0.0
+        self.fast = self.has_noise and noise == "fast"
+        self.exact = self.has_noise and noise == "exact"
+        self.step = float(sensor.quantisation_step_dn)
+        self.top_e = float(sensor.full_well_e) if sensor.saturation else 3e38
+        self.inv_gain_step = 1.0 / (sensor.adc_gain_e_per_dn * self.step)
+        self.shot = 1.0 if sensor.shot_noise else 0.0
+        self.tab4, self.odd = _tables(sensor)
+
+
+def _means_and_maybe_taps(r, rho, cosi, amb, emit, sensor, static, fr, rng, convert):
+    """Tap means [4, P], removed charge [1, P] and, for S = 1 with ``convert``, the fast-noise taps [4, P]."""
     h, w, nsub = r.shape
     npx = h * w
-    frame_one, means_mixed, gauss, adc = _kernels()
+    frame_one, means_mixed, _, _ = _kernels()
     shape = (npx,) if nsub == 1 else (npx, nsub)
     r2, rho2, cos2, amb, emit = (_kernel_array(a, s) for a, s in
                                  ((r, shape), (rho, shape), (cosi, shape), (amb, (npx,)), (emit, (npx,))))
-    tab4, odd = _tables(sensor)
-    decay = math.exp(-max(time_s, 0.0) / sensor.warmup_time_constant_s) if sensor.warmup else 0.0
-    intensity = 1.0 + sensor.warmup_intensity_fraction * decay            # = warmup_intensity_factor
-    drift_phase = sensor.warmup_offset_m * decay * sensor.phase_per_m      # = warmup_offset_m * phase_per_m
-    dark_e = float(sensor.dark_current_e_per_s * sensor.integration_time_s) if sensor.dark else 0.0
-    amp_coef = float(sensor.amplitude_offset_m * sensor.phase_per_m)
-    ln_ref = math.log(sensor.amplitude_reference_e)
-    read_var = sensor.read_noise_e ** 2 if sensor.read_noise else 0.0
-    has_noise = sensor.shot_noise or read_var > 0.0
-    step = float(sensor.quantisation_step_dn)
-    top_e = float(sensor.full_well_e) if sensor.saturation else 3e38
-    inv_gain_step = 1.0 / (sensor.adc_gain_e_per_dn * step)
-    shot = 1.0 if sensor.shot_noise else 0.0
     mean = np.empty((4, npx), np.float32)
-    rem = np.empty(npx, np.float32)
+    rem = np.empty((1, npx), np.float32)
     taps = np.empty((4, npx), np.uint16)
-    fast = has_noise and noise == "fast"
     if nsub == 1:
+        convert = convert and not fr.exact
         # 64 random bits a pixel, 16 a tap, from the generator's bit stream
-        b16 = (rng.bit_generator.random_raw(npx) if fast else np.zeros(1, np.uint64)).view(np.uint16)
+        b16 = (rng.bit_generator.random_raw(npx) if convert and fr.fast else np.zeros(1, np.uint64)).view(np.uint16)
         frame_one(r2, rho2, cos2, amb, emit, static.signal_gain, static.ambient_gain, static.prnu,
-                  static.fpn_phase, intensity, float(sensor.demodulation_contrast), bool(sensor.ambient), dark_e,
-                  float(sensor.background_suppression), float(sensor.phase_per_m), drift_phase, tab4, odd,
-                  amp_coef, ln_ref, bool(sensor.amplitude_offset), b16, normal_table32(), fast, shot,
-                  float(read_var), inv_gain_step, step, top_e, mean, rem, taps)
-    else:
-        means_mixed(r2, rho2, cos2, amb, emit, static.signal_gain, static.ambient_gain, static.prnu,
-                    static.fpn_phase, float(sensor.phase_per_m), intensity, float(sensor.demodulation_contrast),
-                    drift_phase, tab4, odd, amp_coef, ln_ref, bool(sensor.amplitude_offset), bool(sensor.ambient),
-                    dark_e, float(sensor.background_suppression), mean, rem)
-        z = np.empty(4 * npx, np.float32)
-        if fast:
-            gauss(rng.bit_generator.random_raw(npx).view(np.uint16), normal_table32(), z)
-        if not (has_noise and noise == "exact"):
-            adc(mean, rem, z, fast, shot, float(read_var), inv_gain_step, step, top_e, taps)
-    if has_noise and noise == "exact":
+                  static.fpn_phase, fr.intensity, float(sensor.demodulation_contrast), bool(sensor.ambient), fr.dark_e,
+                  float(sensor.background_suppression), float(sensor.phase_per_m), fr.drift_phase, fr.tab4, fr.odd,
+                  fr.amp_coef, fr.ln_ref, bool(sensor.amplitude_offset), b16, normal_table32(), fr.fast, fr.shot,
+                  fr.read_var, fr.inv_gain_step, fr.step, fr.top_e, convert, mean, rem, taps)
+        return mean, rem, (taps if convert else None)
+    means_mixed(r2, rho2, cos2, amb, emit, static.signal_gain, static.ambient_gain, static.prnu,
+                static.fpn_phase, float(sensor.phase_per_m), fr.intensity, float(sensor.demodulation_contrast),
+                fr.drift_phase, fr.tab4, fr.odd, fr.amp_coef, fr.ln_ref, bool(sensor.amplitude_offset),
+                bool(sensor.ambient), fr.dark_e, float(sensor.background_suppression), mean, rem[0])
+    return mean, rem, None
+
+
+def _noise_and_adc(mean, rem, sensor, fr, rng, taps=None):
+    """Taps [4, P] from tap means [4, P] and removed charge [R, P] (R = 1 or 4): noise, then the ADC."""
+    _, _, gauss, adc = _kernels()
+    npx = mean.shape[1]
+    if fr.exact:
         m64 = mean.astype(np.float64)
         e = rng.poisson(m64).astype(np.float64) if sensor.shot_noise else m64.copy()
-        if read_var > 0.0:
-            e += math.sqrt(read_var) * rng.standard_normal(m64.shape)
-        return _convert(e - rem[None].astype(np.float64), sensor).reshape(4, h, w)
+        if fr.read_var > 0.0:
+            e += math.sqrt(fr.read_var) * rng.standard_normal(m64.shape)
+        return _convert(e - rem.astype(np.float64), sensor)
+    if taps is None:
+        z = np.empty(4 * npx if fr.fast else 1, np.float32)
+        if fr.fast:
+            gauss(rng.bit_generator.random_raw(npx).view(np.uint16), normal_table32(), z)
+        taps = np.empty((4, npx), np.uint16)
+        adc(mean, rem, z, fr.fast, fr.shot, fr.read_var, fr.inv_gain_step, fr.step, fr.top_e, taps)
     if sensor.shot_noise and mean.min() < GAUSSIAN_MIN_ELECTRONS:
         idx = np.nonzero(mean < GAUSSIAN_MIN_ELECTRONS)
         m64 = mean[idx].astype(np.float64)
         e = rng.poisson(m64).astype(np.float64)
-        if read_var > 0.0:
-            e += math.sqrt(read_var) * rng.standard_normal(m64.shape)
-        taps[idx] = _convert(e - rem[idx[1]].astype(np.float64), sensor)
-    return taps.reshape(4, h, w)
+        if fr.read_var > 0.0:
+            e += math.sqrt(fr.read_var) * rng.standard_normal(m64.shape)
+        taps[idx] = _convert(e - rem[idx[0] % rem.shape[0], idx[1]].astype(np.float64), sensor)
+    return taps
+
+
+def run_frame(r, rho, cosi, amb, emit, time_s, sensor, static, rng, noise):
+    """Taps of one frame (see :func:`simbench.sensor.simulate_taps`); inputs [H, W, S], per-pixel [P]."""
+    h, w, _ = r.shape
+    fr = _Frame(sensor, time_s, noise)
+    mean, rem, taps = _means_and_maybe_taps(r, rho, cosi, amb, emit, sensor, static, fr, rng, convert=True)
+    return _noise_and_adc(mean, rem, sensor, fr, rng, taps).reshape(4, h, w)
+
+
+def run_frame_instants(inputs, time_s, sensor, static, rng, noise):
+    """Taps of one frame whose tap i is integrated at instant i: inputs = 4 x (r, rho, cosi, amb, emit)."""
+    h, w, _ = inputs[0][0].shape
+    fr = _Frame(sensor, time_s, noise)
+    mean = np.empty((4, h * w), np.float32)
+    rem = np.empty((4, h * w), np.float32)
+    for i, (r, rho, cosi, amb, emit) in enumerate(inputs):
+        m, rm, _ = _means_and_maybe_taps(r, rho, cosi, amb, emit, sensor, static, fr, rng, convert=False)
+        mean[i], rem[i] = m[i], rm[0]
+    return _noise_and_adc(mean, rem, sensor, fr, rng).reshape(4, h, w)

@@ -360,3 +360,21 @@ def test_prnu_and_vignetting_scale_the_signal_as_in_the_truth():
         np.testing.assert_allclose(ratio, expect, atol=2.0 / off.min())
     rel = sensor_truth(SR3000)[1]["relative_illumination"]
     assert rel.max() <= 1.1 and rel[0, 0] < 0.5 * rel[72, 88]
+
+
+def test_taps_at_four_instants_give_motion_artefacts():
+    """Tap i from the scene at instant i; a static scene gives the single-instant bytes."""
+    s = wall_samples(SR3000, 2.463, 0.8, ambient_w_m2=0.1)
+    one = simulate_taps(s, WARM, SR3000, np.random.default_rng(9))
+    four = simulate_taps([s] * 4, WARM, SR3000, np.random.default_rng(9))
+    assert one.tobytes() == four.tobytes()
+    model = SR3000.replace(shot_noise=False, read_noise=False)
+    moving = [wall_samples(model, 2.0 + 0.05 * i, 0.8) for i in range(4)]
+    taps = simulate_taps(moving, WARM, model, np.random.default_rng(0))
+    means = [tap_means(m, WARM, model) for m in moving]                 # (mean [4,H,W], removed [H,W]) each
+    ref = np.stack([_electrons_to_dn(mean[i] - removed, model) for i, (mean, removed) in enumerate(means)])
+    assert np.abs(taps.astype(int) - ref.astype(int)).max() <= model.quantisation_step_dn
+    d_moving = decode(taps, decode_params(model)).distance_m
+    d_static = [decode(simulate_taps(m, WARM, model, np.random.default_rng(0)), decode_params(model)).distance_m
+                for m in moving]
+    assert np.nanmax(np.abs(d_moving - d_static[0])) > 0.02      # the motion shows in the decoded distance
