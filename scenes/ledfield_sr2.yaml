@@ -12,9 +12,12 @@ time_since_power_on_s: 3600.0
 camera:  # replaced by the stations
   position_m: [0.0, 1.0, 1.6]
   look_at_m: [0.0, 3.0, 1.6]
-room:
+room:  # a dim room, so that a global threshold finds the LEDs
   origin_m: [-3.0, -1.5, 0.0]
   size_m: [6.0, 5.0, 3.2]
+  floor_reflectance: 0.2
+  wall_reflectance: 0.25
+  ceiling_reflectance: 0.3
 ledfield:
   center_m: [0.0, 3.0, 1.6]
   normal: [0.0, -1.0, 0.0]
@@ -30,7 +33,7 @@ ledfield:
   plate_size_m: [0.8, 0.6]
   plate_reflectance: 0.1
   led_radius_m: 0.005
-  led_intensity_w_sr: 3.0e-6
+  led_intensity_w_sr: 5.0e-6
   led_cos_power: 4.0
   stations:
     count: 35

@@ -15,7 +15,7 @@ trackline:
   start_m: 0.5
   stop_m: 7.4
   step_m: 0.1
-  frames_per_step: 3
+  frames_per_step: 5
   step_time_s: 2.0
   plate_size_m: [8.0, 6.6]
   reflectance_left: 0.25
