@@ -19,7 +19,7 @@ room:
 objects:
   - {kind: box, id: 101, center_m: [5.6, 1.0, 0.45], size_m: [0.6, 1.2, 0.9], reflectance: 0.5}   # cabinet
   - {kind: box, id: 102, center_m: [1.0, 4.5, 0.37], size_m: [1.4, 0.7, 0.74], reflectance: 0.4}  # desk
-  - {kind: box, id: 104, center_m: [5.5, 4.5, 1.15], size_m: [1.0, 1.0, 2.3], reflectance: 0.45}  # wardrobe in the far corner
+  - {kind: box, id: 104, center_m: [5.3, 4.3, 1.3], size_m: [1.4, 1.4, 2.6], reflectance: 0.45}  # wardrobe in the far corner
   - {kind: chair, id: 103, position_m: [3.0, 3.6], yaw_rad: -2.26, seat_height_m: 0.45, reflectance: 0.35}
 people:
   - id: 1
