@@ -15,7 +15,6 @@ from rimproc.model import Distortion, Intrinsics
 from simbench.render import Renderer, plan_frames
 from simbench.scene import load_scene
 
-pytest.importorskip("simbench.humans")
 
 SCENES = Path(__file__).resolve().parents[1] / "scenes"
 CAM = SimpleNamespace(width=176, height=144, intrinsics=Intrinsics(200.0, 200.0, 87.5, 71.5),

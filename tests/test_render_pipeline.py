@@ -12,8 +12,6 @@ from rimproc.io import open_recording
 from simbench.cli import main as simbench_main
 from simbench.scene import load_scene
 
-pytest.importorskip("simbench.sensor")
-pytest.importorskip("simbench.humans")
 
 SCENES = Path(__file__).resolve().parents[1] / "scenes"
 ALL = sorted(p.stem for p in SCENES.glob("*.yaml") if not p.stem.startswith("suite"))
@@ -107,3 +105,46 @@ def test_preview_rejects_other_suffix(tmp_path, capsys):
     rec = _render(tmp_path, "wall_sr2", "--frames", "1")
     assert simbench_main(["preview", str(rec), "-o", str(tmp_path / "p.jpg")]) == 2
     assert "p.jpg" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("name", ["wall_sr3000", "wall_sr2"])
+def test_wall_with_effects_off_decodes_to_true_range(tmp_path, name):
+    """Preset intrinsics and distortion: truth = closed form (OpenCV rays), and with every
+    effect off the decoded distance equals it up to the taps' 1 DN rounding."""
+    import cv2
+    import yaml
+
+    from rimproc.decode import DecodeParams, decode
+
+    data = yaml.safe_load((SCENES / f"{name}.yaml").read_text())
+    data["sensor"]["effects"] = False
+    data["frames"] = 1
+    scene_file = tmp_path / "wall.yaml"
+    scene_file.write_text(yaml.safe_dump(data))
+    out = tmp_path / "wall.h5"
+    assert simbench_main(["render", str(scene_file), "-o", str(out), "--quiet"]) == 0
+    with open_recording(out) as rec:
+        sens = rec.truth["sensor"].attrs
+        K = np.array([[sens["fx"], sens.get("skew", 0.0), sens["cx"]], [0, sens["fy"], sens["cy"]], [0, 0, 1]])
+        dist = np.array([sens[k] for k in ("k1", "k2", "p1", "p2", "k3")])
+        v, u = np.mgrid[0:rec.height, 0:rec.width].astype(float)
+        crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 200, 1e-15)
+        xy = cv2.undistortPoints(np.stack([u.ravel(), v.ravel()], 1)[:, None], K, dist, None, None, None,
+                                 crit)[:, 0]
+        closed = data["wall"]["distance_m"] * np.sqrt(1.0 + (xy ** 2).sum(1)).reshape(rec.height, rec.width)
+        truth = rec.read("truth/range_m", 0)
+        np.testing.assert_allclose(truth, closed, atol=1e-4, rtol=0)
+        dec = decode(rec.read("raw", 0), DecodeParams(modulation_hz=rec.sensor.modulation_hz))
+        # rounding each tap to 1 DN moves I = c0 - c2 and Q = c3 - c1 by <= 1 DN each
+        bound_m = DecodeParams(rec.sensor.modulation_hz).distance_per_rad_m * np.sqrt(2.0) / (2.0 * dec.amplitude)
+        err = np.abs(dec.distance_m - truth)
+        assert np.all(dec.valid) and np.all(err <= bound_m * 1.01 + 1e-6)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ALL)
+def test_every_scene_renders_in_full(tmp_path, name):
+    out = _render(tmp_path, name)
+    with open_recording(out) as rec:
+        assert rec.num_frames == load_scene(SCENES / f"{name}.yaml").num_frames()
+        assert np.all(np.diff(rec.time_s) > 0)
