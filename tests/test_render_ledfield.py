@@ -96,3 +96,18 @@ def test_occluded_led_is_invisible():
     sc = parse_scene(data, SCENE)
     tr = Renderer(sc, CAM, plan_frames(sc, INTR, DIST, W, H, 1)).trace(0)
     assert not tr["targets_visible"][12] and tr["targets_visible"].sum() == len(ids) - 1
+
+
+def test_default_layout_is_the_extractors_board():
+    from rimproc.calib.targets import LedBoard
+
+    scene, r, plan = _renderer(1)
+    board = LedBoard.default()
+    ids, pts_w, normals = r.leds
+    assert ids == list(board.ids) + [board.cue_id] and len(ids) == 26
+    # board frame -> world: the LEDs keep the board's spacing and lie in its plane
+    pts_b = np.vstack([board.points_m, board.cue_point_m])
+    d_b = np.linalg.norm(pts_b[:, None] - pts_b[None], axis=-1)
+    d_w = np.linalg.norm(pts_w[:, None] - pts_w[None], axis=-1)
+    np.testing.assert_allclose(d_w, d_b, atol=1e-12)
+    np.testing.assert_allclose((pts_w - scene.ledfield.center_m) @ np.array(scene.ledfield.normal), 0.0, atol=1e-12)

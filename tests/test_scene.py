@@ -30,7 +30,7 @@ def test_scene_facts_of_the_design():
     w = load_scene(SCENES / "warmup_sr2.yaml")
     assert w.time_since_power_on_s == 0 and w.num_frames() == 181  # 30 min, a frame every 10 s
     lf = load_scene(SCENES / "ledfield_sr2.yaml")
-    assert lf.ledfield.stations.count == 35 and len(lf.ledfield.layout.ids) == 26  # 25 + cue
+    assert lf.ledfield.stations.count == 35 and lf.ledfield.layout == "default"
     one = load_scene(SCENES / "walk_one.yaml")
     assert one.sensor.preset == "SR3000" and one.frame_rate_hz == 5.0 and len(one.people) == 1
     assert load_scene(SCENES / "walk_one_25hz.yaml").frame_rate_hz == 25.0
