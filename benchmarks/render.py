@@ -5,7 +5,8 @@ Each frame of ours: pose the person, rebuild the open3d scene, cast the rays, fo
 samples, simulate the taps, compute the truth (boxes, visibility). Each TinyRenderer frame: pose
 the person, replace its pybullet body, render. Prints one JSON object as its last line:
 {frames_per_s, frames_per_s_3x3, tinyrenderer_frames_per_s, ratio, ...}; ratio = ours (1 ray a
-pixel) / TinyRenderer, bigger is better.
+pixel) / TinyRenderer, bigger is better. The three measurements are interleaved and repeated; each
+figure is the best of its repeats (the least disturbed by other load on the machine).
 
 Usage: python benchmarks/render.py [--frames N]
 """
@@ -88,18 +89,24 @@ def _tiny(scene, frames: int) -> float:
 def main() -> None:
     """Measure and print the JSON line."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--frames", type=int, default=20)
+    ap.add_argument("--frames", type=int, default=40)
+    ap.add_argument("--repeats", type=int, default=3, help="interleaved runs; the best of each is reported")
     args = ap.parse_args()
     from simbench.scene import load_scene
 
     scene = load_scene(ROOT / "scenes" / "walk_one.yaml")
     scene = dataclasses.replace(scene, sensor=dataclasses.replace(scene.sensor, effects=True, subsamples=1))
-    fps1 = _ours(scene, args.frames)
-    fps3 = _ours(dataclasses.replace(scene, sensor=dataclasses.replace(scene.sensor, subsamples=3)), args.frames)
-    tiny = _tiny(scene, args.frames)
+    scene3 = dataclasses.replace(scene, sensor=dataclasses.replace(scene.sensor, subsamples=3))
+    runs = {"ours": [], "ours3": [], "tiny": []}
+    for _ in range(args.repeats):  # interleaved, best of each: the machine's load varies
+        runs["ours"].append(_ours(scene, args.frames))
+        runs["ours3"].append(_ours(scene3, args.frames))
+        runs["tiny"].append(_tiny(scene, args.frames))
+    fps1, fps3, tiny = max(runs["ours"]), max(runs["ours3"]), max(runs["tiny"])
     print(json.dumps({"frames_per_s": round(fps1, 3), "frames_per_s_3x3": round(fps3, 3),
                       "tinyrenderer_frames_per_s": round(tiny, 3), "ratio": round(fps1 / tiny, 3),
-                      "scene": scene.name, "frames": args.frames}))
+                      "scene": scene.name, "frames": args.frames,
+                      "repeats": args.repeats}))
 
 
 if __name__ == "__main__":
