@@ -8,7 +8,7 @@ frame_rate_hz: 10.0
 duration_s: 3.5
 sensor:
   preset: SR3000
-  subsamples: 1
+  subsamples: 3  # 3 x 3 sub-rays a pixel: mixed (flying) pixels at body edges
 time_since_power_on_s: 3600.0
 ambient_w_m2: 0.5
 camera:  # high in a room corner, looking down into the room
