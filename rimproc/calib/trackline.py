@@ -1,0 +1,176 @@
+"""Recording-level inputs of the distance calibration: frames, track-line steps, wall averages.
+
+A track line is a plane perpendicular to the optical axis at a known
+perpendicular distance ``d`` per frame; a pixel whose unit ray has z component
+``z_p`` sees it at radial range ``r_p = d / z_p``. Consecutive frames with the
+same reference distance form a *step*; each step is averaged per pixel.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rimproc.calib.distance import StepData, WallData, unambiguous_range_m, wrap_residual_m
+from rimproc.errors import input_error
+
+__all__ = ["read_frames", "step_slices", "ray_z", "aggregate_trackline", "aggregate_wall",
+           "OUTLIER_MIN_M", "ON_TARGET_TOLERANCE_M"]
+
+#: Points farther than this [m] (or 8 MAD) from their step's median error are dropped.
+OUTLIER_MIN_M = 0.5
+#: With truth, a pixel is on the target when truth range and plane range agree within this [m].
+ON_TARGET_TOLERANCE_M = 0.05
+#: Pixels whose expected range is within this of the unambiguous range are left out [m].
+WRAP_MARGIN_M = 0.05
+
+
+def read_frames(rec, start: int, stop: int):
+    """Distance [m], amplitude and intensity of frames ``start:stop`` of a recording.
+
+    ``/distance`` is used when present (depth-only imports, corrected files),
+    otherwise ``/raw`` is decoded. Amplitude and intensity come from their
+    datasets, or from the decoder, or are None.
+
+    Returns
+    -------
+    distance_m : (n, H, W) float32, NaN where invalid
+    amplitude : (n, H, W) float32 or None
+    intensity : (n, H, W) float32 or None
+    """
+    sl = slice(start, stop)
+    dec = None
+    if rec.distance is None or (rec.amplitude is None and rec.raw is not None):
+        from rimproc.decode import DecodeParams, decode
+        dec = decode(rec.read("raw", sl), DecodeParams(modulation_hz=rec.sensor.modulation_hz))
+    dist = rec.read("distance", sl).astype(np.float32) if rec.distance is not None else dec.distance_m
+    amp = (rec.read("amplitude", sl).astype(np.float32) if rec.amplitude is not None
+           else (dec.amplitude if dec is not None else None))
+    inten = (rec.read("intensity", sl).astype(np.float32) if rec.intensity is not None
+             else (dec.offset if dec is not None else None))
+    return dist, amp, inten
+
+
+def step_slices(reference_m: np.ndarray, tol_m: float = 1e-6) -> list[slice]:
+    """Runs of consecutive frames with the same reference distance, as slices."""
+    ref = np.asarray(reference_m, dtype=float)
+    if ref.size == 0:
+        return []
+    cut = np.flatnonzero(np.abs(np.diff(ref)) > tol_m) + 1
+    bounds = np.concatenate([[0], cut, [ref.size]])
+    return [slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
+
+
+def ray_z(width: int, height: int, intrinsics, distortion) -> np.ndarray:
+    """z component (H, W) of each pixel's unit ray (centre of the pixel)."""
+    from rimproc.camera import pixel_rays
+    return pixel_rays(width, height, intrinsics, distortion)[:, :, 0, 2]
+
+
+def _step_stats(rec, sl: slice, expected_m: np.ndarray, modulation_hz: float):
+    dist, amp, _ = read_frames(rec, sl.start, sl.stop)
+    err = wrap_residual_m(dist.astype(float) - expected_m[None], modulation_hz)
+    ok = np.isfinite(err)
+    if rec.has_truth and "range_m" in rec.truth:
+        truth = rec.read("truth/range_m", sl)
+        ok &= np.isfinite(truth) & (np.abs(truth - expected_m[None]) < ON_TARGET_TOLERANCE_M)
+    err = np.where(ok, err, np.nan)
+    n = ok.sum(axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = np.nanmean(err, axis=0) if sl.stop - sl.start > 0 else np.full(expected_m.shape, np.nan)
+        var = np.nanvar(err, axis=0, ddof=1) if sl.stop - sl.start > 2 else np.full(expected_m.shape, np.nan)
+        la = None
+        if amp is not None:
+            la = np.nanmean(np.where(ok, np.log(np.maximum(amp, 1e-6)), np.nan), axis=0)
+    return mean, var, n, la
+
+
+def _weights(var: np.ndarray, n: np.ndarray) -> np.ndarray:
+    v = np.where((n >= 3) & np.isfinite(var), var, np.nan)
+    if np.isfinite(v).any():
+        v = np.maximum(v, 0.25 * np.nanmedian(v))
+        v = np.where(np.isfinite(v), v, np.nanmedian(v))
+        return n / v
+    return n.astype(float)
+
+
+def aggregate_trackline(rec, reference_m: np.ndarray, z_map: np.ndarray, progress=None) -> StepData:
+    """Average each track-line step per pixel.
+
+    Parameters
+    ----------
+    rec : Recording
+    reference_m : (T,) float
+        Perpendicular reference distance of each frame [m].
+    z_map : (H, W) float
+        Ray z components (see :func:`ray_z`).
+    progress : callable, optional
+        Called with the number of frames done after each step.
+
+    Returns
+    -------
+    StepData
+
+    Notes
+    -----
+    Per step: expected range ``r_p = d / z_p``; error ``e = wrap(D - r_p)``
+    averaged over the step's frames; weight ``n / s^2`` with ``s^2`` the
+    per-pixel sample variance (floored at a quarter of the step median). Left
+    out: invalid pixels, pixels off the target (with truth: truth range and
+    plane range disagree by more than ``ON_TARGET_TOLERANCE_M``), pixels
+    within ``WRAP_MARGIN_M`` of the unambiguous range, and points farther than
+    ``max(OUTLIER_MIN_M, 8 MAD)`` from the step's median error.
+    """
+    mod = rec.sensor.modulation_hz
+    u = unambiguous_range_m(mod)
+    h, w = z_map.shape
+    cols = {k: [] for k in ("step", "pixel", "distance_m", "error_m", "weight", "log_amplitude")}
+    refs = []
+    has_amp = True
+    for s, sl in enumerate(step_slices(reference_m)):
+        d = float(reference_m[sl.start])
+        refs.append(d)
+        expected = d / z_map
+        mean, var, n, la = _step_stats(rec, sl, expected, mod)
+        wts = _weights(var, n)
+        ok = np.isfinite(mean) & (n > 0) & (expected < u - WRAP_MARGIN_M)
+        if ok.any():
+            med = np.median(mean[ok])
+            mad = 1.4826 * np.median(np.abs(mean[ok] - med))
+            ok &= np.abs(mean - med) <= max(OUTLIER_MIN_M, 8.0 * mad)
+        if la is None:
+            has_amp = False
+        else:
+            ok &= np.isfinite(la)
+        pix = np.flatnonzero(ok.ravel())
+        cols["step"].append(np.full(pix.size, s))
+        cols["pixel"].append(pix)
+        cols["distance_m"].append((expected + mean).ravel()[pix])
+        cols["error_m"].append(mean.ravel()[pix])
+        cols["weight"].append(wts.ravel()[pix])
+        if la is not None:
+            cols["log_amplitude"].append(la.ravel()[pix])
+        if progress is not None:
+            progress(sl.stop - sl.start)
+    cat = {k: (np.concatenate(v) if v else np.zeros(0)) for k, v in cols.items()}
+    return StepData(cat["step"].astype(int), cat["pixel"].astype(int), cat["distance_m"], cat["error_m"],
+                    cat["weight"], cat["log_amplitude"] if has_amp else None, np.asarray(refs), (h, w))
+
+
+def aggregate_wall(rec, distance_m: float, z_map: np.ndarray) -> WallData:
+    """Average a wall recording at perpendicular distance ``distance_m`` per pixel.
+
+    Raises
+    ------
+    InputError
+        When no pixel has a valid reading.
+    """
+    mean, var, n, la = _step_stats(rec, slice(0, rec.num_frames), distance_m / z_map, rec.sensor.modulation_hz)
+    if not np.isfinite(mean).any():
+        raise input_error(rec.path, "the wall recording has no valid distance readings")
+    ok = np.isfinite(mean)
+    med = np.median(mean[ok])
+    mad = 1.4826 * np.median(np.abs(mean[ok] - med))
+    ok &= np.abs(mean - med) <= max(OUTLIER_MIN_M, 8.0 * mad)
+    mean = np.where(ok, mean, np.nan)
+    wts = np.where(ok, _weights(var, n), 0.0)
+    return WallData(mean, distance_m / z_map + mean, la, wts)
