@@ -19,6 +19,8 @@ from rimproc.errors import InputError
 COMMANDS: dict[str, tuple[str, str]] = {
     "info": ("rimproc.commands.info", "summarise a recording (sensor, size, frames, datasets, truth)"),
     "decode": ("rimproc.commands.decode", "decode raw taps to distance, amplitude and intensity"),
+    "calibrate": ("rimproc.commands.calibrate", "calibrate distance (cyclic error, FPN, reflectivity) or warm-up"),
+    "correct": ("rimproc.commands.correct", "apply a distance calibration (warm-up, cyclic, FPN, reflectivity)"),
 }
 
 

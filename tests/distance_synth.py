@@ -120,12 +120,12 @@ def write_trackline(path, sensor: SynthSensor, distances_m, frames_per_step, see
 
 
 def write_wall(path, sensor: SynthSensor, distance_m, frames, seed, time0_s=10_000.0, dt_s=0.05,
-               with_truth=True):
+               with_truth=True, kind="wall"):
     rng = np.random.default_rng(seed)
     z = sensor.rays_z()
     refl = np.full((sensor.height, sensor.width), 0.8)
     rng_m = distance_m / z
-    with RecordingWriter(path, sensor.info(), attrs={"seed": seed, "scene_kind": "wall"}) as w:
+    with RecordingWriter(path, sensor.info(), attrs={"seed": seed, "scene_kind": kind}) as w:
         for i in range(frames):
             t = time0_s + i * dt_s
             dist, amp, inten = sensor.measure(rng_m, refl, t, rng)

@@ -503,10 +503,17 @@ def fit_joint(data: StepData, kind: str, modulation_hz: float, reflectivity_degr
 
 
 def held_out_rms(cal: DistanceCalibration, data: StepData) -> float:
-    """Weighted RMS [m] of ``e - g(D) - F_p - h`` over ``data`` (the held-out points)."""
+    """RMS over the steps of ``data`` of the weighted step mean of ``e - g(D) - F_p - h`` [m].
+
+    This is the held-out systematic error (what the score measures); the
+    per-point noise averages out in each step's mean over its pixels.
+    """
     la = np.exp(data.log_amplitude) if data.log_amplitude is not None else None
     r = data.error_m - cal.predict_error_m(data.distance_m, la, data.pixel)
-    return float(np.sqrt(np.average(r ** 2, weights=data.weight)))
+    steps, inv = np.unique(data.step, return_inverse=True)
+    sw = np.bincount(inv, data.weight)
+    means = np.bincount(inv, data.weight * r) / sw
+    return float(np.sqrt(np.mean(means ** 2)))
 
 
 def fit_from_steps(data: StepData, modulation_hz: float, wall: WallData | None = None,
@@ -530,8 +537,9 @@ def fit_from_steps(data: StepData, modulation_hz: float, wall: WallData | None =
 
     Notes
     -----
-    Held-out selection: variants are fitted on steps 0, 2, 4, ... and their
-    weighted RMS residual is measured on steps 1, 3, 5, ...; the lowest wins.
+    Held-out selection: variants are fitted on steps 0, 2, 4, ... and the RMS
+    over steps 1, 3, 5, ... of their weighted step-mean residual (the held-out
+    systematic error, :func:`held_out_rms`) is compared; the lowest wins.
     A reflectivity term must lower the held-out residual to be kept. The FPN
     median size is chosen by :func:`choose_median_size` between the FPN maps of
     the two halves.

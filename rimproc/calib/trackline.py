@@ -13,7 +13,7 @@ import numpy as np
 from rimproc.calib.distance import StepData, WallData, unambiguous_range_m, wrap_residual_m
 from rimproc.errors import input_error
 
-__all__ = ["read_frames", "step_slices", "ray_z", "aggregate_trackline", "aggregate_wall",
+__all__ = ["read_frames", "frames_from_blocks", "step_slices", "ray_z", "aggregate_trackline", "aggregate_wall",
            "OUTLIER_MIN_M", "ON_TARGET_TOLERANCE_M"]
 
 #: Points farther than this [m] (or 8 MAD) from their step's median error are dropped.
@@ -38,14 +38,27 @@ def read_frames(rec, start: int, stop: int):
     intensity : (n, H, W) float32 or None
     """
     sl = slice(start, stop)
+    names = [n for n in ("raw", "distance", "amplitude", "intensity") if getattr(rec, n) is not None]
+    if rec.distance is not None and rec.amplitude is not None:
+        names = [n for n in names if n != "raw"]
+    return frames_from_blocks({n: rec.read(n, sl) for n in names}, rec.sensor.modulation_hz)
+
+
+def frames_from_blocks(blocks: dict, modulation_hz: float):
+    """Distance [m], amplitude, intensity from a dict of frame blocks (``"raw"``, ``"distance"``, ...).
+
+    ``/distance`` wins over decoding ``/raw``; see :func:`read_frames`.
+    """
     dec = None
-    if rec.distance is None or (rec.amplitude is None and rec.raw is not None):
+    if "distance" not in blocks or ("amplitude" not in blocks and "raw" in blocks):
+        if "raw" not in blocks:
+            raise ValueError("neither distance nor raw frames")
         from rimproc.decode import DecodeParams, decode
-        dec = decode(rec.read("raw", sl), DecodeParams(modulation_hz=rec.sensor.modulation_hz))
-    dist = rec.read("distance", sl).astype(np.float32) if rec.distance is not None else dec.distance_m
-    amp = (rec.read("amplitude", sl).astype(np.float32) if rec.amplitude is not None
+        dec = decode(blocks["raw"], DecodeParams(modulation_hz=modulation_hz))
+    dist = np.asarray(blocks["distance"], dtype=np.float32) if "distance" in blocks else dec.distance_m
+    amp = (np.asarray(blocks["amplitude"], dtype=np.float32) if "amplitude" in blocks
            else (dec.amplitude if dec is not None else None))
-    inten = (rec.read("intensity", sl).astype(np.float32) if rec.intensity is not None
+    inten = (np.asarray(blocks["intensity"], dtype=np.float32) if "intensity" in blocks
              else (dec.offset if dec is not None else None))
     return dist, amp, inten
 
