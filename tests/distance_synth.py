@@ -31,7 +31,7 @@ class SynthSensor:
     fpn_random_m: float = 0.002
     refl_k_m: float = 0.004
     a0: float = 2000.0          # amplitude [DN] of reflectance 1 at 1 m on axis
-    sigma0_m: float = 0.006     # noise at amplitude a0
+    sigma0_m: float = 0.002     # noise at amplitude a0
     drift_b_m: float = 0.04
     drift_tau_s: float = 110.0
     device_seed: int = 7

@@ -54,6 +54,8 @@ HARMONIC_ORDERS = (1, 2, 3)
 DENSE_TABLE_STEP_M = 0.001
 #: Relative held-out improvement a reflectivity term must bring to be kept.
 SELECTION_MARGIN = 0.005
+#: The alternating fit stops when no FPN value moves by more than this [m].
+CONVERGED_M = 1e-5
 #: Median-filter sizes tried for the FPN map (1 = no filter).
 MEDIAN_SIZES = (1, 3, 5)
 
@@ -249,6 +251,12 @@ class DistanceCalibration:
 # ---------------------------------------------------------------------------
 # cyclic fits (pure 1-D weighted least squares)
 # ---------------------------------------------------------------------------
+def _wls(a: np.ndarray, y: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Weighted least squares by the normal equations (few columns, many rows)."""
+    aw = a * w[:, None]
+    return np.linalg.solve(aw.T @ a, aw.T @ y)
+
+
 def _harmonic_design(x: np.ndarray, modulation_hz: float, orders) -> np.ndarray:
     phi = 4.0 * np.pi * modulation_hz * np.asarray(x, dtype=float) / SPEED_OF_LIGHT_M_S
     cols = [np.ones_like(phi), np.asarray(x, dtype=float)]
@@ -313,9 +321,7 @@ def fit_cyclic(kind: str, distance_m: np.ndarray, error_m: np.ndarray, weight: n
         spl = make_lsq_spline(xs, es, t, k=k, w=np.sqrt(ws))
         return CyclicModel("bspline", {"knots_m": spl.t, "coefficients_m": spl.c, "degree": k}, (lo, hi))
     if kind == "harmonic":
-        a = _harmonic_design(x, modulation_hz, HARMONIC_ORDERS)
-        sw = np.sqrt(w)
-        coef, *_ = np.linalg.lstsq(a * sw[:, None], e * sw, rcond=None)
+        coef = _wls(_harmonic_design(x, modulation_hz, HARMONIC_ORDERS), e, w)
         p = {"modulation_hz": float(modulation_hz), "orders": list(HARMONIC_ORDERS),
              "offset_m": float(coef[0]), "slope": float(coef[1]),
              "cos_m": [float(c) for c in coef[2::2]], "sin_m": [float(c) for c in coef[3::2]]}
@@ -326,9 +332,7 @@ def fit_cyclic(kind: str, distance_m: np.ndarray, error_m: np.ndarray, weight: n
 def _fit_reflectivity(log_amp: np.ndarray, e: np.ndarray, w: np.ndarray, ref: float,
                       degree: int) -> ReflectivityModel:
     u = log_amp - ref
-    a = np.stack([u ** k for k in range(1, degree + 1)], axis=-1)
-    sw = np.sqrt(w)
-    coef, *_ = np.linalg.lstsq(a * sw[:, None], e * sw, rcond=None)
+    coef = _wls(np.stack([u ** k for k in range(1, degree + 1)], axis=-1), e, w)
     return ReflectivityModel(float(ref), tuple(float(c) for c in coef))
 
 
@@ -456,6 +460,8 @@ def fit_joint(data: StepData, kind: str, modulation_hz: float, reflectivity_degr
     median_size : int
         Median filter applied to the FPN map each iteration (1 = none).
     iterations : int
+        At most this many rounds (it stops earlier when the FPN map moves by
+        less than ``CONVERGED_M``).
 
     Returns
     -------
@@ -495,7 +501,11 @@ def fit_joint(data: StepData, kind: str, modulation_hz: float, reflectivity_degr
         f_new = median_fill(f_new.reshape(h_, w_), median_size).ravel() if ok.any() else np.zeros(npix)
         f_new = np.where(ok, f_new, np.nan) if median_size == 1 else f_new
         f_new = f_new - np.average(f_new[ok], weights=wts[ok])
-        f_map = np.where(np.isfinite(f_new), f_new, 0.0)
+        f_new = np.where(np.isfinite(f_new), f_new, 0.0)
+        change = float(np.max(np.abs(f_new - f_map)))
+        f_map = f_new
+        if change < CONVERGED_M:
+            break
     g = fit_cyclic(kind, data.distance_m, data.error_m - f_map[data.pixel] - h_pts, data.weight, modulation_hz)
     return DistanceCalibration(g, f_map.reshape(h_, w_), refl, modulation_hz,
                                {"fpn": {"source": "wall" if wall is not None else "trackline",

@@ -1,0 +1,110 @@
+"""Correction: fused kernel against the numpy reference, documented order, command, no added noise."""
+
+import numpy as np
+import pytest
+
+from rimproc.calib.distance import CYCLIC_KINDS, DistanceCalibration, ReflectivityModel, fit_cyclic
+from rimproc.calib.warmup import ExpDrift, WarmupModel
+from rimproc.cli import build_parser, run_cli
+from rimproc.correct import CorrectionTables, correct_distance, correct_distance_reference
+from rimproc.io import open_recording
+from tests.distance_synth import F_MOD, SynthSensor, write_wall
+
+COMMANDS = {"correct": ("rimproc.commands.correct", "correct"),
+            "calibrate": ("rimproc.commands.calibrate", "calibrate")}
+
+
+def _cli(argv):
+    return run_cli(argv, build_parser(COMMANDS))
+
+
+def _calibration(kind, rng, shape=(6, 8)):
+    x = np.linspace(0.4, 7.4, 4000)
+    g = fit_cyclic(kind, x, 0.03 * np.sin(2 * np.pi * x / 1.87) + 0.002 * x, np.ones_like(x), F_MOD)
+    return DistanceCalibration(g, 0.01 * rng.standard_normal(shape), ReflectivityModel(3.0, (0.004, -0.0005)),
+                               F_MOD, {})
+
+
+@pytest.mark.parametrize("kind", CYCLIC_KINDS)
+def test_kernel_matches_reference(kind):
+    rng = np.random.default_rng(3)
+    cal = _calibration(kind, rng)
+    warm = WarmupModel(ExpDrift(2.0, 0.04, 100.0), None)
+    tables = CorrectionTables.build(cal, warm)
+    d = rng.uniform(0.2, 7.6, size=(5, 6, 8)).astype(np.float32)     # also outside the fitted domain
+    d[1, 2, 3] = np.nan
+    amp = rng.uniform(5, 3000, size=d.shape).astype(np.float32)
+    t = np.array([0.0, 30.0, 100.0, 600.0, 2000.0])
+    fast = correct_distance(d, amp, t, tables)
+    ref = correct_distance_reference(d, amp, t, tables)
+    assert np.isnan(fast[1, 2, 3]) and np.isnan(ref[1, 2, 3])
+    np.testing.assert_allclose(fast, ref, atol=2e-6, equal_nan=True)   # float32 output, 1 mm table
+
+
+def test_order_is_warmup_cyclic_fpn_reflectivity():
+    rng = np.random.default_rng(5)
+    cal = _calibration("lut", rng)
+    warm = WarmupModel(ExpDrift(2.0, 0.04, 100.0), None)
+    d = np.full((1, 6, 8), 3.0, np.float32)
+    amp = np.full(d.shape, 50.0, np.float32)
+    t = np.array([50.0])
+    d1 = 3.0 - 0.04 * np.exp(-0.5)
+    d2 = d1 - cal.cyclic(d1)
+    expect = d2 - cal.fpn_m - cal.reflectivity(50.0)
+    out = correct_distance(d, amp, t, CorrectionTables.build(cal, warm))
+    np.testing.assert_allclose(out[0], expect, atol=2e-6)
+    # without amplitude the reflectivity step is skipped, without a warm-up model the first step
+    out = correct_distance(d, None, None, CorrectionTables.build(cal, None))
+    np.testing.assert_allclose(out[0], 3.0 - cal.cyclic(3.0) - cal.fpn_m, atol=2e-6)
+
+
+@pytest.fixture(scope="module")
+def walls(tmp_path_factory):
+    d = tmp_path_factory.mktemp("wall")
+    s = SynthSensor(width=32, height=24)
+    a = write_wall(d / "a.h5", s, 2.463, 40, seed=3)
+    return s, a, d
+
+
+def test_correct_command_and_no_added_noise(walls, tmp_path):
+    from rimproc.calibfile import write_calibration_sections
+    s, wall, d = walls
+    rng = np.random.default_rng(9)
+    cal = _calibration("bspline", rng, shape=(24, 32))
+    sec, arrays = cal.to_section()
+    calf = tmp_path / "c.yaml"
+    write_calibration_sections(calf, {"distance": sec}, arrays)
+    out = tmp_path / "out.h5"
+    assert _cli(["correct", str(wall), "--calibration", str(calf), "-o", str(out), "--quiet"]) == 0
+    with open_recording(wall) as a, open_recording(out) as b:
+        raw, amp = a.read("distance"), a.read("amplitude")
+        corr = b.read("distance")
+        assert b.raw is None and b.has_truth and b.attrs["corrected_with"] == str(calf)
+        np.testing.assert_array_equal(b.read("truth/range_m"), a.read("truth/range_m"))
+        np.testing.assert_allclose(corr, correct_distance_reference(raw, amp, None,
+                                                                    CorrectionTables.build(cal, None)), atol=2e-6)
+    # the per-pixel single-frame spread changes only by the cyclic model's slope: |1 - g'(D)|
+    sd_raw = np.std(raw, axis=0, ddof=1)
+    sd_cor = np.std(corr, axis=0, ddof=1)
+    mean_d = np.mean(raw, axis=0)
+    slope = (cal.cyclic(mean_d + 1e-4) - cal.cyclic(mean_d - 1e-4)) / 2e-4
+    ratio = np.median(sd_cor / sd_raw)
+    assert abs(ratio - np.median(np.abs(1 - slope))) < 0.02
+    assert abs(ratio - 1) <= 0.05 + np.max(np.abs(slope))
+
+
+def test_correct_bad_inputs(walls, tmp_path, capsys):
+    from rimproc.calibfile import write_calibration_sections
+    s, wall, d = walls
+    cal = _calibration("lut", np.random.default_rng(1), shape=(10, 10))
+    sec, arrays = cal.to_section()
+    calf = tmp_path / "c.yaml"
+    write_calibration_sections(calf, {"distance": sec}, arrays)
+    assert _cli(["correct", str(wall), "--calibration", str(calf), "-o", str(tmp_path / "o.h5")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "10x10" in err[0] and "32x24" in err[0]
+    empty = tmp_path / "e.yaml"
+    write_calibration_sections(empty, {"intrinsics": {"fx": 1}})
+    assert _cli(["correct", str(wall), "--calibration", str(empty), "-o", str(tmp_path / "o.h5")]) == 2
+    assert "neither a distance nor a warmup" in capsys.readouterr().err
+    assert not (tmp_path / "o.h5").exists()
