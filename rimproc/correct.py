@@ -1,12 +1,21 @@
 """Apply a distance calibration to frames: warm-up, cyclic error, FPN, reflectivity, in that order.
 
 For a frame at time ``t`` since power-on, pixel ``p``, measured distance ``D``
-and amplitude ``A``:
+and amplitude ``A``, with ``f(U) = U + c(U)`` the cyclic distortion of the
+phase distance ``U`` and ``g`` its additive look-up table (``f^-1(D) = D - g(D)``):
 
-1. warm-up:      ``D1 = D - b exp(-t / tau)``       (transient of :mod:`rimproc.calib.warmup`)
-2. cyclic error: ``D2 = D1 - g(D1)``                (look-up table / smooth model, argument D1)
+1. warm-up:      ``D1 = f(f^-1(D) - w(t))``, ``w(t) = b exp(-t / tau)``: the reading of the warmed-up sensor
+2. cyclic error: ``D2 = D1 - g(D1)``
 3. FPN:          ``D3 = D2 - F_p``
-4. reflectivity: ``D4 = D3 - h(ln A)``              (only when the calibration has the term and A exists)
+4. reflectivity: ``D4 = D3 - h(ln A)``      (only when the calibration has the term and A exists)
+
+The warm-up drift, the FPN and the reflectivity offset of a four-tap camera
+are delays of the signal, so they sit *inside* the cyclic distortion; step 1
+therefore removes the drift as a phase offset, and steps 1-2 compose to
+``D2 = D - g(D) - w(t)`` exactly, which is what the kernel evaluates (the
+warmed-up track line that ``g`` is fitted on has ``w = 0``). Subtracting
+``w`` from ``D`` before the look-up instead would misplace ``g`` by ``g' w``
+(up to 5 mm for 5 cm of drift).
 
 ``g`` is sampled once on a 1 mm grid and interpolated linearly (the
 interpolation error of a curve with the cyclic error's curvature is below
@@ -141,10 +150,11 @@ def correct_distance_reference(distance_m: np.ndarray, amplitude: np.ndarray | N
     (T, H, W) float32
     """
     d = _check(distance_m, amplitude, time_s).astype(np.float64)
+    g = tables.distance.cyclic(d) if tables.distance is not None else 0.0
     if tables.warmup is not None and time_s is not None:
-        d = d - tables.warmup.distance.transient(time_s)[:, None, None]
+        d = d - tables.warmup.distance.transient(time_s)[:, None, None]     # steps 1-2: D - g(D) - w(t)
     if tables.distance is not None:
-        d = d - tables.distance.cyclic(d)
+        d = d - g
         d = d - tables.distance.fpn_m[None]
         if tables.distance.reflectivity is not None and amplitude is not None:
             d = d - tables.distance.reflectivity(amplitude)
@@ -166,7 +176,7 @@ def _kernel():
             for j in numba.prange(n * npx):
                 f = j // npx
                 p = j - f * npx
-                d = np.float64(dist[f, p]) - warm[f]
+                d = np.float64(dist[f, p])
                 if d != d:
                     out[f, p] = np.float32(np.nan)
                     continue
@@ -189,7 +199,7 @@ def _kernel():
                             uk *= u
                             h += coefs[k] * uk
                         d = d - h
-                out[f, p] = np.float32(d)
+                out[f, p] = np.float32(d - warm[f])
         _KERNEL = kernel
     return _KERNEL
 

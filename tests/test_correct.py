@@ -48,8 +48,14 @@ def test_order_is_warmup_cyclic_fpn_reflectivity():
     d = np.full((1, 6, 8), 3.0, np.float32)
     amp = np.full(d.shape, 50.0, np.float32)
     t = np.array([50.0])
-    d1 = 3.0 - 0.04 * np.exp(-0.5)
+    # warm-up as a phase offset inside the cyclic distortion: D1 = f(f^-1(D) - w), D2 = D1 - g(D1) = D - g(D) - w
+    w = 0.04 * np.exp(-0.5)
+    u = 3.0 - cal.cyclic(3.0)                       # f^-1(D)
+    d1 = u - w
+    for _ in range(30):                             # f(u - w): solve D1 = (u - w) + g(D1) by fixed point
+        d1 = (u - w) + cal.cyclic(d1)
     d2 = d1 - cal.cyclic(d1)
+    np.testing.assert_allclose(d2, 3.0 - cal.cyclic(3.0) - w, atol=1e-12)
     expect = d2 - cal.fpn_m - cal.reflectivity(50.0)
     out = correct_distance(d, amp, t, CorrectionTables.build(cal, warm))
     np.testing.assert_allclose(out[0], expect, atol=2e-6)

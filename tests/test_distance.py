@@ -178,3 +178,16 @@ def test_score_is_none_without_truth_or_distance_section(reduced_trackline, tmp_
     s, fit, held, d = reduced_trackline
     write_calibration_sections(tmp_path / "w.yaml", {"warmup": {"x": 1}})
     assert score_distance(held, tmp_path / "w.yaml") is None
+
+
+def test_range_edges_flag_both_sides_of_a_jump_and_holes():
+    from rimproc.calib.trackline import range_edges
+    v, u = np.mgrid[0:8, 0:12]
+    r = 3.0 + 0.01 * u + 0.004 * v                       # a tilted plane: no edge
+    assert not range_edges(r).any()
+    r = r.copy()
+    r[:, 6:] += 2.0
+    r[2, 2] = np.nan
+    e = range_edges(r)
+    assert e[:, 5].all() and e[:, 6].all() and not e[:, 8].any()
+    assert e[2, 1] and e[2, 3] and e[1, 2] and e[3, 2] and not e[5, 2]

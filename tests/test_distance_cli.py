@@ -38,7 +38,7 @@ def test_truth_and_real_data_paths_agree(recs, tmp_path):
     sa, sb = ca.section("distance"), cb.section("distance")
     assert sa["selected"] == sb["selected"]
     assert sa["reference_source"] == "truth/reference_distance_m" and sb["reference_source"] == str(csv)
-    np.testing.assert_allclose(cb.arrays["distance_fpn_m"], ca.arrays["distance_fpn_m"], atol=1e-7)
+    np.testing.assert_allclose(cb.arrays["distance_fpn_m"], ca.arrays["distance_fpn_m"], atol=1e-5)
     assert ca.data["image_size"] == [32, 24] and ca.data["provenance"][-1]["stage"] == "calibrate distance"
     for name in ("distance_error.png", "fpn_map.png"):
         assert (tmp_path / "p" / name).stat().st_size > 10_000

@@ -8,6 +8,8 @@ same reference distance form a *step*; each step is averaged per pixel.
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from rimproc.calib.distance import StepData, WallData, unambiguous_range_m, wrap_residual_m
@@ -20,6 +22,8 @@ __all__ = ["read_frames", "frames_from_blocks", "step_slices", "ray_z", "aggrega
 OUTLIER_MIN_M = 0.5
 #: With truth, a pixel is on the target when truth range and plane range agree within this [m].
 ON_TARGET_TOLERANCE_M = 0.05
+#: With truth ranges, a pixel whose range second difference exceeds this [m] is at an edge (mixed pixel).
+EDGE_JUMP_M = 0.05
 #: Pixels whose expected range is within this of the unambiguous range are left out [m].
 WRAP_MARGIN_M = 0.05
 
@@ -79,22 +83,68 @@ def ray_z(width: int, height: int, intrinsics, distortion) -> np.ndarray:
     return pixel_rays(width, height, intrinsics, distortion)[:, :, 0, 2]
 
 
-def _step_stats(rec, sl: slice, expected_m: np.ndarray, modulation_hz: float):
+def _step_stats(rec, sl: slice, expected_m: np.ndarray | None, modulation_hz: float):
+    """Per-pixel mean error, its variance, count, mean ln amplitude and mean expected range of a step.
+
+    ``expected_m`` (H, W): the plane's range ``d / z``; None: the recording's
+    /truth/range_m frame by frame (pixels at a range edge of more than
+    ``EDGE_JUMP_M`` to a neighbour are left out: mixed pixels).
+    """
     dist, amp, _ = read_frames(rec, sl.start, sl.stop)
-    err = wrap_residual_m(dist.astype(float) - expected_m[None], modulation_hz)
-    ok = np.isfinite(err)
-    if rec.has_truth and "range_m" in rec.truth:
-        truth = rec.read("truth/range_m", sl)
-        ok &= np.isfinite(truth) & (np.abs(truth - expected_m[None]) < ON_TARGET_TOLERANCE_M)
+    has_truth = rec.has_truth and "range_m" in rec.truth
+    truth = rec.read("truth/range_m", sl).astype(float) if has_truth else None
+    if expected_m is None:
+        exp = truth
+        ok = np.isfinite(truth) & ~range_edges(truth)
+    else:
+        exp = np.broadcast_to(expected_m[None], dist.shape)
+        ok = np.ones(dist.shape, bool)
+        if truth is not None:
+            ok &= np.isfinite(truth) & (np.abs(truth - exp) < ON_TARGET_TOLERANCE_M)
+    err = wrap_residual_m(dist.astype(float) - exp, modulation_hz)
+    ok &= np.isfinite(err)
     err = np.where(ok, err, np.nan)
     n = ok.sum(axis=0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        mean = np.nanmean(err, axis=0) if sl.stop - sl.start > 0 else np.full(expected_m.shape, np.nan)
-        var = np.nanvar(err, axis=0, ddof=1) if sl.stop - sl.start > 2 else np.full(expected_m.shape, np.nan)
+    with warnings.catch_warnings():           # all-NaN pixels give NaN means, which is what we want
+        warnings.simplefilter("ignore", RuntimeWarning)
+        mean = np.nanmean(err, axis=0)
+        var = np.nanvar(err, axis=0, ddof=1) if sl.stop - sl.start > 2 else np.full(mean.shape, np.nan)
+        exp_mean = np.nanmean(np.where(ok, exp, np.nan), axis=0)
         la = None
         if amp is not None:
             la = np.nanmean(np.where(ok, np.log(np.maximum(amp, 1e-6)), np.nan), axis=0)
-    return mean, var, n, la
+    return mean, var, n, la, exp_mean
+
+
+def range_edges(range_m: np.ndarray, threshold_m: float = EDGE_JUMP_M) -> np.ndarray:
+    """Pixels at a range discontinuity: a second difference along rows or columns above the threshold.
+
+    Parameters
+    ----------
+    range_m : (..., H, W) float
+        NaN = no return (a pixel next to one counts as an edge).
+
+    Returns
+    -------
+    (..., H, W) bool
+
+    Notes
+    -----
+    On a plane the second difference ``r[i-1] - 2 r[i] + r[i+1]`` is about
+    ``r / f^2`` (f in pixels), a fraction of a millimetre; at a depth edge the
+    pixels on both sides of the jump see the jump itself.
+    """
+    r = np.asarray(range_m, dtype=float)
+    edge = np.zeros(r.shape, bool)
+    for ax in (-1, -2):
+        a = np.moveaxis(r, ax, -1)
+        e = np.moveaxis(edge, ax, -1)
+        d2 = np.abs(a[..., :-2] - 2 * a[..., 1:-1] + a[..., 2:])
+        bad = ~(d2 < threshold_m)                      # NaN neighbours count as edges
+        e[..., 1:-1] |= bad
+        e[..., 0] |= ~np.isfinite(a[..., 1])           # border pixels beside a hole
+        e[..., -1] |= ~np.isfinite(a[..., -2])
+    return edge
 
 
 def _weights(var: np.ndarray, n: np.ndarray) -> np.ndarray:
@@ -106,7 +156,7 @@ def _weights(var: np.ndarray, n: np.ndarray) -> np.ndarray:
     return n.astype(float)
 
 
-def aggregate_trackline(rec, reference_m: np.ndarray, z_map: np.ndarray, progress=None) -> StepData:
+def aggregate_trackline(rec, reference_m: np.ndarray, z_map: np.ndarray | None, progress=None) -> StepData:
     """Average each track-line step per pixel.
 
     Parameters
@@ -114,8 +164,10 @@ def aggregate_trackline(rec, reference_m: np.ndarray, z_map: np.ndarray, progres
     rec : Recording
     reference_m : (T,) float
         Perpendicular reference distance of each frame [m].
-    z_map : (H, W) float
-        Ray z components (see :func:`ray_z`).
+    z_map : (H, W) float or None
+        Ray z components (see :func:`ray_z`); None: per-pixel ranges from the
+        recording's /truth/range_m (simulated recordings without a geometric
+        calibration: the truth plays the calibrated rays).
     progress : callable, optional
         Called with the number of frames done after each step.
 
@@ -135,17 +187,16 @@ def aggregate_trackline(rec, reference_m: np.ndarray, z_map: np.ndarray, progres
     """
     mod = rec.sensor.modulation_hz
     u = unambiguous_range_m(mod)
-    h, w = z_map.shape
+    h, w = (rec.height, rec.width)
     cols = {k: [] for k in ("step", "pixel", "distance_m", "error_m", "weight", "log_amplitude")}
     refs = []
     has_amp = True
     for s, sl in enumerate(step_slices(reference_m)):
         d = float(reference_m[sl.start])
         refs.append(d)
-        expected = d / z_map
-        mean, var, n, la = _step_stats(rec, sl, expected, mod)
+        mean, var, n, la, expected = _step_stats(rec, sl, d / z_map if z_map is not None else None, mod)
         wts = _weights(var, n)
-        ok = np.isfinite(mean) & (n > 0) & (expected < u - WRAP_MARGIN_M)
+        ok = np.isfinite(mean) & (n > 0) & np.isfinite(expected) & (expected < u - WRAP_MARGIN_M)
         if ok.any():
             med = np.median(mean[ok])
             mad = 1.4826 * np.median(np.abs(mean[ok] - med))
@@ -169,15 +220,19 @@ def aggregate_trackline(rec, reference_m: np.ndarray, z_map: np.ndarray, progres
                     cat["weight"], cat["log_amplitude"] if has_amp else None, np.asarray(refs), (h, w))
 
 
-def aggregate_wall(rec, distance_m: float, z_map: np.ndarray) -> WallData:
+def aggregate_wall(rec, distance_m: float | None, z_map: np.ndarray | None) -> WallData:
     """Average a wall recording at perpendicular distance ``distance_m`` per pixel.
+
+    With ``z_map`` None the per-pixel ranges come from /truth/range_m (see
+    :func:`aggregate_trackline`).
 
     Raises
     ------
     InputError
         When no pixel has a valid reading.
     """
-    mean, var, n, la = _step_stats(rec, slice(0, rec.num_frames), distance_m / z_map, rec.sensor.modulation_hz)
+    plane = distance_m / z_map if z_map is not None else None
+    mean, var, n, la, expected = _step_stats(rec, slice(0, rec.num_frames), plane, rec.sensor.modulation_hz)
     if not np.isfinite(mean).any():
         raise input_error(rec.path, "the wall recording has no valid distance readings")
     ok = np.isfinite(mean)
@@ -186,4 +241,4 @@ def aggregate_wall(rec, distance_m: float, z_map: np.ndarray) -> WallData:
     ok &= np.abs(mean - med) <= max(OUTLIER_MIN_M, 8.0 * mad)
     mean = np.where(ok, mean, np.nan)
     wts = np.where(ok, _weights(var, n), 0.0)
-    return WallData(mean, distance_m / z_map + mean, la, wts)
+    return WallData(mean, expected + mean, la, wts)

@@ -12,8 +12,12 @@ Reference distances (perpendicular, camera to plane, metres) come from the
 recording's /truth/reference_distance_m or, for real recordings, from
 ``--reference CSV``: a header line ``frame,reference_distance_m`` then one row
 per frame, frames numbered from 0, every frame of the recording exactly once.
-Per-pixel ranges are ``d / z`` with ``z`` the pixel ray's z component, from the
-intrinsics in CAL.yaml when it has them, else the recording's /camera.
+Per-pixel ranges (``--ranges``, default ``auto``): ``d / z`` with ``z`` the
+pixel ray's z component from the intrinsics and distortion in CAL.yaml when it
+has them (run ``rimproc calibrate geometry`` first); else, for simulated
+recordings, /truth/range_m (the truth stands in for calibrated rays); else
+``d / z`` from the recording's nominal /camera intrinsics (no distortion: the
+error of nominal rays grows with distance towards the image edges).
 
 With ``--wall`` (a wall at a known perpendicular distance: its
 /truth/reference_distance_m or ``--wall-distance-m``) the FPN map is taken
@@ -34,6 +38,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--reference", help="CSV frame,reference_distance_m (frames 0-based, every frame once)")
     parser.add_argument("-o", "--output", required=True, help="calibration YAML to create or update")
     parser.add_argument("--plots", help="directory for the figures (error vs distance, LUT, FPN map)")
+    parser.add_argument("--ranges", choices=("auto", "plane", "truth"), default="auto",
+                        help="per-pixel reference ranges: plane d/z or /truth/range_m (default auto, see above)")
     parser.add_argument("--no-reflectivity", action="store_true", help="do not try a reflectivity term")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -86,11 +92,26 @@ def camera_for(rec, calibration_path):
         cal = read_calibration(calibration_path)
         intr, dist, size = cal.section("intrinsics"), cal.section("distortion"), cal.data.get("image_size")
         if intr is not None and (size is None or list(size) == [rec.width, rec.height]):
-            return Intrinsics.from_mapping(intr), Distortion.from_mapping(dist or {}), "calibration"
+            return Intrinsics.from_mapping(intr), Distortion.from_mapping(dist or {}), "calibration intrinsics"
     if rec.sensor.intrinsics is None:
         raise input_error(rec.path, "has no /camera intrinsics and the calibration file none either "
                                     "(needed to turn the perpendicular reference into per-pixel ranges)")
-    return rec.sensor.intrinsics, rec.sensor.distortion, "recording"
+    return rec.sensor.intrinsics, rec.sensor.distortion, "recording /camera intrinsics"
+
+
+def range_model(rec, calibration_path, choice: str):
+    """``(z_map or None, description)``: how per-pixel reference ranges are formed (see the module help)."""
+    from rimproc.calib.trackline import ray_z
+    from rimproc.errors import input_error
+    has_truth = rec.has_truth and "range_m" in rec.truth
+    if choice == "truth" and not has_truth:
+        raise input_error(rec.path, "has no /truth/range_m for --ranges truth")
+    if choice == "truth":
+        return None, "truth/range_m"
+    intr, dist, source = camera_for(rec, calibration_path)
+    if choice == "auto" and has_truth and source != "calibration intrinsics":
+        return None, "truth/range_m"
+    return ray_z(rec.width, rec.height, intr, dist), f"plane d/z, {source}"
 
 
 def run(args: argparse.Namespace) -> int:
@@ -101,7 +122,7 @@ def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from rimproc.calib.distance import fit_from_steps
-    from rimproc.calib.trackline import aggregate_trackline, aggregate_wall, ray_z
+    from rimproc.calib.trackline import aggregate_trackline, aggregate_wall
     from rimproc.calibfile import read_calibration, write_calibration_sections
     from rimproc.errors import input_error
     from rimproc.io import open_recording
@@ -116,8 +137,7 @@ def run(args: argparse.Namespace) -> int:
         else:
             raise input_error(args.trackline, "has no /truth/reference_distance_m: give the reference "
                                               "distances with --reference CSV")
-        intr, dist, cam_source = camera_for(rec, args.output)
-        z_map = ray_z(rec.width, rec.height, intr, dist)
+        z_map, cam_source = range_model(rec, args.output, args.ranges)
         wall = None
         if args.wall:
             with open_recording(args.wall) as wrec:
@@ -133,7 +153,8 @@ def run(args: argparse.Namespace) -> int:
                     d_wall = float(np.median(wrec.read("truth/reference_distance_m")))
                 else:
                     raise input_error(args.wall, "has no /truth/reference_distance_m: give --wall-distance-m")
-                wall = aggregate_wall(wrec, d_wall, z_map)
+                z_wall, wall_source = range_model(wrec, args.output, args.ranges)
+                wall = aggregate_wall(wrec, d_wall, z_wall)
         bar = tqdm(total=rec.num_frames, desc="track line", unit="frame",
                    disable=args.quiet or not sys.stderr.isatty())
         data = aggregate_trackline(rec, ref, z_map, progress=bar.update)
@@ -147,7 +168,7 @@ def run(args: argparse.Namespace) -> int:
             levels = int(np.unique(np.round(refl[np.isfinite(refl)], 3)).size)
         sensor, size = rec.sensor.sensor, [rec.width, rec.height]
     section, arrays = cal.to_section()
-    section.update({"reference_source": ref_source, "camera_source": cam_source,
+    section.update({"reference_source": ref_source, "range_source": cam_source,
                     "wall_distance_m": float(d_wall) if args.wall else None})
     if levels is not None:
         section["reflectance_levels_in_truth"] = levels
