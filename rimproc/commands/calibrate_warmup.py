@@ -7,6 +7,11 @@ power-on, and the time after which the remaining distance drift stays below
 absent). Time since power-on: /truth/time_since_power_on_s when the recording
 has it, else ``time_s`` minus its first value plus ``--time-since-power-on``
 (default 0: the recording starts at power-on).
+
+When CAL.yaml already holds a distance calibration (run ``rimproc calibrate
+distance`` first), the drift is fitted to ``D - g(D) - F - h``: the drift is a
+delay inside the cyclic distortion, so without that the fitted drift is scaled
+by the local slope of the cyclic error (up to ~10 %).
 """
 
 from __future__ import annotations
@@ -32,7 +37,10 @@ def run(args: argparse.Namespace) -> int:
 
     from rimproc.calib.trackline import read_frames
     from rimproc.calib.warmup import drift_series, fit_warmup
-    from rimproc.calibfile import write_calibration_sections
+    from pathlib import Path
+
+    from rimproc.calibfile import read_calibration, write_calibration_sections
+    from rimproc.correct import CorrectionTables, correct_distance, load_correction
     from rimproc.errors import input_error
     from rimproc.io import open_recording
 
@@ -45,7 +53,12 @@ def run(args: argparse.Namespace) -> int:
         else:
             t = np.asarray(rec.read("truth/time_since_power_on_s"), dtype=float)
             t_source = "truth/time_since_power_on_s"
-        dist, _, inten = read_frames(rec, 0, rec.num_frames)
+        dist, amp, inten = read_frames(rec, 0, rec.num_frames)
+        linearised = False
+        if Path(args.output).exists() and read_calibration(args.output).section("distance") is not None:
+            tables = load_correction(args.output, (rec.height, rec.width))
+            dist = correct_distance(dist, amp, None, CorrectionTables.build(tables.distance, None))
+            linearised = True
         try:
             series, inten_series = drift_series(dist, inten)
         except ValueError:
@@ -56,7 +69,8 @@ def run(args: argparse.Namespace) -> int:
             raise input_error(args.recording, f"the warm-up model does not fit this recording ({exc})") from None
         sensor, size = rec.sensor.sensor, [rec.width, rec.height]
     section = model.as_section()
-    section.update({"time_source": t_source, "duration_s": float(t[-1] - t[0]), "frames": int(t.size)})
+    section.update({"time_source": t_source, "duration_s": float(t[-1] - t[0]), "frames": int(t.size),
+                    "fitted_on": "distance corrected by the distance section" if linearised else "raw distance"})
     write_calibration_sections(args.output, {"warmup": section},
                                provenance={"stage": "calibrate warmup", "inputs": [str(args.recording)],
                                            "sensor": sensor, "image_size": size})

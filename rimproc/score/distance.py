@@ -9,6 +9,10 @@ pixels of the corrected per-pixel residual averaged over all frames after
 removing each frame's step mean. ``precision_m`` is the median over pixels of
 the single-frame standard deviation of the corrected distance at the step
 nearest the wall distance (``precision_raw_m`` the same for raw distances).
+Undoing the cyclic distortion scales frame noise by ``|1 - g'(D)|`` (the
+inverse's slope), so the corrected precision is expected to be the raw one
+times ``precision_ratio_expected``, the median of that factor over the pixels:
+the correction adds no noise of its own, but it does rescale the noise.
 
 Left out: invalid pixels, pixels without a truth range, and pixels whose true
 range is within 5 cm of the unambiguous range or beyond it (they read wrapped
@@ -68,7 +72,7 @@ def score_distance(recording, calibration_file, progress=None) -> dict | None:
         npix = rec.height * rec.width
         pix_sum, pix_n = np.zeros(npix), np.zeros(npix)
         per_distance, raw_means = [], []
-        precision = precision_raw = float("nan")
+        precision = precision_raw = expected_ratio = float("nan")
         n_frames = 0
         for k, sl in enumerate(steps):
             d_ref = float(ref[sl.start])
@@ -94,6 +98,9 @@ def score_distance(recording, calibration_file, progress=None) -> dict | None:
                 if every.any():
                     precision = float(np.median(np.std(e_cor[:, every], axis=0, ddof=1)))
                     precision_raw = float(np.median(np.std(e_raw[:, every], axis=0, ddof=1)))
+                    d_mean = np.mean(dist[:, every], axis=0)
+                    slope = (tables.distance.cyclic(d_mean + 1e-4) - tables.distance.cyclic(d_mean - 1e-4)) / 2e-4
+                    expected_ratio = float(np.median(np.abs(1.0 - slope)))
             if progress is not None:
                 progress(sl.stop - sl.start)
         if not per_distance:
@@ -107,6 +114,7 @@ def score_distance(recording, calibration_file, progress=None) -> dict | None:
                 "fpn_residual_rms_m": float(np.sqrt(np.mean(fpn_res ** 2))),
                 "precision_m": precision,
                 "precision_raw_m": precision_raw,
+                "precision_ratio_expected": expected_ratio,
                 "per_distance": per_distance,
                 "per_distance_raw_mean_m": raw_means,
                 "steps": len(per_distance),

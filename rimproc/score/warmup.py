@@ -6,7 +6,8 @@ stays within the threshold (2 mm) of its last value. ``stable_after_s_est``:
 the calibration's model. ``drift_residual_rms_m``: RMS over the recording's
 frames of the model's transient minus the true drift relative to its last
 value. ``drift_residual_measured_rms_m`` (extra): RMS of the recording's own
-common-mode distance series (:func:`rimproc.calib.warmup.drift_series`) minus
+common-mode distance series (:func:`rimproc.calib.warmup.drift_series`, on
+distances corrected by the calibration's distance section when it has one) minus
 the model, after removing the mean (the model's offset belongs to the fitted
 scene, not this one).
 """
@@ -59,7 +60,11 @@ def score_warmup(recording, calibration_file) -> dict | None:
         thr = model.threshold_m
         true_rel = np.interp(t, t_true, drift_true) - drift_true[-1]
         resid = model.distance.transient(t) - true_rel
-        dist, _, _ = read_frames(rec, 0, rec.num_frames)
+        dist, amp, _ = read_frames(rec, 0, rec.num_frames)
+        if cal.section("distance") is not None:     # the drift sits inside the cyclic distortion: undo it first
+            from rimproc.correct import CorrectionTables, correct_distance, load_correction
+            tables = load_correction(calibration_file, (rec.height, rec.width))
+            dist = correct_distance(dist, amp, None, CorrectionTables.build(tables.distance, None))
         series, _ = drift_series(dist)
         meas = series - model.distance(t)
         return {"stable_after_s_true": stable_after_from_curve(t_true, drift_true, thr),
