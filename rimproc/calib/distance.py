@@ -50,12 +50,16 @@ LUT_BIN_M = 0.05
 SPLINE_KNOT_SPACING_M = 0.1
 #: Harmonics of 4*phi in the harmonic model.
 HARMONIC_ORDERS = (1, 2, 3)
+#: Points are pooled into bins of this width [m] before a cyclic fit (weighted means; see _bin_points).
+FIT_BIN_M = 0.001
 #: Sample spacing of the dense table that the correction interpolates [m].
 DENSE_TABLE_STEP_M = 0.001
 #: Relative held-out improvement a reflectivity term must bring to be kept.
 SELECTION_MARGIN = 0.005
 #: The alternating fit stops when no FPN value moves by more than this [m].
 CONVERGED_M = 1e-5
+#: Rounds of the alternating fit for the variants compared on held-out steps (the final fit runs to convergence).
+SELECTION_ITERATIONS = 6
 #: Median-filter sizes tried for the FPN map (1 = no filter).
 MEDIAN_SIZES = (1, 3, 5)
 
@@ -251,6 +255,17 @@ class DistanceCalibration:
 # ---------------------------------------------------------------------------
 # cyclic fits (pure 1-D weighted least squares)
 # ---------------------------------------------------------------------------
+def _bin_points(x, e, w, lo, width):
+    """Weighted means of (x, e) in bins of ``width`` (weights summed): the least-squares fits of ``g`` on
+    them equal those on the points up to the curvature of ``g`` over a bin (< 1e-7 m for 1 mm bins)."""
+    idx = ((x - lo) / width).astype(np.int64)
+    sw = np.bincount(idx, w)
+    ok = sw > 0
+    xb = np.bincount(idx, w * x)[ok] / sw[ok]
+    eb = np.bincount(idx, w * e)[ok] / sw[ok]
+    return xb, eb, sw[ok]
+
+
 def _wls(a: np.ndarray, y: np.ndarray, w: np.ndarray) -> np.ndarray:
     """Weighted least squares by the normal equations (few columns, many rows)."""
     aw = a * w[:, None]
@@ -291,6 +306,8 @@ def fit_cyclic(kind: str, distance_m: np.ndarray, error_m: np.ndarray, weight: n
     -----
     LUT: ``g(x_j) = sum_i w_i e_i / sum_i w_i`` over the bin ``|x_i - x_j| < b/2``
     (b = ``LUT_BIN_M``); empty bins are dropped and bridged by interpolation.
+    Many points are first pooled into ``FIT_BIN_M`` bins (weighted means, summed
+    weights), which leaves every fit unchanged to within g's curvature over a bin.
     B-spline: cubic, interior knots at equally spaced quantiles of ``x``
     (about ``SPLINE_KNOT_SPACING_M`` apart), so every knot interval holds data.
     Harmonic: ``g = a + b x + sum_k c_k cos(4k phi) + s_k sin(4k phi)``,
@@ -300,6 +317,8 @@ def fit_cyclic(kind: str, distance_m: np.ndarray, error_m: np.ndarray, weight: n
     e = np.asarray(error_m, dtype=float)
     w = np.asarray(weight, dtype=float)
     lo, hi = float(x.min()), float(x.max())
+    if x.size > 4 * (hi - lo) / FIT_BIN_M:
+        x, e, w = _bin_points(x, e, w, lo, FIT_BIN_M)
     if kind == "lut":
         edges = np.arange(lo, hi + LUT_BIN_M, LUT_BIN_M)
         idx = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, len(edges) - 1)
@@ -567,7 +586,7 @@ def fit_from_steps(data: StepData, modulation_hz: float, wall: WallData | None =
     for kind in kinds:
         for deg in degrees:
             try:
-                cal = fit_joint(train, kind, modulation_hz, deg, wall)
+                cal = fit_joint(train, kind, modulation_hz, deg, wall, iterations=SELECTION_ITERATIONS)
             except (ValueError, np.linalg.LinAlgError):
                 continue
             selection[f"{kind}+refl{deg}" if deg else kind] = held_out_rms(cal, test)
@@ -583,8 +602,8 @@ def fit_from_steps(data: StepData, modulation_hz: float, wall: WallData | None =
     sizes_scores = {}
     med = 1
     if wall is None and (~train_mask).any():
-        cal_a = fit_joint(train, kind, modulation_hz, deg, None)
-        cal_b = fit_joint(test, kind, modulation_hz, deg, None)
+        cal_a = fit_joint(train, kind, modulation_hz, deg, None, iterations=SELECTION_ITERATIONS)
+        cal_b = fit_joint(test, kind, modulation_hz, deg, None, iterations=SELECTION_ITERATIONS)
         seen_a = np.bincount(train.pixel, minlength=cal_a.fpn_m.size).reshape(cal_a.fpn_m.shape) > 0
         seen_b = np.bincount(test.pixel, minlength=cal_b.fpn_m.size).reshape(cal_b.fpn_m.shape) > 0
         med, sizes_scores = choose_median_size(np.where(seen_a, cal_a.fpn_m, np.nan),
