@@ -50,16 +50,21 @@ def plot_distance_calibration(directory, data, cal, max_points: int = 20000, see
     refl_pts = cal.reflectivity(amp) if (cal.reflectivity is not None and amp is not None) else 0.0
     steps = np.unique(data.step)
     ref = data.reference_m[steps]
-    raw_mean = np.array([np.average(data.error_m[data.step == s], weights=data.weight[data.step == s])
-                         for s in steps])
+    h, w = data.shape
+    v, u = np.divmod(data.pixel, w)
+    centre = (np.abs(u - (w - 1) / 2) <= max(1, w // 16)) & (np.abs(v - (h - 1) / 2) <= max(1, h // 16))
     cor = data.error_m - pred
     cor_mean = np.array([np.average(cor[data.step == s], weights=data.weight[data.step == s]) for s in steps])
+    raw_c = [(np.average(data.distance_m[m], weights=data.weight[m]), np.average(data.error_m[m], weights=data.weight[m]))
+             for m in (centre & (data.step == s) for s in steps) if m.any()]
+    raw_c = np.array(raw_c) if raw_c else np.zeros((0, 2))
     rng = np.random.default_rng(seed)
     pick = rng.choice(data.step.size, size=min(max_points, data.step.size), replace=False)
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(9, 7.5), sharex=True, height_ratios=[3, 2])
     ax1.scatter(data.distance_m[pick], 1e3 * (data.error_m - fpn_pts - refl_pts)[pick], s=1, alpha=0.15,
-                color="0.5", label="step means per pixel, FPN and reflectivity removed")
-    ax1.plot(ref, 1e3 * raw_mean, "o", ms=4, color="tab:red", label="raw systematic error (step mean)")
+                color="0.5", label="step mean of each pixel, its FPN and reflectivity term removed")
+    ax1.plot(raw_c[:, 0], 1e3 * raw_c[:, 1], "o", ms=4, color="tab:red",
+             label="raw error of the central pixels (step mean)")
     x = np.linspace(*cal.cyclic.domain_m, 2000)
     ax1.plot(x, 1e3 * cal.cyclic(x), color="tab:blue", lw=1.5,
              label=f"cyclic model g(D) ({cal.info.get('selected', cal.cyclic.kind)})")
@@ -71,10 +76,10 @@ def plot_distance_calibration(directory, data, cal, max_points: int = 20000, see
     ax1.grid(alpha=0.3)
     ax1.legend(fontsize=8, loc="best")
     lo, hi = np.percentile(1e3 * (data.error_m - fpn_pts), [0.5, 99.5])
-    ax1.set_ylim(min(lo, 1e3 * raw_mean.min()) - 5, max(hi, 1e3 * raw_mean.max()) + 5)
+    ax1.set_ylim(lo - 5, hi + 5)
     ax2.axhspan(-2, 2, color="tab:green", alpha=0.12, label="+-2 mm")
     ax2.plot(ref, 1e3 * cor_mean, "o-", ms=3, color="tab:green", label="corrected systematic error (step mean)")
-    ax2.set_xlabel("distance [m] (points: measured; step means: reference)")
+    ax2.set_xlabel("distance [m] (top: measured radial distance; bottom: reference distance of the step)")
     ax2.set_ylabel("corrected error [mm]")
     ax2.grid(alpha=0.3)
     ax2.legend(fontsize=8)

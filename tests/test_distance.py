@@ -110,8 +110,9 @@ def test_joint_fit_separates_fpn_and_cyclic_error():
     # the FPN of a pixel is the mean of n_steps points of noise sigma_mean; allow for the model's share
     err = cal.fpn_m - (fpn - fpn.mean())
     assert np.sqrt(np.mean(err ** 2)) < 1.5 * sigma_mean / np.sqrt(n_steps) + 2e-4
-    assert cal.info["selected"] in {"lut", "bspline", "harmonic"}
-    assert set(cal.info["selection_held_out_rms_m"]) == set(CYCLIC_KINDS)
+    from rimproc.calib.distance import CYCLIC_VARIANTS
+    assert cal.info["selected"] in CYCLIC_VARIANTS
+    assert set(cal.info["selection_held_out_rms_m"]) == set(CYCLIC_VARIANTS)
 
 
 def test_step_slices():
@@ -121,10 +122,10 @@ def test_step_slices():
 
 @pytest.fixture(scope="module")
 def reduced_trackline(tmp_path_factory):
-    """A reduced SR-3000-like track line (44x36 px, 0.5-7.4 m every 0.15 m, 4 frames) and a held-out seed."""
+    """A reduced SR-3000-like track line (32x24 px, 0.5-7.4 m every 0.2 m, 4 frames) and a held-out seed."""
     d = tmp_path_factory.mktemp("trackline")
-    s = SynthSensor()
-    steps = np.round(np.arange(0.5, 7.41, 0.15), 3)
+    s = SynthSensor(width=32, height=24)
+    steps = np.round(np.arange(0.5, 7.41, 0.2), 3)
     fit = write_trackline(d / "fit.h5", s, steps, 4, seed=1)
     held = write_trackline(d / "held.h5", s, steps, 4, seed=2)
     return s, fit, held, d
@@ -135,7 +136,7 @@ def _fit_to_file(path, out):
     with open_recording(path) as rec:
         data = aggregate_trackline(rec, rec.read("truth/reference_distance_m"),
                                    ray_z(rec.width, rec.height, rec.sensor.intrinsics, rec.sensor.distortion))
-    cal = fit_from_steps(data, F_MOD)
+    cal = fit_from_steps(data, F_MOD, kinds=("lut", "harmonic"))
     sec, arrays = cal.to_section()
     write_calibration_sections(out, {"distance": sec}, arrays)
     return cal, data

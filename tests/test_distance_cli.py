@@ -10,6 +10,7 @@ from tests.distance_synth import SynthSensor, write_trackline, write_wall
 COMMANDS = {"calibrate": ("rimproc.commands.calibrate", "calibrate"),
             "correct": ("rimproc.commands.correct", "correct")}
 STEPS = np.round(np.arange(0.5, 7.41, 0.3), 3)
+MODELS = ["--models", "lut,harmonic"]
 
 
 def _cli(argv):
@@ -32,8 +33,9 @@ def recs(tmp_path_factory):
 def test_truth_and_real_data_paths_agree(recs, tmp_path):
     d, sim, real, csv, wall, other = recs
     a, b = tmp_path / "a.yaml", tmp_path / "b.yaml"
-    assert _cli(["calibrate", "distance", str(sim), "-o", str(a), "--plots", str(tmp_path / "p"), "--quiet"]) == 0
-    assert _cli(["calibrate", "distance", str(real), "--reference", str(csv), "-o", str(b), "--quiet"]) == 0
+    assert _cli(["calibrate", "distance", str(sim), "-o", str(a), "--plots", str(tmp_path / "p"), "--quiet"]
+                + MODELS) == 0
+    assert _cli(["calibrate", "distance", str(real), "--reference", str(csv), "-o", str(b), "--quiet"] + MODELS) == 0
     ca, cb = read_calibration(a), read_calibration(b)
     sa, sb = ca.section("distance"), cb.section("distance")
     assert sa["selected"] == sb["selected"]
@@ -47,7 +49,7 @@ def test_truth_and_real_data_paths_agree(recs, tmp_path):
 def test_wall_gives_the_fpn(recs, tmp_path):
     d, sim, real, csv, wall, other = recs
     c = tmp_path / "c.yaml"
-    assert _cli(["calibrate", "distance", str(sim), "--wall", str(wall), "-o", str(c), "--quiet"]) == 0
+    assert _cli(["calibrate", "distance", str(sim), "--wall", str(wall), "-o", str(c), "--quiet"] + MODELS) == 0
     sec = read_calibration(c).section("distance")
     assert sec["fpn"]["source"] == "wall" and sec["wall_distance_m"] == pytest.approx(2.463)
 
@@ -84,4 +86,6 @@ def test_bad_inputs(recs, tmp_path, capsys):
     _one_line_exit_2(capsys, ["calibrate", "distance", str(sim), "--wall", str(other), "-o", str(out)],
                      "other.h5", "16x12", "32x24")
     _one_line_exit_2(capsys, ["calibrate", "distance", str(tmp_path / "nope.h5"), "-o", str(out)], "nope.h5")
+    _one_line_exit_2(capsys, ["calibrate", "distance", str(sim), "-o", str(out), "--models", "lut,spline"],
+                     "unknown variant(s) spline")
     assert not out.exists()

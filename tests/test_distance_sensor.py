@@ -11,6 +11,7 @@ import pytest
 
 from rimproc.calib.distance import wrap_residual_m
 from rimproc.calib.trackline import read_frames, step_slices
+from rimproc.calibfile import read_calibration
 from rimproc.cli import build_parser, run_cli
 from rimproc.io import open_recording
 from rimproc.score.distance import score_distance
@@ -56,13 +57,15 @@ def sr3000_small(tmp_path_factory):
     fit = write_plane_recording(d / "fit.h5", s, steps, 4, 1, 3600.0, 0.1, "trackline")
     held = write_plane_recording(d / "held.h5", s, steps, 4, 2, 3600.0, 0.1, "trackline")
     wall = write_plane_recording(d / "wall.h5", s, [2.463], 30, 3, 3600.0, 0.1, "wall", split=False)
-    return s, d, fit, held, wall
+    cal, cal_wall = d / "cal.yaml", d / "cal_wall.yaml"
+    assert _cli(["calibrate", "distance", str(fit), "-o", str(cal), "--quiet"]) == 0
+    assert _cli(["calibrate", "distance", str(fit), "--wall", str(wall), "-o", str(cal_wall), "--quiet",
+                 "--models", "harmonic,bspline-0.25m"]) == 0
+    return s, d, fit, held, wall, cal, cal_wall
 
 
 def test_sr3000_reduced_trackline_held_out(sr3000_small):
-    s, d, fit, held, wall = sr3000_small
-    cal = d / "cal.yaml"
-    assert _cli(["calibrate", "distance", str(fit), "-o", str(cal), "--quiet"]) == 0
+    s, d, fit, held, wall, cal, cal_wall = sr3000_small
     sc = score_distance(held, cal)
     se, pix_se = noise_floor(held)
     # fit and held-out recordings carry the same noise: the residual floor is sqrt(2) of the held-out one
@@ -73,17 +76,26 @@ def test_sr3000_reduced_trackline_held_out(sr3000_small):
 
 
 def test_sr3000_reduced_wall_fpn_and_no_added_noise(sr3000_small, tmp_path):
-    s, d, fit, held, wall = sr3000_small
-    cal = tmp_path / "cal.yaml"
-    assert _cli(["calibrate", "distance", str(fit), "--wall", str(wall), "-o", str(cal), "--quiet"]) == 0
-    sc = score_distance(held, cal)
+    s, d, fit, held, wall, cal, cal_wall = sr3000_small
+    sc = score_distance(held, cal_wall)
     se, pix_se = noise_floor(held)
+    assert read_calibration(cal_wall).section("distance")["fpn"]["source"] == "wall"
     assert sc["rms_corrected_m"] <= 0.002 + 2 * np.sqrt(2) * np.sqrt(np.mean(se ** 2))
-    # with the wall's FPN the reflectivity term is identified: a wall of one reflectance is corrected too
-    out = tmp_path / "wall_corr.h5"
-    assert _cli(["correct", str(held), "--calibration", str(cal), "-o", str(out), "--quiet"]) == 0
-    # precision: corrected = raw * |1 - g'(D)| (the inverse of the cyclic distortion rescales the noise)
-    assert sc["precision_m"] == pytest.approx(sc["precision_raw_m"] * sc["precision_ratio_expected"], rel=0.05)
+    assert sc["fpn_residual_rms_m"] <= np.hypot(0.002, 1.2 * np.sqrt(2) * pix_se)
+    # a held-out wall (another seed) corrected by the command: its single-frame precision equals the raw one
+    # times |1 - g'(D)| (undoing the cyclic distortion rescales the noise; nothing is added)
+    wall2 = write_plane_recording(tmp_path / "wall2.h5", s, [2.463], 30, 6, 3600.0, 0.1, "wall", split=False)
+    out = tmp_path / "wall2_corr.h5"
+    assert _cli(["correct", str(wall2), "--calibration", str(cal_wall), "-o", str(out), "--quiet"]) == 0
+    sw = score_distance(wall2, cal_wall)
+    assert sw["precision_m"] == pytest.approx(sw["precision_raw_m"] * sw["precision_ratio_expected"], rel=0.05)
+    with open_recording(out) as rec:
+        corr = rec.read("distance")
+    with open_recording(wall2) as rec:
+        raw, _, _ = read_frames(rec, 0, rec.num_frames)
+    every = np.all(np.isfinite(raw), axis=0)
+    ratio = np.median(np.std(corr[:, every], axis=0, ddof=1) / np.std(raw[:, every], axis=0, ddof=1))
+    assert ratio == pytest.approx(sw["precision_ratio_expected"], rel=0.05)
 
 
 def test_sr3000_reduced_warmup(tmp_path):

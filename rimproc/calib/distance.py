@@ -40,16 +40,22 @@ from rimproc.model import SPEED_OF_LIGHT_M_S
 
 __all__ = ["CyclicModel", "ReflectivityModel", "DistanceCalibration", "StepData", "fit_cyclic",
            "fit_joint", "fit_from_steps", "choose_median_size", "unambiguous_range_m", "wrap_residual_m",
-           "CYCLIC_KINDS"]
+           "CYCLIC_KINDS", "CYCLIC_VARIANTS"]
 
-#: Cyclic-error model kinds, in the order they are tried.
+#: Cyclic-error model kinds.
 CYCLIC_KINDS = ("lut", "bspline", "harmonic")
+#: Variants compared on held-out steps: name -> (kind, options of fit_cyclic).
+CYCLIC_VARIANTS = {"lut": ("lut", {}), "bspline": ("bspline", {}),
+                   "bspline-0.25m": ("bspline", {"knot_spacing_m": 0.25}), "harmonic": ("harmonic", {})}
 #: Bin width of the look-up table [m].
 LUT_BIN_M = 0.05
 #: Mean interior-knot spacing of the B-spline [m].
 SPLINE_KNOT_SPACING_M = 0.1
 #: Harmonics of 4*phi in the harmonic model.
 HARMONIC_ORDERS = (1, 2, 3)
+#: Fraction of the points at each end of the measured distances left out of the model's domain
+#: (beyond it the model is held at its end value).
+DOMAIN_TAIL = 0.001
 #: Points are pooled into bins of this width [m] before a cyclic fit (weighted means; see _bin_points).
 FIT_BIN_M = 0.001
 #: Sample spacing of the dense table that the correction interpolates [m].
@@ -288,7 +294,7 @@ def _harmonic_coefs(p: dict) -> np.ndarray:
 
 
 def fit_cyclic(kind: str, distance_m: np.ndarray, error_m: np.ndarray, weight: np.ndarray,
-               modulation_hz: float) -> CyclicModel:
+               modulation_hz: float, knot_spacing_m: float = SPLINE_KNOT_SPACING_M) -> CyclicModel:
     """Fit a cyclic-error model ``g`` to points (measured distance, error) by weighted least squares.
 
     Parameters
@@ -297,6 +303,8 @@ def fit_cyclic(kind: str, distance_m: np.ndarray, error_m: np.ndarray, weight: n
     distance_m, error_m, weight : (n,) float
         Measured distance [m], error to explain [m], weight (inverse variance [1/m^2]).
     modulation_hz : float
+    knot_spacing_m : float
+        Mean interior-knot spacing of the B-spline [m].
 
     Returns
     -------
@@ -306,17 +314,27 @@ def fit_cyclic(kind: str, distance_m: np.ndarray, error_m: np.ndarray, weight: n
     -----
     LUT: ``g(x_j) = sum_i w_i e_i / sum_i w_i`` over the bin ``|x_i - x_j| < b/2``
     (b = ``LUT_BIN_M``); empty bins are dropped and bridged by interpolation.
-    Many points are first pooled into ``FIT_BIN_M`` bins (weighted means, summed
+    With many points, the 0.1 % at each end of ``x`` are left out (sparse tails
+    determine a model's ends poorly; beyond its domain a model keeps its end
+    value). Many points are then pooled into ``FIT_BIN_M`` bins (weighted means, summed
     weights), which leaves every fit unchanged to within g's curvature over a bin.
     B-spline: cubic, interior knots at equally spaced quantiles of ``x``
-    (about ``SPLINE_KNOT_SPACING_M`` apart), so every knot interval holds data.
+    (about ``knot_spacing_m`` apart on average), so every knot
+    interval holds the same number of points.
     Harmonic: ``g = a + b x + sum_k c_k cos(4k phi) + s_k sin(4k phi)``,
     ``phi = 4 pi f x / c``.
     """
     x = np.asarray(distance_m, dtype=float)
     e = np.asarray(error_m, dtype=float)
     w = np.asarray(weight, dtype=float)
+    if x.size > 20_000:          # the model's domain: where the points are, less the sparse tails
+        lo, hi = (float(q) for q in np.quantile(x, [DOMAIN_TAIL, 1.0 - DOMAIN_TAIL]))
+        keep = (x >= lo) & (x <= hi)
+        x, e, w = x[keep], e[keep], w[keep]
     lo, hi = float(x.min()), float(x.max())
+    if kind == "bspline":        # interior knots at quantiles of the points (before pooling)
+        n_int = max(1, int(round((hi - lo) / knot_spacing_m)) - 1)
+        interior = np.unique(np.quantile(x, np.linspace(0, 1, n_int + 2)[1:-1]))
     if x.size > 4 * (hi - lo) / FIT_BIN_M:
         x, e, w = _bin_points(x, e, w, lo, FIT_BIN_M)
     if kind == "lut":
@@ -332,10 +350,8 @@ def fit_cyclic(kind: str, distance_m: np.ndarray, error_m: np.ndarray, weight: n
     if kind == "bspline":
         from scipy.interpolate import make_lsq_spline
         k = 3
-        n_int = max(1, int(round((hi - lo) / SPLINE_KNOT_SPACING_M)) - 1)
         order = np.argsort(x, kind="stable")
         xs, es, ws = x[order], e[order], w[order]
-        interior = np.unique(np.quantile(xs, np.linspace(0, 1, n_int + 2)[1:-1]))
         t = np.concatenate([[lo] * (k + 1), interior, [hi] * (k + 1)])
         spl = make_lsq_spline(xs, es, t, k=k, w=np.sqrt(ws))
         return CyclicModel("bspline", {"knots_m": spl.t, "coefficients_m": spl.c, "degree": k}, (lo, hi))
@@ -459,8 +475,8 @@ class WallData:
 
 
 def fit_joint(data: StepData, kind: str, modulation_hz: float, reflectivity_degree: int = 0,
-              wall: WallData | None = None, median_size: int = 1, iterations: int = 12
-              ) -> DistanceCalibration:
+              wall: WallData | None = None, median_size: int = 1, iterations: int = 12,
+              cyclic_options: dict | None = None) -> DistanceCalibration:
     """Alternating weighted least squares for ``e = g(D) + F_p + h(ln A)``.
 
     Parameters
@@ -478,6 +494,8 @@ def fit_joint(data: StepData, kind: str, modulation_hz: float, reflectivity_degr
         alone cannot separate from ``F`` and ``g``.
     median_size : int
         Median filter applied to the FPN map each iteration (1 = none).
+    cyclic_options : dict, optional
+        Passed to :func:`fit_cyclic` (e.g. ``knot_spacing_m``).
     iterations : int
         At most this many rounds (it stops earlier when the FPN map moves by
         less than ``CONVERGED_M``).
@@ -495,13 +513,15 @@ def fit_joint(data: StepData, kind: str, modulation_hz: float, reflectivity_degr
     """
     h_, w_ = data.shape
     npix = h_ * w_
+    opts = dict(cyclic_options or {})
     f_map = np.zeros(npix)
     refl = None
     h_pts = np.zeros_like(data.error_m)
     ref_la = float(np.average(data.log_amplitude, weights=data.weight)) if data.log_amplitude is not None else 0.0
     use_refl = reflectivity_degree > 0 and data.log_amplitude is not None
     for _ in range(iterations):
-        g = fit_cyclic(kind, data.distance_m, data.error_m - f_map[data.pixel] - h_pts, data.weight, modulation_hz)
+        g = fit_cyclic(kind, data.distance_m, data.error_m - f_map[data.pixel] - h_pts, data.weight, modulation_hz,
+                       **opts)
         g_pts = g(data.distance_m)
         if use_refl:
             refl = _fit_reflectivity(data.log_amplitude, data.error_m - g_pts - f_map[data.pixel], data.weight,
@@ -525,7 +545,8 @@ def fit_joint(data: StepData, kind: str, modulation_hz: float, reflectivity_degr
         f_map = f_new
         if change < CONVERGED_M:
             break
-    g = fit_cyclic(kind, data.distance_m, data.error_m - f_map[data.pixel] - h_pts, data.weight, modulation_hz)
+    g = fit_cyclic(kind, data.distance_m, data.error_m - f_map[data.pixel] - h_pts, data.weight, modulation_hz,
+                   **opts)
     return DistanceCalibration(g, f_map.reshape(h_, w_), refl, modulation_hz,
                                {"fpn": {"source": "wall" if wall is not None else "trackline",
                                         "median_filter_px": int(median_size)}})
@@ -546,7 +567,7 @@ def held_out_rms(cal: DistanceCalibration, data: StepData) -> float:
 
 
 def fit_from_steps(data: StepData, modulation_hz: float, wall: WallData | None = None,
-                   reflectivity: bool = True, kinds=CYCLIC_KINDS) -> DistanceCalibration:
+                   reflectivity: bool = True, kinds=tuple(CYCLIC_VARIANTS)) -> DistanceCalibration:
     """Fit every model variant on even steps, score on odd steps, refit the best on all steps.
 
     Parameters
@@ -557,6 +578,7 @@ def fit_from_steps(data: StepData, modulation_hz: float, wall: WallData | None =
     reflectivity : bool
         Try reflectivity terms of degree 1 and 2 in ``ln A`` (when amplitudes exist).
     kinds : sequence of str
+        Names of :data:`CYCLIC_VARIANTS` to compare.
 
     Returns
     -------
@@ -586,7 +608,8 @@ def fit_from_steps(data: StepData, modulation_hz: float, wall: WallData | None =
     for kind in kinds:
         for deg in degrees:
             try:
-                cal = fit_joint(train, kind, modulation_hz, deg, wall, iterations=SELECTION_ITERATIONS)
+                cal = fit_joint(train, CYCLIC_VARIANTS[kind][0], modulation_hz, deg, wall,
+                                iterations=SELECTION_ITERATIONS, cyclic_options=CYCLIC_VARIANTS[kind][1])
             except (ValueError, np.linalg.LinAlgError):
                 continue
             selection[f"{kind}+refl{deg}" if deg else kind] = held_out_rms(cal, test)
@@ -602,13 +625,15 @@ def fit_from_steps(data: StepData, modulation_hz: float, wall: WallData | None =
     sizes_scores = {}
     med = 1
     if wall is None and (~train_mask).any():
-        cal_a = fit_joint(train, kind, modulation_hz, deg, None, iterations=SELECTION_ITERATIONS)
-        cal_b = fit_joint(test, kind, modulation_hz, deg, None, iterations=SELECTION_ITERATIONS)
+        ck, co = CYCLIC_VARIANTS[kind]
+        cal_a = fit_joint(train, ck, modulation_hz, deg, None, iterations=SELECTION_ITERATIONS, cyclic_options=co)
+        cal_b = fit_joint(test, ck, modulation_hz, deg, None, iterations=SELECTION_ITERATIONS, cyclic_options=co)
         seen_a = np.bincount(train.pixel, minlength=cal_a.fpn_m.size).reshape(cal_a.fpn_m.shape) > 0
         seen_b = np.bincount(test.pixel, minlength=cal_b.fpn_m.size).reshape(cal_b.fpn_m.shape) > 0
         med, sizes_scores = choose_median_size(np.where(seen_a, cal_a.fpn_m, np.nan),
                                                np.where(seen_b, cal_b.fpn_m, np.nan))
-    cal = fit_joint(data, kind, modulation_hz, deg, wall, median_size=med)
+    cal = fit_joint(data, CYCLIC_VARIANTS[kind][0], modulation_hz, deg, wall, median_size=med,
+                    cyclic_options=CYCLIC_VARIANTS[kind][1])
     info = dict(cal.info)
     info["fpn"] = dict(info["fpn"], median_cv_rms_m={str(k): v for k, v in sizes_scores.items()})
     info.update({"selected": best, "selection_held_out_rms_m": selection,

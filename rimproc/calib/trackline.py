@@ -24,8 +24,9 @@ OUTLIER_MIN_M = 0.5
 ON_TARGET_TOLERANCE_M = 0.05
 #: With truth ranges, a pixel whose range second difference exceeds this [m] is at an edge (mixed pixel).
 EDGE_JUMP_M = 0.05
-#: Pixels whose expected range is within this of the unambiguous range are left out [m].
-WRAP_MARGIN_M = 0.05
+#: Pixels whose expected range is within this of the unambiguous range are left out [m] (their noisy
+#: readings wrap to ~0 m, and the few that remain poorly determine the model's end).
+WRAP_MARGIN_M = 0.1
 
 
 def read_frames(rec, start: int, stop: int):

@@ -40,6 +40,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--plots", help="directory for the figures (error vs distance, LUT, FPN map)")
     parser.add_argument("--ranges", choices=("auto", "plane", "truth"), default="auto",
                         help="per-pixel reference ranges: plane d/z or /truth/range_m (default auto, see above)")
+    parser.add_argument("--models", default=None,
+                        help="comma-separated cyclic-model variants to compare (default all: "
+                             "lut,bspline,bspline-0.25m,harmonic)")
     parser.add_argument("--no-reflectivity", action="store_true", help="do not try a reflectivity term")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -127,6 +130,14 @@ def run(args: argparse.Namespace) -> int:
     from rimproc.errors import input_error
     from rimproc.io import open_recording
 
+    from rimproc.calib.distance import CYCLIC_VARIANTS
+    kinds = tuple(CYCLIC_VARIANTS)
+    if args.models:
+        kinds = tuple(k.strip() for k in args.models.split(",") if k.strip())
+        unknown = [k for k in kinds if k not in CYCLIC_VARIANTS]
+        if unknown or not kinds:
+            raise input_error(None, f"--models: unknown variant(s) {', '.join(unknown) or '(none given)'}; "
+                                    f"choose from {', '.join(CYCLIC_VARIANTS)}")
     with open_recording(args.trackline) as rec:
         if args.reference:
             ref = read_reference_csv(args.reference, rec.num_frames)
@@ -161,7 +172,8 @@ def run(args: argparse.Namespace) -> int:
         bar.close()
         if len(np.unique(data.step)) < 2:
             raise input_error(args.trackline, "a track line needs valid data at two or more reference distances")
-        cal = fit_from_steps(data, rec.sensor.modulation_hz, wall=wall, reflectivity=not args.no_reflectivity)
+        cal = fit_from_steps(data, rec.sensor.modulation_hz, wall=wall, reflectivity=not args.no_reflectivity,
+                             kinds=kinds)
         levels = None
         if rec.has_truth and "reflectance" in rec.truth:
             refl = rec.read("truth/reflectance", 0)
