@@ -89,3 +89,19 @@ def test_bad_inputs(recs, tmp_path, capsys):
     _one_line_exit_2(capsys, ["calibrate", "distance", str(sim), "-o", str(out), "--models", "lut,spline"],
                      "unknown variant(s) spline")
     assert not out.exists()
+
+
+def test_calibrated_intrinsics_give_the_ranges(recs, tmp_path):
+    from rimproc.calibfile import write_calibration_sections
+    d, sim, real, csv, wall, other = recs
+    s = SynthSensor(width=32, height=24)
+    c = tmp_path / "c.yaml"
+    write_calibration_sections(c, {"image_size": [32, 24], "intrinsics": s.intrinsics.as_dict(),
+                                   "distortion": {"k1": 0.0, "k2": 0.0, "p1": 0.0, "p2": 0.0, "k3": 0.0}})
+    assert _cli(["calibrate", "distance", str(sim), "-o", str(c), "--quiet"] + MODELS) == 0
+    cal = read_calibration(c)
+    assert cal.section("distance")["range_source"] == "plane d/z, calibration intrinsics"
+    assert cal.section("intrinsics")["fx"] == s.intrinsics.fx          # other sections kept
+    b = tmp_path / "b.yaml"
+    assert _cli(["calibrate", "distance", str(sim), "-o", str(b), "--ranges", "truth", "--quiet"] + MODELS) == 0
+    np.testing.assert_allclose(cal.arrays["distance_fpn_m"], read_calibration(b).arrays["distance_fpn_m"], atol=1e-5)
