@@ -1,0 +1,189 @@
+"""Static background model of a range sequence: per-pixel mean and variance, foreground masks.
+
+References
+----------
+Kahlmann, Remondino, Guillaume: seed paper, section 4.2 (threshold filter) and
+4.3.3.1 (the background is the per-pixel mean range and variance of the sequence).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["Background", "BackgroundParams", "background_from_frames", "OnlineBackground", "foreground_mask"]
+
+
+@dataclass(frozen=True)
+class BackgroundParams:
+    """Choices of the background model and of the foreground test.
+
+    Attributes
+    ----------
+    k_sigma : float
+        A pixel is foreground when ``|r - mean| > k_sigma * sigma`` ...
+    min_difference_m : float
+        ... and ``|r - mean| > min_difference_m`` [m].
+    clip_sigma : float or None
+        None: the seed's plain mean and variance over all frames. A number:
+        the mean and variance are re-estimated (twice) from the samples within
+        ``clip_sigma`` standard deviations (and within ``min_difference_m``) of
+        the current mean, starting from the median and the median absolute
+        deviation, so people passing through a pixel do not inflate its
+        variance.
+    min_sigma_m : float
+        Floor on the per-pixel standard deviation [m] (a pixel seen with the
+        same value in every frame would otherwise flag any noise).
+    """
+
+    k_sigma: float = 3.0
+    min_difference_m: float = 0.15
+    clip_sigma: float | None = 3.0
+    min_sigma_m: float = 0.005
+
+
+@dataclass(frozen=True)
+class Background:
+    """Per-pixel background range statistics.
+
+    Attributes
+    ----------
+    mean_m : (H, W) float
+        Mean range [m]; NaN where no valid sample was seen.
+    var_m2 : (H, W) float
+        Variance of the range [m^2].
+    count : (H, W) int
+        Number of valid samples used.
+    """
+
+    mean_m: np.ndarray
+    var_m2: np.ndarray
+    count: np.ndarray
+
+    @property
+    def sigma_m(self) -> np.ndarray:
+        """Per-pixel standard deviation [m]."""
+        return np.sqrt(self.var_m2)
+
+
+def _valid(frames: np.ndarray) -> np.ndarray:
+    return np.isfinite(frames) & (frames > 0)
+
+
+def _masked_mean_var(frames: np.ndarray, use: np.ndarray):
+    n = use.sum(axis=0)
+    x = np.where(use, frames, 0.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = x.sum(axis=0) / n
+        var = np.where(use, (frames - mean) ** 2, 0.0).sum(axis=0) / np.maximum(n - 1, 1)
+    mean = np.where(n > 0, mean, np.nan)
+    return mean, var, n
+
+
+def background_from_frames(distance_m: np.ndarray, params: BackgroundParams = BackgroundParams()) -> Background:
+    """Per-pixel mean and variance of range over a sequence (the seed's background).
+
+    Parameters
+    ----------
+    distance_m : (T, H, W) float
+        Radial distance images [m]; NaN or <= 0 marks an invalid pixel.
+    params : BackgroundParams
+
+    Returns
+    -------
+    Background
+
+    Notes
+    -----
+    ``mean = sum_t r_t / n``, ``var = sum_t (r_t - mean)^2 / (n - 1)`` over the
+    valid samples of each pixel. With ``params.clip_sigma`` the estimate is
+    repeated three times over the samples with ``|r - mean| <= max(clip_sigma*sigma,
+    min_difference_m)`` (sigma clipping, started from the median and
+    ``1.4826 * MAD``), which removes people who pass through.
+    """
+    frames = np.asarray(distance_m, dtype=np.float64)
+    if frames.ndim != 3:
+        raise ValueError(f"distance_m must be (T, H, W), got {frames.shape}")
+    use = _valid(frames)
+    mean, var, n = _masked_mean_var(frames, use)
+    if params.clip_sigma is not None:
+        # start from the median: robust against a person covering a pixel for a large part of the sequence
+        with np.errstate(invalid="ignore"):
+            med = np.nanmedian(np.where(use, frames, np.nan), axis=0) if frames.shape[0] else mean
+        mean = np.where(np.isfinite(med), med, mean)
+        with np.errstate(invalid="ignore"):
+            mad = np.nanmedian(np.where(use, np.abs(frames - mean), np.nan), axis=0)
+        var = np.where(np.isfinite(mad), (1.4826 * mad) ** 2, var)
+        for _ in range(3):
+            sigma = np.sqrt(np.maximum(var, params.min_sigma_m ** 2))
+            tol = np.maximum(params.clip_sigma * sigma, params.min_difference_m)
+            with np.errstate(invalid="ignore"):
+                keep = use & (np.abs(frames - mean) <= tol)
+            mean, var, n = _masked_mean_var(frames, keep)
+    var = np.maximum(var, params.min_sigma_m ** 2)
+    return Background(mean, var, n.astype(np.int64))
+
+
+class OnlineBackground:
+    """Running (Welford) mean and variance over the first frames of a recording.
+
+    For real recordings whose first ``N`` frames show the empty scene.
+
+    Examples
+    --------
+    >>> acc = OnlineBackground((2, 3))
+    >>> acc.update(np.ones((2, 3))); acc.update(np.full((2, 3), 3.0))
+    >>> float(acc.result().mean_m[0, 0])
+    2.0
+    """
+
+    def __init__(self, shape: tuple[int, int], min_sigma_m: float = BackgroundParams.min_sigma_m):
+        self._n = np.zeros(shape, dtype=np.int64)
+        self._mean = np.zeros(shape)
+        self._m2 = np.zeros(shape)
+        self._min_sigma_m = min_sigma_m
+
+    def update(self, distance_m: np.ndarray) -> None:
+        """Add one frame (H, W) [m]; invalid pixels (NaN, <= 0) are skipped."""
+        r = np.asarray(distance_m, dtype=np.float64)
+        ok = _valid(r)
+        self._n += ok
+        delta = np.where(ok, r - self._mean, 0.0)
+        self._mean += np.where(ok, delta / np.maximum(self._n, 1), 0.0)
+        self._m2 += np.where(ok, delta * (r - self._mean), 0.0)
+
+    def result(self) -> Background:
+        """The background of the frames seen so far."""
+        n = self._n
+        mean = np.where(n > 0, self._mean, np.nan)
+        var = np.maximum(self._m2 / np.maximum(n - 1, 1), self._min_sigma_m ** 2)
+        return Background(mean, var, n.copy())
+
+
+def foreground_mask(distance_m: np.ndarray, background: Background,
+                    params: BackgroundParams = BackgroundParams()) -> np.ndarray:
+    """Pixels that differ from the background: ``|r - mean| > k sigma`` and ``> min difference``.
+
+    Parameters
+    ----------
+    distance_m : (H, W) float
+        One range image [m].
+    background : Background
+    params : BackgroundParams
+
+    Returns
+    -------
+    (H, W) bool
+        True for foreground. Invalid pixels (NaN, <= 0) and pixels with no
+        background estimate are never foreground.
+
+    References
+    ----------
+    Seed paper, section 4.2.
+    """
+    r = np.asarray(distance_m, dtype=np.float64)
+    diff = np.abs(r - background.mean_m)
+    with np.errstate(invalid="ignore"):
+        fg = (diff > params.k_sigma * background.sigma_m) & (diff > params.min_difference_m)
+    return fg & _valid(r) & np.isfinite(background.mean_m)

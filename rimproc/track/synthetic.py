@@ -1,0 +1,177 @@
+"""Synthetic range sequences of a room with ellipsoid "people", with exact truth (for tests and benchmarks).
+
+The room: floor z = 0 and a back wall y = ``wall_y_m`` (world, z up), seen from
+a camera ``height_m`` above the floor looking along +y, tilted down. People
+are vertical ellipsoids (semi-axes a, b, c) whose centre (the body centre)
+moves along given world trajectories. Ranges are cast exactly, Gaussian range
+noise is added, and the truth follows the recording format (box_px inclusive,
+visible fraction, instance ids, camera pose).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from rimproc.camera import pixel_rays
+from rimproc.model import Distortion, Intrinsics, SensorInfo
+
+__all__ = ["SyntheticRoom", "SyntheticPerson", "camera_pose", "render_sequence", "write_recording",
+           "straight_walk"]
+
+
+@dataclass(frozen=True)
+class SyntheticPerson:
+    """An ellipsoid person.
+
+    Attributes
+    ----------
+    id : int
+    centre_m : (T, 3) float
+        World body centre per frame [m]; NaN rows for frames without the person.
+    semi_axes_m : (3,) float
+        Semi-axes along world x, y, z [m].
+    """
+
+    id: int
+    centre_m: np.ndarray
+    semi_axes_m: tuple[float, float, float] = (0.25, 0.16, 0.88)
+
+
+@dataclass(frozen=True)
+class SyntheticRoom:
+    """Camera and room of the synthetic scenes.
+
+    Attributes
+    ----------
+    width, height : int
+        Image size [px] (SR-3000: 176 x 144).
+    intrinsics : Intrinsics
+    distortion : Distortion
+    height_m : float
+        Camera height above the floor [m].
+    tilt_rad : float
+        Downward tilt of the optical axis [rad].
+    wall_y_m : float
+        Back wall position (world y) [m].
+    noise_m : float
+        Standard deviation of the Gaussian range noise [m].
+    """
+
+    width: int = 176
+    height: int = 144
+    intrinsics: Intrinsics = field(default_factory=lambda: Intrinsics(200.0, 200.0, 87.5, 71.5))
+    distortion: Distortion = field(default_factory=lambda: Distortion(k1=-0.05, k2=0.01))
+    height_m: float = 2.5
+    tilt_rad: float = np.deg2rad(25.0)
+    wall_y_m: float = 7.0
+    noise_m: float = 0.01
+
+    def sensor(self, frame_rate_hz: float) -> SensorInfo:
+        """Recording attributes of this camera."""
+        return SensorInfo("synthetic", self.width, self.height, 20e6, 1e-3, frame_rate_hz, self.intrinsics,
+                          self.distortion)
+
+
+def camera_pose(room: SyntheticRoom) -> np.ndarray:
+    """T_world_cam (4, 4): camera at (0, 0, height), looking along +y tilted down by tilt."""
+    c, s = np.cos(room.tilt_rad), np.sin(room.tilt_rad)
+    x_c = np.array([1.0, 0.0, 0.0])
+    z_c = np.array([0.0, c, -s])
+    y_c = np.cross(z_c, x_c)
+    t = np.eye(4)
+    t[:3, :3] = np.stack([x_c, y_c, z_c], axis=1)
+    t[:3, 3] = [0.0, 0.0, room.height_m]
+    return t
+
+
+def _ellipsoid_hits(origin, dirs, centre, axes):
+    """Ray parameters of the first hit of rays (origin + t dirs) with an axis-aligned ellipsoid; inf for misses."""
+    o = (origin - centre) / axes
+    d = dirs / axes
+    a = np.einsum("...i,...i", d, d)
+    b = 2.0 * np.einsum("...i,i", d, o)
+    c = float(o @ o) - 1.0
+    disc = b * b - 4.0 * a * c
+    with np.errstate(invalid="ignore"):
+        t = (-b - np.sqrt(disc)) / (2.0 * a)
+    return np.where((disc >= 0) & (t > 0), t, np.inf)
+
+
+def render_sequence(room: SyntheticRoom, people: list[SyntheticPerson], rng: np.random.Generator):
+    """Cast every frame.
+
+    Returns
+    -------
+    dict
+        ``distance`` (T, H, W) float32 noisy range [m]; ``range_m`` (T, H, W)
+        true range; ``instance`` (T, H, W) uint16; ``box_px`` (T, N, 4);
+        ``visible`` (T, N); ``position_m`` (T, N, 3); ``camera_pose`` (T, 4, 4).
+    """
+    pose = camera_pose(room)
+    rays_cam = pixel_rays(room.width, room.height, room.intrinsics, room.distortion)[:, :, 0, :]
+    dirs = rays_cam @ pose[:3, :3].T  # world directions (H, W, 3)
+    origin = pose[:3, 3]
+    n_t = people[0].centre_m.shape[0] if people else 1
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_floor = np.where(dirs[..., 2] < 0, -origin[2] / dirs[..., 2], np.inf)
+        t_wall = np.where(dirs[..., 1] > 0, (room.wall_y_m - origin[1]) / dirs[..., 1], np.inf)
+    t_static = np.minimum(t_floor, t_wall)
+    shape = (n_t, room.height, room.width)
+    out = {"range_m": np.empty(shape, np.float32), "instance": np.zeros(shape, np.uint16),
+           "box_px": np.full((n_t, len(people), 4), np.nan), "visible": np.zeros((n_t, len(people))),
+           "position_m": np.stack([p.centre_m for p in people], axis=1) if people else np.zeros((n_t, 0, 3)),
+           "camera_pose": np.repeat(pose[None], n_t, axis=0)}
+    for ti in range(n_t):
+        best = t_static.copy()
+        inst = np.zeros((room.height, room.width), np.uint16)
+        own = []
+        for p in people:
+            c = p.centre_m[ti]
+            if not np.all(np.isfinite(c)):
+                own.append(None)
+                continue
+            th = _ellipsoid_hits(origin, dirs, c, np.asarray(p.semi_axes_m))
+            own.append(th < t_static)
+            closer = th < best
+            best = np.where(closer, th, best)
+            inst[closer] = p.id
+        out["range_m"][ti] = np.where(np.isfinite(best), best, np.nan)
+        out["instance"][ti] = inst
+        for k, p in enumerate(people):
+            if own[k] is None or not own[k].any():
+                continue
+            vis = inst == p.id
+            out["visible"][ti, k] = vis.sum() / own[k].sum()
+            if vis.any():
+                vv, uu = np.nonzero(vis)
+                out["box_px"][ti, k] = [uu.min(), vv.min(), uu.max(), vv.max()]
+    noise = rng.standard_normal(shape) * room.noise_m
+    out["distance"] = (out["range_m"] + noise).astype(np.float32)
+    return out
+
+
+def straight_walk(start_m, end_m, n_frames: int, z_m: float = 0.9) -> np.ndarray:
+    """(T, 3) body centres moving at constant speed from start (x, y) to end (x, y) at height z_m."""
+    s = np.linspace(0.0, 1.0, n_frames)[:, None]
+    xy = (1 - s) * np.asarray(start_m, float) + s * np.asarray(end_m, float)
+    return np.column_stack([xy, np.full(n_frames, z_m)])
+
+
+def write_recording(path, room: SyntheticRoom, people: list[SyntheticPerson], frame_rate_hz: float,
+                    rng: np.random.Generator) -> dict:
+    """Render and write a recording with /distance and the /truth people datasets; returns the rendered dict."""
+    from rimproc.io import RecordingWriter
+
+    data = render_sequence(room, people, rng)
+    n_t = data["distance"].shape[0]
+    time_s = np.arange(n_t) / frame_rate_hz
+    with RecordingWriter(path, room.sensor(frame_rate_hz), attrs={"source": "synthetic", "seed": 0}) as w:
+        w.append(time_s, {"distance": data["distance"], "truth/range_m": data["range_m"],
+                          "truth/instance": data["instance"], "truth/camera_pose": data["camera_pose"],
+                          "truth/people/position_m": data["position_m"], "truth/people/box_px": data["box_px"],
+                          "truth/people/visible": data["visible"]})
+        w.write("truth/people/ids", np.array([p.id for p in people], dtype=np.int64))
+        w.set_attrs("truth/sensor", {**room.intrinsics.as_dict(), **room.distortion.as_dict()})
+    return data
