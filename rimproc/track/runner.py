@@ -1,0 +1,179 @@
+"""Run a tracker over a recording and write TRACKS_DIR (MOTChallenge tracks.csv, trajectories_3d.csv, plots).
+
+Files written (each atomically):
+
+* ``tracks.csv`` -- MOTChallenge rows ``frame,id,bb_left,bb_top,bb_w,bb_h,conf,x,y,z``
+  (frames 1-based; a box covering pixel centres u_min..u_max has
+  ``bb_left = u_min`` and ``bb_w = u_max - u_min + 1``; x, y, z the body
+  centre [m] in the world frame when the camera pose is known, else the camera frame).
+* ``trajectories_3d.csv`` -- ``frame,time_s,id,x_m,y_m,z_m,frame_name``.
+* ``trajectories.png`` and ``overlay.gif`` (see :mod:`rimproc.plots_tracking`).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from rimproc.errors import input_error
+from rimproc.io import Recording, atomic_output
+from rimproc.model import Distortion, Intrinsics
+from rimproc.track.background import Background, OnlineBackground, background_from_frames
+from rimproc.track.multi import MultiTracker, TrackerParams, TrackOutput
+from rimproc.track.trajectory import camera_to_world
+
+__all__ = ["TrackRow", "read_distance", "track_recording", "write_tracks", "read_mot"]
+
+
+@dataclass(frozen=True)
+class TrackRow:
+    """One output row: a track in a frame."""
+
+    frame: int           # 0-based frame index
+    time_s: float
+    id: int
+    box_px: tuple        # u_min, v_min, u_max, v_max [px]
+    confidence: float
+    position_m: tuple    # (x, y, z) [m] in ``frame_name``
+    frame_name: str      # "world" or "camera"
+
+
+def read_distance(rec: Recording, batch: int = 64):
+    """Yield ``(index, distance_m (H, W))`` of every frame: /distance, or /raw decoded."""
+    if rec.distance is not None:
+        for start, block in rec.iter_frames("distance", batch):
+            for k, frame in enumerate(block):
+                yield start + k, np.asarray(frame, dtype=np.float64)
+        return
+    from rimproc.decode import DecodeParams, decode
+
+    params = DecodeParams(modulation_hz=rec.sensor.modulation_hz)
+    for start, block in rec.iter_frames("raw", batch):
+        dec = decode(block, params)
+        dist = np.where(dec.valid, dec.distance_m, np.nan)
+        for k, frame in enumerate(dist):
+            yield start + k, np.asarray(frame, dtype=np.float64)
+
+
+def _background(rec: Recording, params: TrackerParams, first_frames: int | None) -> Background:
+    if first_frames:
+        acc = OnlineBackground((rec.height, rec.width), params.background.min_sigma_m)
+        for i, frame in read_distance(rec):
+            if i >= first_frames:
+                break
+            acc.update(frame)
+        return acc.result()
+    frames = np.stack([f for _, f in read_distance(rec)]) if rec.num_frames else np.zeros((0, rec.height, rec.width))
+    return background_from_frames(frames, params.background)
+
+
+def track_recording(rec: Recording, params: TrackerParams, rng: np.random.Generator,
+                    intrinsics: Intrinsics | None = None, distortion: Distortion | None = None,
+                    T_world_cam: np.ndarray | None = None, background_frames: int | None = None,
+                    progress: Callable | None = None) -> tuple[list[TrackRow], Background]:
+    """Track the people of a recording.
+
+    Parameters
+    ----------
+    rec : Recording
+    params : TrackerParams
+    rng : numpy.random.Generator
+    intrinsics, distortion : optional
+        Calibrated camera model; default the recording's ``/camera``.
+    T_world_cam : (4, 4) or (T, 4, 4) float, optional
+        Camera pose; default ``/truth/camera_pose`` when present, else
+        positions stay in the camera frame.
+    background_frames : int, optional
+        Build the background online from the first N frames (an empty scene)
+        instead of the seed's mean and variance over the whole sequence.
+    progress : callable, optional
+        Wraps the frame iterator (e.g. tqdm).
+
+    Returns
+    -------
+    (list of TrackRow, Background)
+    """
+    intr = intrinsics or rec.sensor.intrinsics
+    if intr is None:
+        raise input_error(rec.path, "has no /camera intrinsics; give --calibration")
+    dist = distortion or rec.sensor.distortion
+    if T_world_cam is None and rec.truth is not None and "camera_pose" in rec.truth:
+        T_world_cam = rec.read("truth/camera_pose")
+    background = _background(rec, params, background_frames)
+    tracker = MultiTracker(background, intr, dist, params, rng)
+    rows: list[TrackRow] = []
+    frames = read_distance(rec)
+    if progress is not None:
+        frames = progress(frames)
+    for i, frame in frames:
+        t = float(rec.time_s[i])
+        for out in tracker.step(t, frame):
+            rows.append(_row(i, t, out, T_world_cam))
+    return rows, background
+
+
+def _row(i: int, t: float, out: TrackOutput, T_world_cam) -> TrackRow:
+    pos = out.position_cam_m
+    name = "camera"
+    if pos is None:
+        pos = np.full(3, np.nan)
+    elif T_world_cam is not None:
+        pose = T_world_cam[i] if T_world_cam.ndim == 3 else T_world_cam
+        pos = camera_to_world(pos, pose)
+        name = "world"
+    return TrackRow(i, t, out.id, tuple(float(b) for b in out.box_px), out.confidence,
+                    tuple(float(c) for c in pos), name)
+
+
+def write_tracks(rows: list[TrackRow], tracks_dir: Path, params: TrackerParams | None = None) -> dict[str, Path]:
+    """Write ``tracks.csv`` (MOTChallenge) and ``trajectories_3d.csv``; returns their paths."""
+    tracks_dir = Path(tracks_dir)
+    tracks_dir.mkdir(parents=True, exist_ok=True)
+    paths = {"tracks": tracks_dir / "tracks.csv", "trajectories": tracks_dir / "trajectories_3d.csv"}
+    with atomic_output(paths["tracks"]) as tmp, open(tmp, "w", newline="") as fh:
+        wr = csv.writer(fh)
+        for r in rows:
+            u0, v0, u1, v1 = r.box_px
+            wr.writerow([r.frame + 1, r.id, f"{u0:.3f}", f"{v0:.3f}", f"{u1 - u0 + 1:.3f}", f"{v1 - v0 + 1:.3f}",
+                         f"{r.confidence:.4f}", *(f"{c:.4f}" for c in r.position_m)])
+    with atomic_output(paths["trajectories"]) as tmp, open(tmp, "w", newline="") as fh:
+        wr = csv.writer(fh)
+        wr.writerow(["frame", "time_s", "id", "x_m", "y_m", "z_m", "frame_name"])
+        for r in rows:
+            wr.writerow([r.frame + 1, f"{r.time_s:.6f}", r.id, *(f"{c:.4f}" for c in r.position_m), r.frame_name])
+    if params is not None:
+        paths["params"] = tracks_dir / "params.json"
+        with atomic_output(paths["params"]) as tmp:
+            Path(tmp).write_text(json.dumps(asdict(params), indent=2, default=float) + "\n")
+    return paths
+
+
+def read_mot(path) -> np.ndarray:
+    """Read a MOTChallenge file into an (n, >= 7) float array (frame, id, left, top, w, h, conf, ...).
+
+    Raises
+    ------
+    InputError
+        Missing file, or rows that are not numbers or have fewer than 6 columns.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise input_error(path, "no such file")
+    rows = []
+    with open(path, newline="") as fh:
+        for k, line in enumerate(csv.reader(fh), start=1):
+            if not line or not "".join(line).strip():
+                continue
+            try:
+                vals = [float(x) for x in line]
+            except ValueError:
+                raise input_error(path, f"line {k}: not a MOTChallenge row of numbers: {','.join(line)[:60]}") from None
+            if len(vals) < 6:
+                raise input_error(path, f"line {k}: {len(vals)} columns, MOTChallenge rows have at least 6")
+            rows.append(vals[:10] + [np.nan] * (10 - len(vals[:10])))
+    return np.array(rows, dtype=float).reshape(-1, 10)

@@ -1,0 +1,83 @@
+"""Image box + range -> 3D point in the camera frame (intrinsics, undistortion) -> world frame.
+
+References
+----------
+Seed paper, section 4.3.4 (the 3D trajectory of the tracked person).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rimproc.camera import pixel_to_normalized
+from rimproc.model import Distortion, Intrinsics
+
+__all__ = ["pixel_to_camera", "camera_to_world", "box_position_cam"]
+
+
+def pixel_to_camera(uv_px: np.ndarray, distance_m: np.ndarray, intr: Intrinsics,
+                    dist: Distortion = Distortion()) -> np.ndarray:
+    """Points in the camera frame at radial distance along the rays of pixels.
+
+    Parameters
+    ----------
+    uv_px : (..., 2) float
+        Pixel positions (u, v) [px] (distorted, as observed).
+    distance_m : (...) float
+        Radial distance along each ray [m].
+    intr, dist : Intrinsics, Distortion
+
+    Returns
+    -------
+    (..., 3) float
+        ``p_cam = distance * (x, y, 1) / |(x, y, 1)|`` with (x, y) the
+        undistorted normalised coordinates.
+    """
+    xy = pixel_to_normalized(np.asarray(uv_px, float), intr, dist)
+    ray = np.concatenate([xy, np.ones(xy.shape[:-1] + (1,))], axis=-1)
+    ray /= np.linalg.norm(ray, axis=-1, keepdims=True)
+    return ray * np.asarray(distance_m, float)[..., None]
+
+
+def camera_to_world(points_cam: np.ndarray, T_world_cam: np.ndarray) -> np.ndarray:
+    """``x_world = R x_cam + t`` for points (..., 3) and a 4x4 pose T_world_cam."""
+    p = np.asarray(points_cam, float)
+    return p @ T_world_cam[:3, :3].T + T_world_cam[:3, 3]
+
+
+def box_position_cam(distance_m: np.ndarray, foreground: np.ndarray, box_px, intr: Intrinsics,
+                     dist: Distortion = Distortion(), body_depth_m: float = 0.12) -> np.ndarray | None:
+    """Body centre of a person in the camera frame from the box centre and the person's range.
+
+    Parameters
+    ----------
+    distance_m : (H, W) float
+        Range image [m].
+    foreground : (H, W) bool
+        Pixels that belong to the person (non-background, not claimed by others).
+    box_px : (4,) float
+        u_min, v_min, u_max, v_max [px].
+    intr, dist : Intrinsics, Distortion
+    body_depth_m : float
+        Distance from the visible surface to the body centre along the ray
+        [m] (half a torso's depth).
+
+    Returns
+    -------
+    (3,) float or None
+        The point on the ray through the box centre at the median range of
+        the foreground pixels in the box plus ``body_depth_m``; None when the
+        box holds no foreground pixel.
+    """
+    h, w = distance_m.shape
+    u0, v0 = max(int(np.ceil(box_px[0])), 0), max(int(np.ceil(box_px[1])), 0)
+    u1, v1 = min(int(np.floor(box_px[2])), w - 1), min(int(np.floor(box_px[3])), h - 1)
+    if u1 < u0 or v1 < v0:
+        return None
+    patch = distance_m[v0:v1 + 1, u0:u1 + 1]
+    sel = foreground[v0:v1 + 1, u0:u1 + 1] & np.isfinite(patch)
+    if not sel.any():
+        return None
+    r = float(np.median(patch[sel])) + body_depth_m
+    centre = np.array([0.5 * (box_px[0] + box_px[2]), 0.5 * (box_px[1] + box_px[3])])
+    return pixel_to_camera(centre, np.asarray(r), intr, dist)
