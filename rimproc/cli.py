@@ -19,6 +19,8 @@ from rimproc.errors import InputError
 COMMANDS: dict[str, tuple[str, str]] = {
     "info": ("rimproc.commands.info", "summarise a recording (sensor, size, frames, datasets, truth)"),
     "decode": ("rimproc.commands.decode", "decode raw taps to distance, amplitude and intensity"),
+    "track": ("rimproc.commands.track", "detect and track people (threshold filter or Condensation), 3D trajectories"),
+    "score": ("rimproc.commands.score", "score tracks against ground truth (MOTA, MOTP, IDF1, HOTA, 3D RMSE)"),
 }
 
 

@@ -25,9 +25,9 @@ import numpy as np
 from rimproc.camera import pixel_rays
 from rimproc.model import Distortion, Intrinsics
 from rimproc.track.background import Background, BackgroundParams, foreground_mask
-from rimproc.track.condensation import Condensation, CondensationParams, initialise, state_box_px
-from rimproc.track.threshold import Cluster, ClusterParams, assign, clean_mask, find_clusters
-from rimproc.track.trajectory import box_position_cam
+from rimproc.track.condensation import Condensation, CondensationParams, initialise
+from rimproc.track.threshold import ClusterParams, assign, clean_mask, find_clusters
+from rimproc.track.trajectory import body_centre_world, box_position_cam
 
 __all__ = ["METHODS", "TrackerParams", "TrackOutput", "MultiTracker"]
 
@@ -54,6 +54,13 @@ class TrackerParams:
         Visible surface to body centre along the ray [m].
     velocity_smoothing : float
         Weight of the newest velocity in the exponential average of a track's 3D velocity.
+    person_depth_m : float
+        Pixels of a person lie within this of the median range of its pixels [m].
+    refine_box : bool
+        Report the tight box of the track's own foreground pixels inside the
+        Condensation estimate (grown by ``refine_margin`` of its size) instead
+        of the estimate's box itself; the filter's state is unchanged.
+    refine_margin : float
     """
 
     method: str = "condensation"
@@ -65,6 +72,9 @@ class TrackerParams:
     support_rho: float = 0.85
     body_depth_m: float = 0.12
     velocity_smoothing: float = 0.5
+    person_depth_m: float = 0.6
+    refine_box: bool = True
+    refine_margin: float = 0.15
 
 
 @dataclass(frozen=True)
@@ -78,34 +88,32 @@ class TrackOutput:
     box_px : (4,) float
         u_min, v_min, u_max, v_max [px].
     confidence : float
-        rho of the Condensation estimate (1 for the threshold filter).
-    position_cam_m : (3,) float or None
-        Body centre in the camera frame [m].
+        Weighted mean rho of the Condensation particles (1 for the threshold filter).
+    position_m : (3,) float
+        Body centre [m] in ``frame_name``.
+    frame_name : str
+        "world" when the camera pose was given, else "camera".
     """
 
     id: int
     box_px: np.ndarray
     confidence: float
-    position_cam_m: np.ndarray | None
+    position_m: np.ndarray
+    frame_name: str
 
 
 @dataclass
 class _Track:
     id: int
     filt: Condensation | None
-    position_cam_m: np.ndarray
-    velocity_cam_m_s: np.ndarray
+    position_m: np.ndarray
+    velocity_m_s: np.ndarray
     box_px: np.ndarray
     last_seen_s: float
     born_s: float
 
     def predicted(self, t_s: float) -> np.ndarray:
-        return self.position_cam_m + self.velocity_cam_m_s * (t_s - self.last_seen_s)
-
-
-def _cluster_body_centre(cl: Cluster, body_depth_m: float) -> np.ndarray:
-    c = cl.centroid_cam_m
-    return c + body_depth_m * c / np.linalg.norm(c)
+        return self.position_m + self.velocity_m_s * (t_s - self.last_seen_s)
 
 
 def _inside(box: np.ndarray, u: float, v: float) -> bool:
@@ -127,7 +135,7 @@ class MultiTracker:
     --------
     >>> tracker = MultiTracker(bg, intr, dist, TrackerParams(), np.random.default_rng(0))  # doctest: +SKIP
     >>> for t, frame in zip(time_s, frames):                                            # doctest: +SKIP
-    ...     outputs = tracker.step(t, frame)
+    ...     outputs = tracker.step(t, frame, T_world_cam)
     """
 
     def __init__(self, background: Background, intrinsics: Intrinsics, distortion: Distortion,
@@ -149,29 +157,62 @@ class MultiTracker:
         self._next_id += 1
         return i
 
-    def step(self, t_s: float, distance_m: np.ndarray) -> list[TrackOutput]:
-        """Process one frame at time ``t_s`` [s]; returns the tracks seen in it."""
+    def _measure(self, d: np.ndarray, pixels_vu: np.ndarray, T_world_cam):
+        """Tight box and body centre of a person's pixels (v, u); None when there are none."""
+        if pixels_vu.shape[0] == 0:
+            return None
+        vv, uu = pixels_vu[:, 0], pixels_vu[:, 1]
+        r = d[vv, uu]
+        med = float(np.median(r))
+        keep = np.abs(r - med) < self.params.person_depth_m
+        vv, uu, r = vv[keep], uu[keep], r[keep]
+        if vv.size < self.params.clusters.min_pixels // 2 or vv.size == 0:
+            return None
+        box = np.array([uu.min(), vv.min(), uu.max(), vv.max()], float)
+        if T_world_cam is not None:
+            pos = body_centre_world(self.rays_cam[vv, uu] * r[:, None], T_world_cam, self.params.body_depth_m)
+        else:
+            pos = box_position_cam(d, np.isfinite(d), box, self.intr, self.dist, self.params.body_depth_m)
+            if pos is None:
+                return None
+        return box, pos
+
+    def step(self, t_s: float, distance_m: np.ndarray, T_world_cam: np.ndarray | None = None) -> list[TrackOutput]:
+        """Process one frame at time ``t_s`` [s]; returns the tracks seen in it.
+
+        Parameters
+        ----------
+        t_s : float
+            Frame time [s].
+        distance_m : (H, W) float
+            Range image [m].
+        T_world_cam : (4, 4) float, optional
+            Camera pose of this frame; positions are then in the world frame.
+        """
         p = self.params
+        frame_name = "camera" if T_world_cam is None else "world"
         d = np.asarray(distance_m, dtype=np.float64)
         dt = 0.0 if self._last_t is None else float(t_s - self._last_t)
         fg = clean_mask(foreground_mask(d, self.background, p.background), p.clusters)
         clusters, labels = find_clusters(d, fg, self.rays_cam, self.intr.fy, p.clusters)
-        centres = [_cluster_body_centre(c, p.body_depth_m) for c in clusters]
+        meas = [self._measure(d, c.pixels, T_world_cam) for c in clusters]
         # association of clusters to tracks by predicted 3D body centre
         cost = np.full((len(self.tracks), len(clusters)), np.inf)
         for i, tr in enumerate(self.tracks):
             pred = tr.predicted(t_s)
-            for j, c in enumerate(centres):
-                cost[i, j] = np.linalg.norm(c - pred)
+            for j, m in enumerate(meas):
+                if m is not None:
+                    cost[i, j] = np.linalg.norm(m[1] - pred)
         pairs = dict(assign(cost, p.gate_m))
-        outputs: list[TrackOutput] = []
         claimed = {j: i for i, j in pairs.items()}
+        outputs: list[TrackOutput] = []
         for i, tr in enumerate(self.tracks):
             j = pairs.get(i)
             if p.method == "threshold":
                 if j is None:
                     continue
-                box, pos, conf = clusters[j].box_px, centres[j], 1.0
+                box, pos = meas[j]
+                conf = 1.0
             else:
                 others = np.zeros_like(fg)
                 for jj, ii in claimed.items():
@@ -179,43 +220,48 @@ class MultiTracker:
                         others |= labels == jj
                 own_fg = fg & ~others
                 est = tr.filt.step(d, ~own_fg, dt)
-                box = state_box_px(est.state, d, self.intr.fx, self.intr.fy)
-                pos = box_position_cam(d, own_fg, box, self.intr, self.dist, p.body_depth_m)
                 conf = est.rho_mean
-                if pos is not None:
-                    # box size at the person's range rather than at the centre pixel's
-                    r_person = float(np.linalg.norm(pos)) - p.body_depth_m
-                    box = state_box_px(est.state, d, self.intr.fx, self.intr.fy, range_m=r_person)
-                seen = (j is not None or conf >= p.support_rho) and pos is not None
+                box = est.box_px
+                m = None
+                if p.refine_box:
+                    grow = p.refine_margin * np.array([box[2] - box[0], box[3] - box[1]])
+                    h, w = d.shape
+                    u0, v0 = max(int(np.ceil(box[0] - grow[0])), 0), max(int(np.ceil(box[1] - grow[1])), 0)
+                    u1 = min(int(np.floor(box[2] + grow[0])), w - 1)
+                    v1 = min(int(np.floor(box[3] + grow[1])), h - 1)
+                    if u1 >= u0 and v1 >= v0:
+                        vv, uu = np.nonzero(own_fg[v0:v1 + 1, u0:u1 + 1])
+                        m = self._measure(d, np.column_stack([vv + v0, uu + u0]), T_world_cam)
+                if m is None and j is not None:
+                    m = meas[j]
+                seen = m is not None and (j is not None or conf >= p.support_rho)
                 if not seen:
                     tr.box_px = box
                     continue
+                box, pos = m if p.refine_box else (box, m[1])
             if dt > 0:
-                v_new = (pos - tr.position_cam_m) / max(t_s - tr.last_seen_s, dt)
+                v_new = (pos - tr.position_m) / max(t_s - tr.last_seen_s, dt)
                 a = p.velocity_smoothing
-                tr.velocity_cam_m_s = a * v_new + (1 - a) * tr.velocity_cam_m_s
-            tr.position_cam_m, tr.box_px, tr.last_seen_s = pos, box, t_s
-            outputs.append(TrackOutput(tr.id, np.asarray(box, float), float(conf), pos))
+                tr.velocity_m_s = a * v_new + (1 - a) * tr.velocity_m_s
+            tr.position_m, tr.box_px, tr.last_seen_s = pos, box, t_s
+            outputs.append(TrackOutput(tr.id, np.asarray(box, float), float(conf), pos, frame_name))
         # births from clusters that no track explains
         for j, cl in enumerate(clusters):
-            if j in claimed:
+            if j in claimed or meas[j] is None:
                 continue
             cu, cv = 0.5 * (cl.box_px[0] + cl.box_px[2]), 0.5 * (cl.box_px[1] + cl.box_px[3])
             if any(_inside(tr.box_px, cu, cv) for tr in self.tracks):
                 continue
-            if p.method == "threshold":
-                tr = _Track(self._new_id(), None, centres[j], np.zeros(3), cl.box_px, t_s, t_s)
-                self.tracks.append(tr)
-                outputs.append(TrackOutput(tr.id, cl.box_px.copy(), 1.0, centres[j]))
-                continue
-            own_fg = labels == j
-            filt, _ = initialise(d, ~own_fg, cl.box_px, self.intr.fx, self.intr.fy, p.condensation, self.rng,
-                                 range_m=cl.median_range_m)
-            if filt is None:
-                continue
-            tr = _Track(self._new_id(), filt, centres[j], np.zeros(3), cl.box_px, t_s, t_s)
+            box, pos = meas[j]
+            filt = None
+            if p.method == "condensation":
+                filt, _ = initialise(d, labels != j, cl.box_px, self.intr.fx, self.intr.fy, p.condensation,
+                                     self.rng, range_m=cl.median_range_m)
+                if filt is None:
+                    continue
+            tr = _Track(self._new_id(), filt, pos, np.zeros(3), box, t_s, t_s)
             self.tracks.append(tr)
-            outputs.append(TrackOutput(tr.id, cl.box_px.copy(), 1.0, centres[j]))
+            outputs.append(TrackOutput(tr.id, box.copy(), 1.0, pos, frame_name))
         # deaths
         self.tracks = [tr for tr in self.tracks if t_s - tr.last_seen_s <= p.timeout_s]
         self._last_t = t_s

@@ -24,8 +24,7 @@ from rimproc.errors import input_error
 from rimproc.io import Recording, atomic_output
 from rimproc.model import Distortion, Intrinsics
 from rimproc.track.background import Background, OnlineBackground, background_from_frames
-from rimproc.track.multi import MultiTracker, TrackerParams, TrackOutput
-from rimproc.track.trajectory import camera_to_world
+from rimproc.track.multi import MultiTracker, TrackerParams
 
 __all__ = ["TrackRow", "read_distance", "track_recording", "write_tracks", "read_mot"]
 
@@ -102,7 +101,9 @@ def track_recording(rec: Recording, params: TrackerParams, rng: np.random.Genera
     if intr is None:
         raise input_error(rec.path, "has no /camera intrinsics; give --calibration")
     dist = distortion or rec.sensor.distortion
-    if T_world_cam is None and rec.truth is not None and "camera_pose" in rec.truth:
+    if T_world_cam is not None:
+        T_world_cam = np.asarray(T_world_cam, float)
+    elif rec.truth is not None and "camera_pose" in rec.truth:
         T_world_cam = rec.read("truth/camera_pose")
     background = _background(rec, params, background_frames)
     tracker = MultiTracker(background, intr, dist, params, rng)
@@ -112,22 +113,11 @@ def track_recording(rec: Recording, params: TrackerParams, rng: np.random.Genera
         frames = progress(frames)
     for i, frame in frames:
         t = float(rec.time_s[i])
-        for out in tracker.step(t, frame):
-            rows.append(_row(i, t, out, T_world_cam))
+        pose = None if T_world_cam is None else (T_world_cam[i] if T_world_cam.ndim == 3 else T_world_cam)
+        for out in tracker.step(t, frame, pose):
+            rows.append(TrackRow(i, t, out.id, tuple(float(b) for b in out.box_px), out.confidence,
+                                 tuple(float(c) for c in out.position_m), out.frame_name))
     return rows, background
-
-
-def _row(i: int, t: float, out: TrackOutput, T_world_cam) -> TrackRow:
-    pos = out.position_cam_m
-    name = "camera"
-    if pos is None:
-        pos = np.full(3, np.nan)
-    elif T_world_cam is not None:
-        pose = T_world_cam[i] if T_world_cam.ndim == 3 else T_world_cam
-        pos = camera_to_world(pos, pose)
-        name = "world"
-    return TrackRow(i, t, out.id, tuple(float(b) for b in out.box_px), out.confidence,
-                    tuple(float(c) for c in pos), name)
 
 
 def write_tracks(rows: list[TrackRow], tracks_dir: Path, params: TrackerParams | None = None) -> dict[str, Path]:

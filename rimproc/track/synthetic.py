@@ -1,8 +1,8 @@
-"""Synthetic range sequences of a room with ellipsoid "people", with exact truth (for tests and benchmarks).
+"""Synthetic range sequences of a room with cylinder "people", with exact truth (for tests and benchmarks).
 
 The room: floor z = 0 and a back wall y = ``wall_y_m`` (world, z up), seen from
 a camera ``height_m`` above the floor looking along +y, tilted down. People
-are vertical ellipsoids (semi-axes a, b, c) whose centre (the body centre)
+are vertical elliptic cylinders (semi-axes a, b; half height c) whose centre (the body centre)
 moves along given world trajectories. Ranges are cast exactly, Gaussian range
 noise is added, and the truth follows the recording format (box_px inclusive,
 visible fraction, instance ids, camera pose).
@@ -23,7 +23,7 @@ __all__ = ["SyntheticRoom", "SyntheticPerson", "camera_pose", "render_sequence",
 
 @dataclass(frozen=True)
 class SyntheticPerson:
-    """An ellipsoid person.
+    """A person as a capped vertical elliptic cylinder.
 
     Attributes
     ----------
@@ -31,12 +31,12 @@ class SyntheticPerson:
     centre_m : (T, 3) float
         World body centre per frame [m]; NaN rows for frames without the person.
     semi_axes_m : (3,) float
-        Semi-axes along world x, y, z [m].
+        Semi-axes along world x, y and the half height [m].
     """
 
     id: int
     centre_m: np.ndarray
-    semi_axes_m: tuple[float, float, float] = (0.25, 0.16, 0.88)
+    semi_axes_m: tuple[float, float, float] = (0.22, 0.14, 0.88)
 
 
 @dataclass(frozen=True)
@@ -86,17 +86,27 @@ def camera_pose(room: SyntheticRoom) -> np.ndarray:
     return t
 
 
-def _ellipsoid_hits(origin, dirs, centre, axes):
-    """Ray parameters of the first hit of rays (origin + t dirs) with an axis-aligned ellipsoid; inf for misses."""
+def _cylinder_hits(origin, dirs, centre, axes):
+    """Ray parameters of the first hit of rays (origin + t dirs) with a vertical elliptic cylinder.
+
+    The cylinder has semi-axes (a, b) in world x, y and spans z in
+    ``centre_z -+ c``, closed by flat caps; misses are inf.
+    """
     o = (origin - centre) / axes
     d = dirs / axes
-    a = np.einsum("...i,...i", d, d)
-    b = 2.0 * np.einsum("...i,i", d, o)
-    c = float(o @ o) - 1.0
+    a = d[..., 0] ** 2 + d[..., 1] ** 2
+    b = 2.0 * (d[..., 0] * o[0] + d[..., 1] * o[1])
+    c = o[0] ** 2 + o[1] ** 2 - 1.0
     disc = b * b - 4.0 * a * c
-    with np.errstate(invalid="ignore"):
-        t = (-b - np.sqrt(disc)) / (2.0 * a)
-    return np.where((disc >= 0) & (t > 0), t, np.inf)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t_side = (-b - np.sqrt(disc)) / (2.0 * a)
+        z_side = o[2] + t_side * d[..., 2]
+        side_ok = (disc >= 0) & (t_side > 0) & (np.abs(z_side) <= 1.0)
+        t_cap = np.where(d[..., 2] < 0, (1.0 - o[2]) / d[..., 2], (-1.0 - o[2]) / d[..., 2])
+        xc = o[0] + t_cap * d[..., 0]
+        yc = o[1] + t_cap * d[..., 1]
+        cap_ok = (t_cap > 0) & (xc * xc + yc * yc <= 1.0)
+    return np.minimum(np.where(side_ok, t_side, np.inf), np.where(cap_ok, t_cap, np.inf))
 
 
 def render_sequence(room: SyntheticRoom, people: list[SyntheticPerson], rng: np.random.Generator):
@@ -132,7 +142,7 @@ def render_sequence(room: SyntheticRoom, people: list[SyntheticPerson], rng: np.
             if not np.all(np.isfinite(c)):
                 own.append(None)
                 continue
-            th = _ellipsoid_hits(origin, dirs, c, np.asarray(p.semi_axes_m))
+            th = _cylinder_hits(origin, dirs, c, np.asarray(p.semi_axes_m))
             own.append(th < t_static)
             closer = th < best
             best = np.where(closer, th, best)

@@ -12,7 +12,7 @@ import numpy as np
 from rimproc.camera import pixel_to_normalized
 from rimproc.model import Distortion, Intrinsics
 
-__all__ = ["pixel_to_camera", "camera_to_world", "box_position_cam"]
+__all__ = ["pixel_to_camera", "camera_to_world", "box_position_cam", "body_centre_world"]
 
 
 def pixel_to_camera(uv_px: np.ndarray, distance_m: np.ndarray, intr: Intrinsics,
@@ -81,3 +81,36 @@ def box_position_cam(distance_m: np.ndarray, foreground: np.ndarray, box_px, int
     r = float(np.median(patch[sel])) + body_depth_m
     centre = np.array([0.5 * (box_px[0] + box_px[2]), 0.5 * (box_px[1] + box_px[3])])
     return pixel_to_camera(centre, np.asarray(r), intr, dist)
+
+
+def body_centre_world(points_cam: np.ndarray, T_world_cam: np.ndarray, body_depth_m: float = 0.12,
+                      percentile: float = 2.0) -> np.ndarray:
+    """Body centre in the world (z up) from the 3D points of a person's visible pixels.
+
+    Parameters
+    ----------
+    points_cam : (n, 3) float
+        Points of the person's pixels in the camera frame [m].
+    T_world_cam : (4, 4) float
+        Camera pose.
+    body_depth_m : float
+        Visible surface to body axis, horizontally away from the camera [m].
+    percentile : float
+        The vertical extent is taken between this and ``100 - percentile``
+        percent of the points' heights (robust to stray pixels).
+
+    Returns
+    -------
+    (3,) float
+        ``(x, y)``: median of the points' horizontal coordinates moved by
+        ``body_depth_m`` along the horizontal direction from the camera;
+        ``z``: middle of the vertical extent.
+    """
+    pw = camera_to_world(points_cam, T_world_cam)
+    xy = np.median(pw[:, :2], axis=0)
+    away = xy - T_world_cam[:2, 3]
+    n = np.linalg.norm(away)
+    if n > 0:
+        xy = xy + body_depth_m * away / n
+    z_lo, z_hi = np.percentile(pw[:, 2], [percentile, 100.0 - percentile])
+    return np.array([xy[0], xy[1], 0.5 * (z_lo + z_hi)])
