@@ -36,8 +36,8 @@ class MotionNoise:
     lx_m, ly_m : float   [m / sqrt(s)]
     """
 
-    x_px: float = 6.0
-    y_px: float = 6.0
+    x_px: float = 12.0
+    y_px: float = 12.0
     vx_px_s: float = 40.0
     vy_px_s: float = 40.0
     ax_px_s2: float = 60.0
