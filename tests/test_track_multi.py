@@ -1,0 +1,149 @@
+"""Background, threshold clusters, 3D body centres, several people end to end through the recording format and CLI."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from rimproc.camera import pixel_rays, project
+from rimproc.track.background import (BackgroundParams, OnlineBackground, background_from_frames,
+                                      foreground_mask)
+from rimproc.track.synthetic import (SyntheticPerson, SyntheticRoom, camera_pose, render_sequence, straight_walk,
+                                     write_recording)
+from rimproc.track.threshold import ClusterParams, assign, clean_mask, find_clusters
+from rimproc.track.trajectory import body_centre_world, camera_to_world, pixel_to_camera
+
+
+def test_background_mean_and_variance_and_online_equal_numpy():
+    rng = np.random.default_rng(0)
+    frames = 3.0 + 0.01 * rng.standard_normal((40, 6, 7))
+    frames[5, 2, 3] = np.nan
+    plain = background_from_frames(frames, BackgroundParams(clip_sigma=None, min_sigma_m=0.0))
+    np.testing.assert_allclose(plain.mean_m, np.nanmean(frames, axis=0), atol=1e-12)
+    np.testing.assert_allclose(plain.var_m2, np.nanvar(frames, axis=0, ddof=1), atol=1e-15)
+    assert plain.count[2, 3] == 39
+    acc = OnlineBackground((6, 7), min_sigma_m=0.0)
+    for f in frames:
+        acc.update(f)
+    online = acc.result()
+    np.testing.assert_allclose(online.mean_m, plain.mean_m, atol=1e-12)
+    np.testing.assert_allclose(online.var_m2, plain.var_m2, atol=1e-15)
+
+
+def test_sigma_clipped_background_ignores_a_person_standing_a_third_of_the_time():
+    rng = np.random.default_rng(1)
+    frames = 5.0 + 0.01 * rng.standard_normal((30, 4, 4))
+    frames[:10, 1, 1] = 3.0  # a person in front of the wall for 10 of 30 frames
+    plain = background_from_frames(frames, BackgroundParams(clip_sigma=None))
+    clipped = background_from_frames(frames)
+    assert abs(plain.mean_m[1, 1] - 5.0) > 0.5  # the seed's plain mean is pulled towards the person
+    assert abs(clipped.mean_m[1, 1] - 5.0) < 3 * 0.01 / np.sqrt(20) + 1e-3
+    assert clipped.sigma_m[1, 1] == pytest.approx(0.01, rel=0.5)
+    fg = foreground_mask(frames[0], clipped)
+    assert fg[1, 1] and fg.sum() == 1
+
+
+def _room_two_people(n=24, seed=0):
+    room = SyntheticRoom()
+    people = [SyntheticPerson(1, straight_walk((-1.6, 4.5), (1.6, 3.5), n)),
+              SyntheticPerson(2, straight_walk((1.6, 5.2), (-1.6, 4.6), n))]
+    return room, people, render_sequence(room, people, np.random.default_rng(seed))
+
+
+def test_clusters_separate_people_by_range_continuity_and_give_their_boxes():
+    room, people, data = _room_two_people()
+    t = 12  # the two overlap in the image, the far one partly hidden
+    bg = background_from_frames(data["distance"])
+    d = data["distance"][t].astype(float)
+    fg = clean_mask(foreground_mask(d, bg))
+    rays = pixel_rays(room.width, room.height, room.intrinsics, room.distortion)[:, :, 0, :]
+    clusters, labels = find_clusters(d, fg, rays, room.intrinsics.fy)
+    truth = data["instance"][t]
+    boxes = data["box_px"][t]
+    assert len(clusters) == 2
+    for k, cl in enumerate(clusters):
+        ids, counts = np.unique(truth[labels == k], return_counts=True)
+        pid = ids[np.argmax(counts)]
+        assert counts.max() / counts.sum() > 0.97  # one person per cluster
+        # the detectable part of the person: pixels further than the minimum difference from the background
+        # (the feet touch the floor), by the true ranges
+        sep = np.abs(data["range_m"][t] - bg.mean_m) > BackgroundParams().min_difference_m
+        vv, uu = np.nonzero((truth == pid) & sep)
+        np.testing.assert_allclose(cl.box_px, [uu.min(), vv.min(), uu.max(), vv.max()], atol=1.5)
+        np.testing.assert_allclose(cl.box_px[:3], boxes[pid - 1][:3], atol=1.5)
+    # without range continuity (a huge jump allowed) the touching people merge into one cluster
+    merged, _ = find_clusters(d, fg, rays, room.intrinsics.fy, ClusterParams(range_jump_m=10.0))
+    assert len(merged) == 1
+
+
+def test_pixel_to_camera_inverts_projection_and_body_centre_hits_the_axis():
+    room = SyntheticRoom()
+    rng = np.random.default_rng(2)
+    pts = np.column_stack([rng.uniform(-1, 1, 20), rng.uniform(-0.5, 0.8, 20), rng.uniform(2, 6, 20)])
+    uv = project(pts, room.intrinsics, room.distortion)
+    back = pixel_to_camera(uv, np.linalg.norm(pts, axis=1), room.intrinsics, room.distortion)
+    np.testing.assert_allclose(back, pts, atol=1e-9)
+    # a person standing still: the body centre from its visible points is near the cylinder's axis
+    person = SyntheticPerson(1, np.tile([[0.4, 4.0, 0.88]], (1, 1)))
+    data = render_sequence(SyntheticRoom(noise_m=0.0), [person], rng)
+    vv, uu = np.nonzero(data["instance"][0] == 1)
+    rays = pixel_rays(room.width, room.height, room.intrinsics, room.distortion)[:, :, 0, :]
+    p_cam = rays[vv, uu] * data["range_m"][0][vv, uu][:, None]
+    centre = body_centre_world(p_cam, camera_pose(room), body_depth_m=0.1)
+    np.testing.assert_allclose(camera_to_world(p_cam, camera_pose(room))[:, 2].max(), 1.76, atol=0.01)
+    # b = 0.14 m cylinder: median visible surface ~ b (1 - pi/4) + ... in front of the axis; 0.1 m offset:
+    assert np.linalg.norm(centre[:2] - [0.4, 4.0]) < 0.05
+    assert abs(centre[2] - 0.88) < 0.05
+
+
+def test_hungarian_assignment_respects_the_gate():
+    cost = np.array([[0.1, 2.0], [0.2, 0.3], [np.inf, 5.0]])
+    assert sorted(assign(cost, 0.5)) == [(0, 0), (1, 1)]
+    assert assign(np.zeros((0, 3)), 1.0) == []
+
+
+@pytest.fixture(scope="module")
+def crossing_recording(tmp_path_factory):
+    path = tmp_path_factory.mktemp("rec") / "cross.h5"
+    n = 30
+    room = SyntheticRoom()
+    people = [SyntheticPerson(1, straight_walk((-1.8, 4.6), (1.8, 3.6), n)),
+              SyntheticPerson(2, straight_walk((1.8, 5.3), (-1.8, 4.5), n))]
+    write_recording(path, room, people, 5.0, np.random.default_rng(4))
+    return path
+
+
+@pytest.mark.parametrize("method", ["condensation", "threshold"])
+def test_two_people_crossing_end_to_end_through_the_cli(crossing_recording, tmp_path, method):
+    from rimproc.cli import COMMANDS, build_parser, run_cli
+
+    parser = build_parser({k: COMMANDS[k] for k in ("track", "score")})
+    out = tmp_path / method
+    assert run_cli(["track", str(crossing_recording), "--method", method, "-o", str(out), "--quiet"], parser) == 0
+    for name in ("tracks.csv", "trajectories_3d.csv", "trajectories.png", "overlay.gif"):
+        assert (out / name).stat().st_size > 0
+    rows = list(csv.reader(open(out / "tracks.csv")))
+    assert all(len(r) == 10 for r in rows) and min(int(r[0]) for r in rows) == 1  # 1-based frames
+    scores_path = tmp_path / "scores.json"
+    assert run_cli(["score", str(crossing_recording), "--tracks", str(out), "-o", str(scores_path)], parser) == 0
+    s = json.loads(scores_path.read_text())["tracking"]
+    assert set(s) == {"mota", "motp", "idf1", "hota", "id_switches", "num_frames", "num_gt_tracks",
+                      "trajectory_rmse_m"}
+    assert s["num_frames"] == 30 and s["num_gt_tracks"] == 2
+    assert s["id_switches"] <= 1 and s["idf1"] >= 0.9 and s["mota"] >= 0.9
+    assert s["trajectory_rmse_m"] < 0.15
+
+
+def test_track_command_bad_input(tmp_path, capsys):
+    from rimproc.cli import COMMANDS, build_parser, run_cli
+
+    parser = build_parser({"track": COMMANDS["track"]})
+    bad = tmp_path / "x.h5"
+    bad.write_text("not hdf5")
+    assert run_cli(["track", str(bad), "-o", str(tmp_path / "o")], parser) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "x.h5" in err
+    assert not (tmp_path / "o" / "tracks.csv").exists()
