@@ -175,7 +175,7 @@ def _rho_kernel_py(distance_m, reduced_m, x, y, lx, ly, fx, fy, sqrt_q, bins, mi
 def _kernel():
     """The numba-compiled loop (compiled on first use, cached on disk)."""
     import numba
-    return numba.njit(cache=True, nogil=True)(_rho_kernel_py)
+    return numba.njit(cache=True, nogil=True, error_model="numpy")(_rho_kernel_py)
 
 
 def rho_batch(distance_m: np.ndarray, background: np.ndarray, x, y, lx_m, ly_m, fx: float, fy: float,
