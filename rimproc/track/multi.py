@@ -61,6 +61,12 @@ class TrackerParams:
         Condensation estimate (grown by ``refine_margin`` of its size) instead
         of the estimate's box itself; the filter's state is unchanged.
     refine_margin : float
+    reinit_ratio : float
+        When a track's own cluster box is larger or smaller than its
+        Condensation box by more than this factor in width or height (a person
+        entering the image, sitting down, standing up), the track's target
+        histogram and box size are initialised anew from the cluster; the
+        identity is kept.
     """
 
     method: str = "condensation"
@@ -75,6 +81,7 @@ class TrackerParams:
     person_depth_m: float = 0.6
     refine_box: bool = True
     refine_margin: float = 0.15
+    reinit_ratio: float = 1.3
 
 
 @dataclass(frozen=True)
@@ -177,6 +184,13 @@ class MultiTracker:
                 return None
         return box, pos
 
+    def _size_changed(self, cluster_box: np.ndarray, est_box: np.ndarray) -> bool:
+        """Whether a track's own cluster is much larger or smaller than its Condensation box."""
+        cw, ch = cluster_box[2] - cluster_box[0] + 1, cluster_box[3] - cluster_box[1] + 1
+        ew, eh = est_box[2] - est_box[0] + 1, est_box[3] - est_box[1] + 1
+        lo, hi = 1.0 / self.params.reinit_ratio, self.params.reinit_ratio
+        return not (lo <= cw / ew <= hi and lo <= ch / eh <= hi)
+
     def step(self, t_s: float, distance_m: np.ndarray, T_world_cam: np.ndarray | None = None) -> list[TrackOutput]:
         """Process one frame at time ``t_s`` [s]; returns the tracks seen in it.
 
@@ -239,6 +253,14 @@ class MultiTracker:
                     tr.box_px = box
                     continue
                 box, pos = m if p.refine_box else (box, m[1])
+                if j is not None and self._size_changed(clusters[j].box_px, est.box_px):
+                    # the person entered the image further, sat down or stood up: the target histogram and
+                    # box size are taken anew from the cluster (the seed's initialisation), the identity stays
+                    filt, _ = initialise(d, labels != j, clusters[j].box_px, self.intr.fx, self.intr.fy,
+                                         p.condensation, self.rng, range_m=clusters[j].median_range_m)
+                    if filt is not None:
+                        tr.filt = filt
+                        box, pos = meas[j]
             if dt > 0:
                 v_new = (pos - tr.position_m) / max(t_s - tr.last_seen_s, dt)
                 a = p.velocity_smoothing

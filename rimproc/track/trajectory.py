@@ -84,7 +84,8 @@ def box_position_cam(distance_m: np.ndarray, foreground: np.ndarray, box_px, int
 
 
 def body_centre_world(points_cam: np.ndarray, T_world_cam: np.ndarray, body_depth_m: float = 0.12,
-                      percentile: float = 2.0) -> np.ndarray:
+                      percentile: float = 2.0, floor_z_m: float | None = 0.0,
+                      floor_snap_m: float = 0.35) -> np.ndarray:
     """Body centre in the world (z up) from the 3D points of a person's visible pixels.
 
     Parameters
@@ -98,13 +99,20 @@ def body_centre_world(points_cam: np.ndarray, T_world_cam: np.ndarray, body_dept
     percentile : float
         The vertical extent is taken between this and ``100 - percentile``
         percent of the points' heights (robust to stray pixels).
+    floor_z_m : float or None
+        Height of the floor in the world frame [m] (scenes: z = 0), or None.
+        The feet are within the background test's minimum difference of the
+        floor and so never foreground: when the lowest point is within
+        ``floor_snap_m`` of the floor, the extent starts at the floor.
+    floor_snap_m : float
 
     Returns
     -------
     (3,) float
         ``(x, y)``: median of the points' horizontal coordinates moved by
         ``body_depth_m`` along the horizontal direction from the camera;
-        ``z``: middle of the vertical extent.
+        ``z``: middle of the vertical extent (from the floor when the person
+        stands on it).
     """
     pw = camera_to_world(points_cam, T_world_cam)
     xy = np.median(pw[:, :2], axis=0)
@@ -113,4 +121,6 @@ def body_centre_world(points_cam: np.ndarray, T_world_cam: np.ndarray, body_dept
     if n > 0:
         xy = xy + body_depth_m * away / n
     z_lo, z_hi = np.percentile(pw[:, 2], [percentile, 100.0 - percentile])
+    if floor_z_m is not None and z_lo - floor_z_m < floor_snap_m:
+        z_lo = floor_z_m
     return np.array([xy[0], xy[1], 0.5 * (z_lo + z_hi)])

@@ -1,0 +1,74 @@
+"""Tracking scores of both methods on synthetic scenes (or on given recordings with truth).
+
+Synthetic scenes (cylinder people in the room of :mod:`rimproc.track.synthetic`):
+one person at 5 Hz and 25 Hz, two people crossing (the far one hidden), three
+people at 25 Hz.
+Prints a table and, as its last line, one JSON object
+``{scene: {method: tracking section}}``.
+
+Usage: python benchmarks/track_scores.py [REC.h5 ...]
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from rimproc.io import open_recording
+from rimproc.score.tracking import score_tracking
+from rimproc.track.multi import TrackerParams
+from rimproc.track.runner import track_recording, write_tracks
+from rimproc.track.synthetic import SyntheticPerson, SyntheticRoom, straight_walk, write_recording
+
+
+def scenes():
+    """name -> (rate_hz, people)."""
+    out = {}
+    out["walk_one_5hz"] = (5.0, [SyntheticPerson(1, straight_walk((-1.9, 4.2), (1.9, 4.8), 30))])
+    out["walk_one_25hz"] = (25.0, [SyntheticPerson(1, straight_walk((-1.9, 4.2), (1.9, 4.8), 150))])
+    out["walk_cross_5hz"] = (5.0, [SyntheticPerson(1, straight_walk((-1.9, 3.8), (1.9, 3.8), 30)),
+                                   SyntheticPerson(2, straight_walk((1.9, 5.2), (-1.9, 5.2), 30))])
+    out["walk_three_25hz"] = (25.0, [SyntheticPerson(1, straight_walk((-1.9, 3.6), (1.9, 4.0), 125)),
+                                     SyntheticPerson(2, straight_walk((1.9, 4.8), (-1.9, 4.6), 125)),
+                                     SyntheticPerson(3, straight_walk((-1.0, 5.6), (1.2, 5.6), 125))])
+    return out
+
+
+def evaluate(path: Path, work: Path) -> dict:
+    res = {}
+    for method in ("threshold", "condensation"):
+        with open_recording(path) as rec:
+            rows, _ = track_recording(rec, TrackerParams(method=method), np.random.default_rng(0))
+            out = work / f"{path.stem}_{method}"
+            write_tracks(rows, out)
+            res[method] = score_tracking(rec, out)
+    return res
+
+
+def main() -> None:
+    results = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(tmp)
+        paths = [Path(p) for p in sys.argv[1:]]
+        if not paths:
+            for name, (rate, people) in scenes().items():
+                p = work / f"{name}.h5"
+                write_recording(p, SyntheticRoom(), people, rate, np.random.default_rng(7))
+                paths.append(p)
+        for p in paths:
+            results[p.stem] = evaluate(p, work)
+    keys = ("mota", "idf1", "hota", "id_switches", "trajectory_rmse_m")
+    print(f"{'scene':18s} {'method':13s} " + " ".join(f"{k:>17s}" for k in keys))
+    for scene, r in results.items():
+        for method, s in r.items():
+            print(f"{scene:18s} {method:13s} " + " ".join(
+                f"{s[k]:17.3f}" if isinstance(s[k], float) else f"{str(s[k]):>17s}" for k in keys))
+    print(json.dumps(results))
+
+
+if __name__ == "__main__":
+    main()
