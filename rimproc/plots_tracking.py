@@ -70,7 +70,7 @@ def plot_trajectories(rows, path, truth: dict | None = None, title: str = "") ->
 
 def overlay_gif(frames, rows, path, truth_boxes: np.ndarray | None = None, range_max_m: float | None = None,
                 scale: int = 3, fps: float = 5.0) -> Path:
-    """Animated GIF of range frames (grey, near = bright) with the track boxes and ids.
+    """Animated GIF of range frames (grey, near = bright) with the track boxes (colour, id tag) and true boxes (white).
 
     Parameters
     ----------
@@ -87,8 +87,10 @@ def overlay_gif(frames, rows, path, truth_boxes: np.ndarray | None = None, range
     fps : float
         Playback rate.
     """
+    import matplotlib
     from PIL import Image, ImageDraw
 
+    lut = (matplotlib.colormaps["gray"](np.linspace(0.0, 0.85, 256))[:, :3] * 255).astype(np.uint8)
     by_frame: dict[int, list] = {}
     for r in rows:
         by_frame.setdefault(r.frame, []).append(r)
@@ -98,21 +100,22 @@ def overlay_gif(frames, rows, path, truth_boxes: np.ndarray | None = None, range
         if range_max_m is None:
             range_max_m = float(np.nanpercentile(d, 99)) if np.isfinite(d).any() else 1.0
         g = np.clip(1.0 - np.nan_to_num(d, nan=range_max_m) / range_max_m, 0, 1)
-        img = Image.fromarray((g * 255).astype(np.uint8)).convert("RGB")
+        img = Image.fromarray(lut[(g * 255).astype(np.uint8)])
         img = img.resize((d.shape[1] * scale, d.shape[0] * scale), Image.NEAREST)
         draw = ImageDraw.Draw(img)
         if truth_boxes is not None and i < len(truth_boxes):
             for b in truth_boxes[i]:
                 if np.all(np.isfinite(b)):
                     draw.rectangle([b[0] * scale, b[1] * scale, (b[2] + 1) * scale - 1, (b[3] + 1) * scale - 1],
-                                   outline=(255, 255, 255))
+                                   outline=(255, 255, 255), width=1)
         for r in by_frame.get(i, []):
             c = tuple(int(255 * x) for x in _colour(r.id)[:3])
             u0, v0, u1, v1 = r.box_px
-            draw.rectangle([u0 * scale, v0 * scale, (u1 + 1) * scale - 1, (v1 + 1) * scale - 1], outline=c, width=2)
-            draw.text((u0 * scale + 2, v0 * scale + 2), str(r.id), fill=c)
+            draw.rectangle([u0 * scale, v0 * scale, (u1 + 1) * scale - 1, (v1 + 1) * scale - 1], outline=c, width=3)
+            draw.rectangle([u0 * scale, v0 * scale - 14, u0 * scale + 16, v0 * scale], fill=c)
+            draw.text((u0 * scale + 3, v0 * scale - 13), str(r.id), fill=(0, 0, 0))
         draw.text((3, 3), f"frame {i + 1}", fill=(255, 255, 0))
-        images.append(img.convert("P", palette=Image.ADAPTIVE, colors=64))
+        images.append(img.convert("P", palette=Image.ADAPTIVE, colors=255))
     path = Path(path)
     with atomic_output(path) as tmp:
         images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:], duration=int(1000 / fps),

@@ -144,3 +144,36 @@ def test_score_command_bad_input_is_one_line_exit_2(tmp_path, capsys):
                     str(tmp_path / "s.json")], parser)
     assert code == 2 and "no such file" in capsys.readouterr().err
     assert not (tmp_path / "s.json").exists()
+
+
+def test_recording_scores_use_inclusive_boxes_and_the_3d_error_over_matches(tmp_path):
+    """Tracks equal to the truth boxes, positions off by a known 3D offset: MOTA 1, RMSE = |offset|."""
+    from rimproc.io import open_recording
+    from rimproc.track.synthetic import SyntheticPerson, SyntheticRoom, straight_walk, write_recording
+
+    rec_path = tmp_path / "r.h5"
+    people = [SyntheticPerson(4, straight_walk((-1, 4), (1, 4), 8)), SyntheticPerson(9, straight_walk((1, 5), (0, 5), 8))]
+    data = write_recording(rec_path, SyntheticRoom(), people, 5.0, np.random.default_rng(0))
+    offset = np.array([0.03, -0.04, 0.12])
+    tracks = tmp_path / "tracks"
+    tracks.mkdir()
+    lines, traj = [], ["frame,time_s,id,x_m,y_m,z_m,frame_name"]
+    for t in range(8):
+        for k, tid in enumerate((1, 2)):
+            b = data["box_px"][t, k]
+            if t == 3 and tid == 2:
+                continue  # one miss
+            p = data["position_m"][t, k] + offset
+            lines.append(f"{t + 1},{tid},{b[0]},{b[1]},{b[2] - b[0] + 1},{b[3] - b[1] + 1},1,{p[0]},{p[1]},{p[2]}")
+            traj.append(f"{t + 1},{t / 5},{tid},{p[0]},{p[1]},{p[2]},world")
+    (tracks / "tracks.csv").write_text("\n".join(lines) + "\n")
+    (tracks / "trajectories_3d.csv").write_text("\n".join(traj) + "\n")
+    with open_recording(rec_path) as rec:
+        from rimproc.score.tracking import score_tracking
+
+        s = score_tracking(rec, tracks)
+    assert s["mota"] == pytest.approx(1 - 1 / 16) and s["motp"] == pytest.approx(1.0)
+    assert s["idf1"] == pytest.approx(2 * 15 / (2 * 15 + 1)) and s["id_switches"] == 0
+    assert s["trajectory_rmse_m"] == pytest.approx(np.linalg.norm(offset), abs=1e-9)
+    assert s["num_gt_tracks"] == 2 and s["num_frames"] == 8
+    assert s["hota"] > 0.9
