@@ -147,3 +147,27 @@ def test_track_command_bad_input(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "x.h5" in err
     assert not (tmp_path / "o" / "tracks.csv").exists()
+
+
+@pytest.mark.parametrize("method", ["condensation", "threshold"])
+def test_a_person_who_sits_down_keeps_one_identity(tmp_path, method):
+    from rimproc.io import open_recording
+    from rimproc.score.tracking import score_tracking
+    from rimproc.track.multi import TrackerParams
+    from rimproc.track.runner import track_recording, write_tracks
+
+    n_walk, n_sit, n_stay = 12, 5, 13
+    walk = straight_walk((-1.6, 4.3), (0.2, 4.0), n_walk)
+    half_h = np.concatenate([np.full(n_walk, 0.88), np.linspace(0.88, 0.62, n_sit + 1)[1:], np.full(n_stay, 0.62)])
+    xy = np.vstack([walk[:, :2], np.repeat(walk[-1:, :2], n_sit + n_stay, axis=0)])
+    centre = np.column_stack([xy, half_h])  # feet stay on the floor while the body lowers
+    axes = np.column_stack([np.full_like(half_h, 0.22), np.where(half_h < 0.8, 0.3, 0.14), half_h])
+    path = tmp_path / "sit.h5"
+    write_recording(path, SyntheticRoom(), [SyntheticPerson(1, centre, axes)], 5.0, np.random.default_rng(1))
+    with open_recording(path) as rec:
+        rows, _ = track_recording(rec, TrackerParams(method=method), np.random.default_rng(0))
+        write_tracks(rows, tmp_path / "t")
+        s = score_tracking(rec, tmp_path / "t")
+    assert {r.id for r in rows} == {1}  # one identity, through the sit and while sitting still
+    assert s["id_switches"] == 0 and s["mota"] >= 0.9 and s["idf1"] >= 0.9
+    assert max(r.frame for r in rows) == n_walk + n_sit + n_stay - 1  # still tracked in the last frame

@@ -29,18 +29,22 @@ class BackgroundParams:
         None: the seed's plain mean and variance over all frames. A number:
         the mean and variance are re-estimated (twice) from the samples within
         ``clip_sigma`` standard deviations (and within ``min_difference_m``) of
-        the current mean, starting from the median and the median absolute
-        deviation, so people passing through a pixel do not inflate its
-        variance.
+        the current mean, starting from the ``start_percentile`` percentile of
+        the pixel's ranges (people are in front of the background), so people
+        passing through or staying on a pixel neither pull its mean nor
+        inflate its variance.
     min_sigma_m : float
         Floor on the per-pixel standard deviation [m] (a pixel seen with the
         same value in every frame would otherwise flag any noise).
+    start_percentile : float
+        Percentile of a pixel's ranges that starts the sigma clipping.
     """
 
     k_sigma: float = 3.0
     min_difference_m: float = 0.15
     clip_sigma: float | None = 3.0
     min_sigma_m: float = 0.005
+    start_percentile: float = 90.0
 
 
 @dataclass(frozen=True)
@@ -99,8 +103,9 @@ def background_from_frames(distance_m: np.ndarray, params: BackgroundParams = Ba
     ``mean = sum_t r_t / n``, ``var = sum_t (r_t - mean)^2 / (n - 1)`` over the
     valid samples of each pixel. With ``params.clip_sigma`` the estimate is
     repeated three times over the samples with ``|r - mean| <= max(clip_sigma*sigma,
-    min_difference_m)`` (sigma clipping, started from the median and
-    ``1.4826 * MAD``), which removes people who pass through.
+    min_difference_m)`` (sigma clipping, started from the far
+    ``start_percentile`` percentile), which removes people who pass through
+    or stay for most of the sequence (up to ``start_percentile`` percent of it).
     """
     frames = np.asarray(distance_m, dtype=np.float64)
     if frames.ndim != 3:
@@ -108,13 +113,12 @@ def background_from_frames(distance_m: np.ndarray, params: BackgroundParams = Ba
     use = _valid(frames)
     mean, var, n = _masked_mean_var(frames, use)
     if params.clip_sigma is not None:
-        # start from the median: robust against a person covering a pixel for a large part of the sequence
+        # start from a high percentile: people are in front of the background, so a pixel's background is
+        # its far range even when someone stands on it for most of the sequence
         with np.errstate(invalid="ignore"):
-            med = np.nanmedian(np.where(use, frames, np.nan), axis=0) if frames.shape[0] else mean
-        mean = np.where(np.isfinite(med), med, mean)
-        with np.errstate(invalid="ignore"):
-            mad = np.nanmedian(np.where(use, np.abs(frames - mean), np.nan), axis=0)
-        var = np.where(np.isfinite(mad), (1.4826 * mad) ** 2, var)
+            far = np.nanpercentile(np.where(use, frames, np.nan), params.start_percentile, axis=0)
+        mean = np.where(np.isfinite(far), far, mean)
+        var = np.full(mean.shape, params.min_sigma_m ** 2)
         for _ in range(3):
             sigma = np.sqrt(np.maximum(var, params.min_sigma_m ** 2))
             tol = np.maximum(params.clip_sigma * sigma, params.min_difference_m)

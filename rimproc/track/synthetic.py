@@ -30,8 +30,9 @@ class SyntheticPerson:
     id : int
     centre_m : (T, 3) float
         World body centre per frame [m]; NaN rows for frames without the person.
-    semi_axes_m : (3,) float
-        Semi-axes along world x, y and the half height [m].
+    semi_axes_m : (3,) or (T, 3) float
+        Semi-axes along world x, y and the half height [m], fixed or per frame
+        (a person sitting down: the half height shrinks, the centre drops).
     """
 
     id: int
@@ -142,7 +143,8 @@ def render_sequence(room: SyntheticRoom, people: list[SyntheticPerson], rng: np.
             if not np.all(np.isfinite(c)):
                 own.append(None)
                 continue
-            th = _cylinder_hits(origin, dirs, c, np.asarray(p.semi_axes_m))
+            axes = np.asarray(p.semi_axes_m, float)
+            th = _cylinder_hits(origin, dirs, c, axes[ti] if axes.ndim == 2 else axes)
             own.append(th < t_static)
             closer = th < best
             best = np.where(closer, th, best)
