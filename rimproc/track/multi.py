@@ -67,6 +67,9 @@ class TrackerParams:
         entering the image, sitting down, standing up), the track's target
         histogram and box size are initialised anew from the cluster; the
         identity is kept.
+    reinit_iou : float
+        Likewise when the track's reported box overlaps its own cluster's box
+        by less than this IoU (the particles drifted off the person).
     """
 
     method: str = "condensation"
@@ -82,6 +85,7 @@ class TrackerParams:
     refine_box: bool = True
     refine_margin: float = 0.15
     reinit_ratio: float = 1.3
+    reinit_iou: float = 0.5
 
 
 @dataclass(frozen=True)
@@ -121,6 +125,16 @@ class _Track:
 
     def predicted(self, t_s: float) -> np.ndarray:
         return self.position_m + self.velocity_m_s * (t_s - self.last_seen_s)
+
+
+def _iou(a: np.ndarray, b: np.ndarray) -> float:
+    """IoU of two inclusive pixel boxes (u_min, v_min, u_max, v_max)."""
+    w = min(a[2], b[2]) - max(a[0], b[0]) + 1
+    h = min(a[3], b[3]) - max(a[1], b[1]) + 1
+    if w <= 0 or h <= 0:
+        return 0.0
+    area = lambda x: (x[2] - x[0] + 1) * (x[3] - x[1] + 1)  # noqa: E731
+    return float(w * h / (area(a) + area(b) - w * h))
 
 
 def _inside(box: np.ndarray, u: float, v: float) -> bool:
@@ -253,9 +267,11 @@ class MultiTracker:
                     tr.box_px = box
                     continue
                 box, pos = m if p.refine_box else (box, m[1])
-                if j is not None and self._size_changed(clusters[j].box_px, est.box_px):
-                    # the person entered the image further, sat down or stood up: the target histogram and
-                    # box size are taken anew from the cluster (the seed's initialisation), the identity stays
+                if j is not None and (self._size_changed(clusters[j].box_px, est.box_px)
+                                      or _iou(box, meas[j][0]) < p.reinit_iou):
+                    # the person entered the image further, sat down or stood up, or the particles left the
+                    # person's own cluster: the target histogram and box size are taken anew from the cluster
+                    # (the seed's initialisation), the identity stays
                     filt, _ = initialise(d, labels != j, clusters[j].box_px, self.intr.fx, self.intr.fy,
                                          p.condensation, self.rng, range_m=clusters[j].median_range_m)
                     if filt is not None:
