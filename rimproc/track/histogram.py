@@ -124,10 +124,14 @@ def rho_batch_reference(distance_m, background, x, y, lx_m, ly_m, fx, fy, q,
 
 
 def _rho_kernel_py(distance_m, reduced_m, x, y, lx, ly, fx, fy, sqrt_q, bins, min_m, max_m, out):
-    # reduced_m: range in bin widths, background / invalid pixels a large negative number (-> bin 0)
+    # reduced_m: range in bin widths, background / invalid pixels a large negative number (-> bin 0).
+    # Inside the box |du| <= hx and |dv| <= hy, so r^2 <= 1 and k = 1 - du^2/hd^2 - dv^2/hd^2 >= 0: the
+    # kernel splits into a row term and a column term, and the normaliser sum_i k(r_i) is summed per row
+    # in closed form, which keeps the per-pixel loop free of a serial floating-point sum.
     h, w = reduced_m.shape
     inv_width = bins / (max_m - min_m)
-    hist = np.zeros(bins)
+    hist = np.zeros(4 * bins)  # four interleaved copies: runs of pixels in one bin do not wait on each other
+    ku = np.empty(w)
     top = float(bins - 1)
     for j in range(x.shape[0]):
         out[j] = 0.0
@@ -150,24 +154,30 @@ def _rho_kernel_py(distance_m, reduced_m, x, y, lx, ly, fx, fy, sqrt_q, bins, mi
             continue
         inv_hd2 = 1.0 / (hx * hx + hy * hy)
         hist[:] = 0.0
+        nu = u1 - u0 + 1
+        su = 0.0
+        for i in range(nu):
+            du = u0 + i - xj
+            ku[i] = du * du * inv_hd2
+            su += ku[i]
         total = 0.0
         offset = (r_c + min_m) * inv_width
         for v in range(v0, v1 + 1):
             dv = v - yj
             kv = 1.0 - dv * dv * inv_hd2
-            for u in range(u0, u1 + 1):
-                du = u - xj
-                k = max(kv - du * du * inv_hd2, 0.0)
-                total += k
-                bf = reduced_m[v, u] - offset
-                hist[int(max(min(bf, top), 0.0))] += k
+            total += nu * kv - su
+            row = reduced_m[v]
+            for i in range(nu):
+                bf = row[u0 + i] - offset
+                hist[4 * int(max(min(bf, top), 0.0)) + (i & 3)] += kv - ku[i]
         if total <= 0.0:
             continue
         s = 0.0
         inv_total = 1.0 / total
         for b in range(bins):
-            if hist[b] > 0.0:
-                s += np.sqrt(hist[b] * inv_total) * sqrt_q[b]
+            hb = hist[4 * b] + hist[4 * b + 1] + hist[4 * b + 2] + hist[4 * b + 3]
+            if hb > 0.0:
+                s += np.sqrt(hb * inv_total) * sqrt_q[b]
         out[j] = s
 
 
