@@ -171,3 +171,46 @@ def test_a_person_who_sits_down_keeps_one_identity(tmp_path, method):
     assert {r.id for r in rows} == {1}  # one identity, through the sit and while sitting still
     assert s["id_switches"] == 0 and s["mota"] >= 0.9 and s["idf1"] >= 0.9
     assert max(r.frame for r in rows) == n_walk + n_sit + n_stay - 1  # still tracked in the last frame
+
+
+def test_track_a_raw_recording_without_truth_with_a_calibration_file(tmp_path):
+    """Real-recording path: /raw only (decoded on the fly), no truth or pose, intrinsics from CAL.yaml,
+    background from the first (empty) frames; positions come out in the camera frame."""
+    from rimproc.calibfile import write_calibration_sections
+    from rimproc.cli import COMMANDS, build_parser, run_cli
+    from rimproc.io import RecordingWriter
+    from rimproc.model import SPEED_OF_LIGHT_M_S, Distortion
+    from tests.helpers import synth_taps
+
+    room = SyntheticRoom(wall_y_m=6.0)  # every range inside the 7.49 m unambiguous range of 20 MHz
+    n_empty, n_walk = 6, 12
+    centre = np.vstack([np.full((n_empty, 3), np.nan), straight_walk((-1.2, 4.0), (1.2, 4.0), n_walk)])
+    data = render_sequence(room, [SyntheticPerson(1, centre)], np.random.default_rng(3))
+    f_mod = 20e6
+    phase = 4 * np.pi * f_mod * data["distance"].astype(float) / SPEED_OF_LIGHT_M_S
+    taps = np.round(synth_taps(phase, 800.0, 1500.0)).astype(np.uint16)
+    sensor = room.sensor(5.0)
+    from dataclasses import replace
+
+    sensor = replace(sensor, intrinsics=None, distortion=Distortion())  # the file carries no camera model
+    rec = tmp_path / "raw.h5"
+    with RecordingWriter(rec, sensor, attrs={"source": "import:test"}) as w:
+        w.append(np.arange(len(taps)) / 5.0, {"raw": taps})
+    cal = tmp_path / "cal.yaml"
+    write_calibration_sections(cal, {"intrinsics": room.intrinsics.as_dict(),
+                                     "distortion": {k: v for k, v in room.distortion.as_dict().items()
+                                                    if k in ("k1", "k2", "p1", "p2", "k3")}})
+    parser = build_parser({"track": COMMANDS["track"]})
+    out = tmp_path / "tracks"
+    assert run_cli(["track", str(rec), "-o", str(out), "--quiet"], parser) == 2  # no intrinsics: one-line error
+    assert run_cli(["track", str(rec), "-o", str(out), "--quiet", "--calibration", str(cal),
+                    "--background-frames", str(n_empty)], parser) == 0
+    rows = list(csv.DictReader(open(out / "trajectories_3d.csv")))
+    assert {r["frame_name"] for r in rows} == {"camera"} and {r["id"] for r in rows} == {"1"}
+    assert len(rows) >= n_walk - 1
+    # camera frame: the ray through the box centre at the person's range (plus half a body depth)
+    p = np.array([[float(r[k]) for k in ("x_m", "y_m", "z_m")] for r in rows])
+    frames = np.array([int(r["frame"]) - 1 - n_empty for r in rows])
+    truth_cam = (np.linalg.inv(camera_pose(room)) @ np.column_stack([centre[n_empty:], np.ones(n_walk)]).T).T[:, :3]
+    err = np.linalg.norm(p - truth_cam[frames], axis=1)
+    assert np.all(err < 0.3), err  # the box centre is not the body centre: a coarser estimate than with a pose
