@@ -21,6 +21,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "decode": ("rimproc.commands.decode", "decode raw taps to distance, amplitude and intensity"),
     "track": ("rimproc.commands.track", "detect and track people (threshold filter or Condensation), 3D trajectories"),
     "score": ("rimproc.commands.score", "score tracks against ground truth (MOTA, MOTP, IDF1, HOTA, 3D RMSE)"),
+    "calibrate": ("rimproc.commands.calibrate", "calibration stages: geometry (bundle adjustment)"),
+    "export": ("rimproc.commands.export", "export intrinsics as OpenCV FileStorage or ROS camera_info YAML"),
 }
 
 
