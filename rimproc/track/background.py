@@ -30,7 +30,8 @@ class BackgroundParams:
         the mean and variance are re-estimated (twice) from the samples within
         ``clip_sigma`` standard deviations (and within ``min_difference_m``) of
         the current mean, starting from the ``start_percentile`` percentile of
-        the pixel's ranges (people are in front of the background), so people
+        the pixel's ranges less its Gaussian offset ``z_p * 1.4826 * MAD``
+        (people are in front of the background), so people
         passing through or staying on a pixel neither pull its mean nor
         inflate its variance.
     min_sigma_m : float
@@ -115,10 +116,18 @@ def background_from_frames(distance_m: np.ndarray, params: BackgroundParams = Ba
     if params.clip_sigma is not None:
         # start from a high percentile: people are in front of the background, so a pixel's background is
         # its far range even when someone stands on it for most of the sequence
+        from scipy.stats import norm
+
         with np.errstate(invalid="ignore"):
-            far = np.nanpercentile(np.where(use, frames, np.nan), params.start_percentile, axis=0)
+            samples = np.where(use, frames, np.nan)
+            far = np.nanpercentile(samples, params.start_percentile, axis=0)
+            med = np.nanmedian(samples, axis=0)
+            sigma0 = 1.4826 * np.nanmedian(np.abs(samples - med), axis=0)
+        sigma0 = np.where(np.isfinite(sigma0), np.maximum(sigma0, params.min_sigma_m), params.min_sigma_m)
+        # the percentile of Gaussian noise lies z sigma above the mean
+        far = far - norm.ppf(params.start_percentile / 100.0) * sigma0
         mean = np.where(np.isfinite(far), far, mean)
-        var = np.full(mean.shape, params.min_sigma_m ** 2)
+        var = sigma0 ** 2
         for _ in range(3):
             sigma = np.sqrt(np.maximum(var, params.min_sigma_m ** 2))
             tol = np.maximum(params.clip_sigma * sigma, params.min_difference_m)

@@ -67,6 +67,9 @@ class TrackerParams:
         entering the image, sitting down, standing up), the track's target
         histogram and box size are initialised anew from the cluster; the
         identity is kept.
+    median_px : int
+        Size of the median filter applied to every range image before
+        anything else (1: none); time-of-flight range noise is heavy-tailed.
     reinit_iou : float
         Likewise when the track's reported box overlaps its own cluster's box
         by less than this IoU (the particles drifted off the person).
@@ -86,6 +89,7 @@ class TrackerParams:
     refine_margin: float = 0.15
     reinit_ratio: float = 1.3
     reinit_iou: float = 0.5
+    median_px: int = 3
 
 
 @dataclass(frozen=True)
@@ -222,7 +226,7 @@ class MultiTracker:
         d = np.asarray(distance_m, dtype=np.float64)
         dt = 0.0 if self._last_t is None else float(t_s - self._last_t)
         fg = clean_mask(foreground_mask(d, self.background, p.background), p.clusters)
-        clusters, labels = find_clusters(d, fg, self.rays_cam, self.intr.fy, p.clusters)
+        clusters, labels = find_clusters(d, fg, self.rays_cam, self.intr.fy, p.clusters, self.background.sigma_m)
         meas = [self._measure(d, c.pixels, T_world_cam) for c in clusters]
         # association of clusters to tracks by predicted 3D body centre
         cost = np.full((len(self.tracks), len(clusters)), np.inf)

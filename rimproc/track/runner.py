@@ -42,12 +42,32 @@ class TrackRow:
     frame_name: str      # "world" or "camera"
 
 
-def read_distance(rec: Recording, batch: int = 64):
-    """Yield ``(index, distance_m (H, W))`` of every frame: /distance, or /raw decoded."""
+def median_filtered(distance_m: np.ndarray, size_px: int) -> np.ndarray:
+    """``size x size`` median filter of a range image [m]; invalid (NaN) pixels stay invalid.
+
+    Invalid neighbours are left out of a pixel's median (``scipy.ndimage.generic_filter``
+    would be exact but slow: they are replaced by the pixel's own value instead).
+    """
+    from scipy import ndimage
+
+    if size_px <= 1:
+        return distance_m
+    bad = ~np.isfinite(distance_m)
+    filled = np.where(bad, ndimage.median_filter(np.nan_to_num(distance_m, nan=0.0), size_px), distance_m)
+    out = ndimage.median_filter(filled, size_px, mode="nearest")
+    out[bad] = np.nan
+    return out
+
+
+def read_distance(rec: Recording, batch: int = 64, median_px: int = 1):
+    """Yield ``(index, distance_m (H, W))`` of every frame: /distance, or /raw decoded.
+
+    ``median_px`` > 1 applies :func:`median_filtered` to every frame.
+    """
     if rec.distance is not None:
         for start, block in rec.iter_frames("distance", batch):
             for k, frame in enumerate(block):
-                yield start + k, np.asarray(frame, dtype=np.float64)
+                yield start + k, median_filtered(np.asarray(frame, dtype=np.float64), median_px)
         return
     from rimproc.decode import DecodeParams, decode
 
@@ -56,18 +76,18 @@ def read_distance(rec: Recording, batch: int = 64):
         dec = decode(block, params)
         dist = np.where(dec.valid, dec.distance_m, np.nan)
         for k, frame in enumerate(dist):
-            yield start + k, np.asarray(frame, dtype=np.float64)
+            yield start + k, median_filtered(np.asarray(frame, dtype=np.float64), median_px)
 
 
 def _background(rec: Recording, params: TrackerParams, first_frames: int | None) -> Background:
     if first_frames:
         acc = OnlineBackground((rec.height, rec.width), params.background.min_sigma_m)
-        for i, frame in read_distance(rec):
+        for i, frame in read_distance(rec, median_px=params.median_px):
             if i >= first_frames:
                 break
             acc.update(frame)
         return acc.result()
-    frames = np.stack([f for _, f in read_distance(rec)]) if rec.num_frames else np.zeros((0, rec.height, rec.width))
+    frames = np.stack([f for _, f in read_distance(rec, median_px=params.median_px)]) if rec.num_frames else np.zeros((0, rec.height, rec.width))
     return background_from_frames(frames, params.background)
 
 
@@ -108,7 +128,7 @@ def track_recording(rec: Recording, params: TrackerParams, rng: np.random.Genera
     background = _background(rec, params, background_frames)
     tracker = MultiTracker(background, intr, dist, params, rng)
     rows: list[TrackRow] = []
-    frames = read_distance(rec)
+    frames = read_distance(rec, median_px=params.median_px)
     if progress is not None:
         frames = progress(frames)
     for i, frame in frames:

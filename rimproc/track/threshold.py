@@ -31,12 +31,26 @@ class ClusterParams:
         Smaller clusters are dropped.
     min_height_m : float
         Clusters whose vertical extent (at their range) is below this are dropped [m].
+    jump_sigmas : float
+        With per-pixel noise given, the continuity threshold grows to this many
+        standard deviations of the difference of two noisy ranges.
+    min_part_pixels : int
+        Components smaller than this are dropped before parts are joined.
+    merge_distance_m : float
+        Components whose median ranges differ by less than this [m] and whose
+        boxes touch (within ``merge_gap_px``) are one person (an arm in front
+        of the body is a range jump, not a second person); 0 disables.
+    merge_gap_px : int
     """
 
     opening_iterations: int = 1
     range_jump_m: float = 0.3
     min_pixels: int = 40
     min_height_m: float = 0.4
+    jump_sigmas: float = 3.0
+    min_part_pixels: int = 8
+    merge_distance_m: float = 0.5
+    merge_gap_px: int = 4
 
 
 @dataclass(frozen=True)
@@ -76,7 +90,8 @@ def clean_mask(foreground: np.ndarray, params: ClusterParams = ClusterParams()) 
 
 
 def find_clusters(distance_m: np.ndarray, foreground: np.ndarray, rays_cam: np.ndarray, fy: float,
-                  params: ClusterParams = ClusterParams()) -> tuple[list[Cluster], np.ndarray]:
+                  params: ClusterParams = ClusterParams(),
+                  sigma_m: np.ndarray | None = None) -> tuple[list[Cluster], np.ndarray]:
     """Connected components of foreground pixels whose neighbours are continuous in range.
 
     Parameters
@@ -90,6 +105,9 @@ def find_clusters(distance_m: np.ndarray, foreground: np.ndarray, rays_cam: np.n
     fy : float
         Focal length [px] (cluster heights in metres).
     params : ClusterParams
+    sigma_m : (H, W) float, optional
+        Per-pixel range noise [m] (the background's); the continuity test
+        then allows ``max(range_jump_m, jump_sigmas * sqrt(s_i^2 + s_j^2))``.
 
     Returns
     -------
@@ -109,10 +127,12 @@ def find_clusters(distance_m: np.ndarray, foreground: np.ndarray, rays_cam: np.n
     fg = foreground & np.isfinite(distance_m)
     idx = np.arange(h * w).reshape(h, w)
     rows, cols = [], []
-    for a, b, ra, rb in ((fg[:, :-1], fg[:, 1:], distance_m[:, :-1], distance_m[:, 1:]),
-                         (fg[:-1, :], fg[1:, :], distance_m[:-1, :], distance_m[1:, :])):
+    s2 = np.zeros((h, w)) if sigma_m is None else np.nan_to_num(np.asarray(sigma_m, float) ** 2)
+    for a, b, ra, rb, sa, sb in ((fg[:, :-1], fg[:, 1:], distance_m[:, :-1], distance_m[:, 1:], s2[:, :-1], s2[:, 1:]),
+                                 (fg[:-1, :], fg[1:, :], distance_m[:-1, :], distance_m[1:, :], s2[:-1, :], s2[1:, :])):
+        jump = np.maximum(params.range_jump_m, params.jump_sigmas * np.sqrt(sa + sb))
         with np.errstate(invalid="ignore"):
-            ok = a & b & (np.abs(ra - rb) < params.range_jump_m)
+            ok = a & b & (np.abs(ra - rb) < jump)
         if a.shape[1] == w - 1:
             rows.append(idx[:, :-1][ok]); cols.append(idx[:, 1:][ok])
         else:
@@ -131,20 +151,57 @@ def find_clusters(distance_m: np.ndarray, foreground: np.ndarray, rays_cam: np.n
     comp_ids = comp.ravel()[members]
     splits = np.flatnonzero(np.diff(comp_ids)) + 1
     for group in np.split(members, splits):
-        if group.size < params.min_pixels:
+        if group.size < params.min_part_pixels:
             continue
         vv, uu = np.divmod(group, w)
         rng = distance_m[vv, uu]
         med = float(np.median(rng))
-        if (vv.max() - vv.min() + 1) * med / fy < params.min_height_m:
-            continue
         pts = rays_cam[vv, uu] * rng[:, None]
         clusters.append(Cluster(np.array([uu.min(), vv.min(), uu.max(), vv.max()], float),
                                 np.column_stack([vv, uu]), med, pts.mean(axis=0)))
+    if params.merge_distance_m > 0 and len(clusters) > 1:
+        clusters = _merge_parts(clusters, distance_m, params)
+    clusters = [cl for cl in clusters if cl.size >= params.min_pixels
+                and (cl.box_px[3] - cl.box_px[1] + 1) * cl.median_range_m / fy >= params.min_height_m]
     clusters.sort(key=lambda cl: -cl.size)
     for k, cl in enumerate(clusters):
         labels[cl.pixels[:, 0], cl.pixels[:, 1]] = k
     return clusters, labels
+
+
+def _merge_parts(clusters: list[Cluster], distance_m: np.ndarray, params: ClusterParams) -> list[Cluster]:
+    """Join clusters of one person split by range jumps (limbs in front of the body, noise).
+
+    Two clusters join when their median ranges differ by less than
+    ``merge_distance_m`` and their boxes are within ``merge_gap_px`` of each other.
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    n = len(clusters)
+    rng = np.array([c.median_range_m for c in clusters])
+    box = np.array([c.box_px for c in clusters])
+    g = params.merge_gap_px
+    near = np.abs(rng[:, None] - rng[None]) < params.merge_distance_m
+    touch = ((box[:, None, 0] <= box[None, :, 2] + g) & (box[None, :, 0] <= box[:, None, 2] + g)
+             & (box[:, None, 1] <= box[None, :, 3] + g) & (box[None, :, 1] <= box[:, None, 3] + g))
+    i, j = np.nonzero(near & touch)
+    k, comp = connected_components(coo_matrix((np.ones(i.size), (i, j)), shape=(n, n)), directed=False)
+    if k == n:
+        return clusters
+    out = []
+    for c in range(k):
+        members = [clusters[m] for m in np.flatnonzero(comp == c)]
+        if len(members) == 1:
+            out.append(members[0])
+            continue
+        pix = np.vstack([m.pixels for m in members])
+        vv, uu = pix[:, 0], pix[:, 1]
+        sizes = np.array([m.size for m in members], float)
+        centroid = (np.array([m.centroid_cam_m for m in members]) * sizes[:, None]).sum(0) / sizes.sum()
+        out.append(Cluster(np.array([uu.min(), vv.min(), uu.max(), vv.max()], float), pix,
+                           float(np.median(distance_m[vv, uu])), centroid))
+    return out
 
 
 def assign(cost: np.ndarray, gate: float) -> list[tuple[int, int]]:
