@@ -1,0 +1,310 @@
+"""Several people: one particle set a person, births from threshold clusters, identities, deaths.
+
+Each frame: the threshold filter's clusters (:mod:`.threshold`) are assigned to
+the live tracks by the Hungarian method on 3D distance with a gate; each
+Condensation track is then updated with its own background mask, in which the
+clusters assigned to *other* tracks count as background, so that two particle
+sets do not merge on one person when people cross. Clusters no track explains
+start new tracks (the seed's initialisation on that frame and cluster box); a
+track that has neither a cluster nor a good histogram match for ``timeout_s``
+dies. The threshold baseline uses the same association with the clusters'
+boxes as its output.
+
+References
+----------
+Seed paper, section 4.2, 4.3.3 and Figure 8 (several people in one set, left
+open there); Koller-Meier (2000) for multi-object Condensation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from rimproc.camera import pixel_rays
+from rimproc.model import Distortion, Intrinsics
+from rimproc.track.background import Background, BackgroundParams, foreground_mask
+from rimproc.track.condensation import Condensation, CondensationParams, initialise
+from rimproc.track.threshold import ClusterParams, assign, clean_mask, find_clusters
+from rimproc.track.trajectory import body_centre_world, box_position_cam
+
+__all__ = ["METHODS", "TrackerParams", "TrackOutput", "MultiTracker"]
+
+#: Tracking methods by name.
+METHODS = ("condensation", "threshold")
+
+
+@dataclass(frozen=True)
+class TrackerParams:
+    """Parameters of the multi-person tracker.
+
+    Attributes
+    ----------
+    method : {"condensation", "threshold"}
+    gate_m : float
+        Largest 3D distance [m] between a track's predicted body centre and a
+        cluster's for an assignment.
+    timeout_s : float
+        A track unsupported for longer than this dies [s].
+    support_rho : float
+        A Condensation track without a cluster counts as seen in a frame when
+        its particles' weighted mean rho reaches this.
+    body_depth_m : float
+        Visible surface to body centre along the ray [m].
+    velocity_smoothing : float
+        Weight of the newest velocity in the exponential average of a track's 3D velocity.
+    person_depth_m : float
+        Pixels of a person lie within this of the median range of its pixels [m].
+    refine_box : bool
+        Report the tight box of the track's own foreground pixels inside the
+        Condensation estimate (grown by ``refine_margin`` of its size) instead
+        of the estimate's box itself; the filter's state is unchanged.
+    refine_margin : float
+    reinit_ratio : float
+        When a track's own cluster box is larger or smaller than its
+        Condensation box by more than this factor in width or height (a person
+        entering the image, sitting down, standing up), the track's target
+        histogram and box size are initialised anew from the cluster; the
+        identity is kept.
+    median_px : int
+        Size of the median filter applied to every range image before
+        anything else (1: none); time-of-flight range noise is heavy-tailed.
+    reinit_iou : float
+        Likewise when the track's reported box overlaps its own cluster's box
+        by less than this IoU (the particles drifted off the person).
+    """
+
+    method: str = "condensation"
+    background: BackgroundParams = field(default_factory=BackgroundParams)
+    clusters: ClusterParams = field(default_factory=ClusterParams)
+    condensation: CondensationParams = field(default_factory=CondensationParams)
+    gate_m: float = 0.7
+    timeout_s: float = 1.0
+    support_rho: float = 0.85
+    body_depth_m: float = 0.12
+    velocity_smoothing: float = 0.5
+    person_depth_m: float = 0.6
+    refine_box: bool = True
+    refine_margin: float = 0.15
+    reinit_ratio: float = 1.3
+    reinit_iou: float = 0.5
+    median_px: int = 3
+
+
+@dataclass(frozen=True)
+class TrackOutput:
+    """One track's output in one frame.
+
+    Attributes
+    ----------
+    id : int
+        Identity (1, 2, ...).
+    box_px : (4,) float
+        u_min, v_min, u_max, v_max [px].
+    confidence : float
+        Weighted mean rho of the Condensation particles (1 for the threshold filter).
+    position_m : (3,) float
+        Body centre [m] in ``frame_name``.
+    frame_name : str
+        "world" when the camera pose was given, else "camera".
+    """
+
+    id: int
+    box_px: np.ndarray
+    confidence: float
+    position_m: np.ndarray
+    frame_name: str
+
+
+@dataclass
+class _Track:
+    id: int
+    filt: Condensation | None
+    position_m: np.ndarray
+    velocity_m_s: np.ndarray
+    box_px: np.ndarray
+    last_seen_s: float
+    born_s: float
+
+    def predicted(self, t_s: float) -> np.ndarray:
+        return self.position_m + self.velocity_m_s * (t_s - self.last_seen_s)
+
+
+def _iou(a: np.ndarray, b: np.ndarray) -> float:
+    """IoU of two inclusive pixel boxes (u_min, v_min, u_max, v_max)."""
+    w = min(a[2], b[2]) - max(a[0], b[0]) + 1
+    h = min(a[3], b[3]) - max(a[1], b[1]) + 1
+    if w <= 0 or h <= 0:
+        return 0.0
+    area = lambda x: (x[2] - x[0] + 1) * (x[3] - x[1] + 1)  # noqa: E731
+    return float(w * h / (area(a) + area(b) - w * h))
+
+
+def _inside(box: np.ndarray, u: float, v: float) -> bool:
+    return box[0] <= u <= box[2] and box[1] <= v <= box[3]
+
+
+class MultiTracker:
+    """Track several people through a range sequence, frame by frame.
+
+    Parameters
+    ----------
+    background : Background
+    intrinsics : Intrinsics
+    distortion : Distortion
+    params : TrackerParams
+    rng : numpy.random.Generator
+
+    Examples
+    --------
+    >>> tracker = MultiTracker(bg, intr, dist, TrackerParams(), np.random.default_rng(0))  # doctest: +SKIP
+    >>> for t, frame in zip(time_s, frames):                                            # doctest: +SKIP
+    ...     outputs = tracker.step(t, frame, T_world_cam)
+    """
+
+    def __init__(self, background: Background, intrinsics: Intrinsics, distortion: Distortion,
+                 params: TrackerParams, rng: np.random.Generator):
+        if params.method not in METHODS:
+            raise ValueError(f"unknown method {params.method!r}; choose from {METHODS}")
+        self.background = background
+        self.intr, self.dist = intrinsics, distortion
+        self.params = params
+        self.rng = rng
+        h, w = background.mean_m.shape
+        self.rays_cam = pixel_rays(w, h, intrinsics, distortion)[:, :, 0, :]
+        self.tracks: list[_Track] = []
+        self._next_id = 1
+        self._last_t: float | None = None
+
+    def _new_id(self) -> int:
+        i = self._next_id
+        self._next_id += 1
+        return i
+
+    def _measure(self, d: np.ndarray, pixels_vu: np.ndarray, T_world_cam):
+        """Tight box and body centre of a person's pixels (v, u); None when there are none."""
+        if pixels_vu.shape[0] == 0:
+            return None
+        vv, uu = pixels_vu[:, 0], pixels_vu[:, 1]
+        r = d[vv, uu]
+        med = float(np.median(r))
+        keep = np.abs(r - med) < self.params.person_depth_m
+        vv, uu, r = vv[keep], uu[keep], r[keep]
+        if vv.size < self.params.clusters.min_pixels // 2 or vv.size == 0:
+            return None
+        box = np.array([uu.min(), vv.min(), uu.max(), vv.max()], float)
+        if T_world_cam is not None:
+            pos = body_centre_world(self.rays_cam[vv, uu] * r[:, None], T_world_cam, self.params.body_depth_m)
+        else:
+            pos = box_position_cam(d, np.isfinite(d), box, self.intr, self.dist, self.params.body_depth_m)
+            if pos is None:
+                return None
+        return box, pos
+
+    def _size_changed(self, cluster_box: np.ndarray, est_box: np.ndarray) -> bool:
+        """Whether a track's own cluster is much larger or smaller than its Condensation box."""
+        cw, ch = cluster_box[2] - cluster_box[0] + 1, cluster_box[3] - cluster_box[1] + 1
+        ew, eh = est_box[2] - est_box[0] + 1, est_box[3] - est_box[1] + 1
+        lo, hi = 1.0 / self.params.reinit_ratio, self.params.reinit_ratio
+        return not (lo <= cw / ew <= hi and lo <= ch / eh <= hi)
+
+    def step(self, t_s: float, distance_m: np.ndarray, T_world_cam: np.ndarray | None = None) -> list[TrackOutput]:
+        """Process one frame at time ``t_s`` [s]; returns the tracks seen in it.
+
+        Parameters
+        ----------
+        t_s : float
+            Frame time [s].
+        distance_m : (H, W) float
+            Range image [m].
+        T_world_cam : (4, 4) float, optional
+            Camera pose of this frame; positions are then in the world frame.
+        """
+        p = self.params
+        frame_name = "camera" if T_world_cam is None else "world"
+        d = np.asarray(distance_m, dtype=np.float64)
+        dt = 0.0 if self._last_t is None else float(t_s - self._last_t)
+        fg = clean_mask(foreground_mask(d, self.background, p.background), p.clusters)
+        clusters, labels = find_clusters(d, fg, self.rays_cam, self.intr.fy, p.clusters, self.background.sigma_m)
+        meas = [self._measure(d, c.pixels, T_world_cam) for c in clusters]
+        # association of clusters to tracks by predicted 3D body centre
+        cost = np.full((len(self.tracks), len(clusters)), np.inf)
+        for i, tr in enumerate(self.tracks):
+            pred = tr.predicted(t_s)
+            for j, m in enumerate(meas):
+                if m is not None:
+                    cost[i, j] = np.linalg.norm(m[1] - pred)
+        pairs = dict(assign(cost, p.gate_m))
+        claimed = {j: i for i, j in pairs.items()}
+        outputs: list[TrackOutput] = []
+        for i, tr in enumerate(self.tracks):
+            j = pairs.get(i)
+            if p.method == "threshold":
+                if j is None:
+                    continue
+                box, pos = meas[j]
+                conf = 1.0
+            else:
+                others = np.zeros_like(fg)
+                for jj, ii in claimed.items():
+                    if ii != i:
+                        others |= labels == jj
+                own_fg = fg & ~others
+                est = tr.filt.step(d, ~own_fg, dt)
+                conf = est.rho_mean
+                box = est.box_px
+                m = None
+                if p.refine_box:
+                    grow = p.refine_margin * np.array([box[2] - box[0], box[3] - box[1]])
+                    h, w = d.shape
+                    u0, v0 = max(int(np.ceil(box[0] - grow[0])), 0), max(int(np.ceil(box[1] - grow[1])), 0)
+                    u1 = min(int(np.floor(box[2] + grow[0])), w - 1)
+                    v1 = min(int(np.floor(box[3] + grow[1])), h - 1)
+                    if u1 >= u0 and v1 >= v0:
+                        vv, uu = np.nonzero(own_fg[v0:v1 + 1, u0:u1 + 1])
+                        m = self._measure(d, np.column_stack([vv + v0, uu + u0]), T_world_cam)
+                if m is None and j is not None:
+                    m = meas[j]
+                seen = m is not None and (j is not None or conf >= p.support_rho)
+                if not seen:
+                    tr.box_px = box
+                    continue
+                box, pos = m if p.refine_box else (box, m[1])
+                if j is not None and (self._size_changed(clusters[j].box_px, est.box_px)
+                                      or _iou(box, meas[j][0]) < p.reinit_iou):
+                    # the person entered the image further, sat down or stood up, or the particles left the
+                    # person's own cluster: the target histogram and box size are taken anew from the cluster
+                    # (the seed's initialisation), the identity stays
+                    filt, _ = initialise(d, labels != j, clusters[j].box_px, self.intr.fx, self.intr.fy,
+                                         p.condensation, self.rng, range_m=clusters[j].median_range_m)
+                    if filt is not None:
+                        tr.filt = filt
+                        box, pos = meas[j]
+            if dt > 0:
+                v_new = (pos - tr.position_m) / max(t_s - tr.last_seen_s, dt)
+                a = p.velocity_smoothing
+                tr.velocity_m_s = a * v_new + (1 - a) * tr.velocity_m_s
+            tr.position_m, tr.box_px, tr.last_seen_s = pos, box, t_s
+            outputs.append(TrackOutput(tr.id, np.asarray(box, float), float(conf), pos, frame_name))
+        # births from clusters that no track explains
+        for j, cl in enumerate(clusters):
+            if j in claimed or meas[j] is None:
+                continue
+            cu, cv = 0.5 * (cl.box_px[0] + cl.box_px[2]), 0.5 * (cl.box_px[1] + cl.box_px[3])
+            if any(_inside(tr.box_px, cu, cv) for tr in self.tracks):
+                continue
+            box, pos = meas[j]
+            filt = None
+            if p.method == "condensation":
+                filt, _ = initialise(d, labels != j, cl.box_px, self.intr.fx, self.intr.fy, p.condensation,
+                                     self.rng, range_m=cl.median_range_m)
+                if filt is None:
+                    continue
+            tr = _Track(self._new_id(), filt, pos, np.zeros(3), box, t_s, t_s)
+            self.tracks.append(tr)
+            outputs.append(TrackOutput(tr.id, box.copy(), 1.0, pos, frame_name))
+        # deaths
+        self.tracks = [tr for tr in self.tracks if t_s - tr.last_seen_s <= p.timeout_s]
+        self._last_t = t_s
+        return outputs
