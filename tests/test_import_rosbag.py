@@ -1,0 +1,185 @@
+"""ROS 1 and ROS 2 bags written with rosbags' own writers, imported back through the CLI."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rimproc.cli import main
+from rimproc.io import open_recording
+from tests.test_import_scene import DIST_RATIONAL, H, W, make_scene
+
+TOPIC_D, TOPIC_A, TOPIC_I = "/tof/depth/image_raw", "/tof/amplitude/image_raw", "/tof/depth/camera_info"
+
+
+def _typestore(ros1: bool):
+    from rosbags.typesys import Stores, get_typestore
+    return get_typestore(Stores.ROS1_NOETIC if ros1 else Stores.ROS2_HUMBLE)
+
+
+def _header(ts, t_s: float, ros1: bool, seq: int = 0):
+    Header = ts.types["std_msgs/msg/Header"]
+    Time = ts.types["builtin_interfaces/msg/Time"]
+    sec = int(np.floor(t_s))
+    stamp = Time(sec=sec, nanosec=int(round((t_s - sec) * 1e9)))
+    return Header(seq=seq, stamp=stamp, frame_id="tof_optical") if ros1 else Header(stamp=stamp, frame_id="tof_optical")
+
+
+def image_msg(ts, t_s, arr: np.ndarray, encoding: str, ros1: bool, seq: int = 0, bigendian: bool = False,
+              pad: int = 0):
+    """A sensor_msgs/Image holding ``arr`` (rows padded by ``pad`` bytes)."""
+    Image = ts.types["sensor_msgs/msg/Image"]
+    a = arr.astype(arr.dtype.newbyteorder(">" if bigendian else "<"))
+    rows = a.view(np.uint8).reshape(a.shape[0], -1)
+    if pad:
+        rows = np.concatenate([rows, np.zeros((rows.shape[0], pad), np.uint8)], axis=1)
+    return Image(header=_header(ts, t_s, ros1, seq), height=a.shape[0], width=a.shape[1], encoding=encoding,
+                 is_bigendian=int(bigendian), step=rows.shape[1], data=np.ascontiguousarray(rows).ravel())
+
+
+def info_msg(ts, t_s, intr, dist, ros1: bool, w=W, h=H):
+    """A sensor_msgs/CameraInfo with plumb_bob or rational_polynomial distortion."""
+    CameraInfo = ts.types["sensor_msgs/msg/CameraInfo"]
+    Roi = ts.types["sensor_msgs/msg/RegionOfInterest"]
+    k = intr.matrix().ravel()
+    d = dist.opencv()
+    model = "rational_polynomial" if dist.is_rational else "plumb_bob"
+    p = np.concatenate([intr.matrix(), np.zeros((3, 1))], axis=1).ravel()
+    fields = dict(header=_header(ts, t_s, ros1), height=h, width=w, distortion_model=model,
+                  binning_x=0, binning_y=0, roi=Roi(x_offset=0, y_offset=0, height=0, width=0, do_rectify=False))
+    if ros1:
+        return CameraInfo(D=d, K=k, R=np.eye(3).ravel(), P=p, **fields)
+    return CameraInfo(d=d, k=k, r=np.eye(3).ravel(), p=p, **fields)
+
+
+def write_bag(path, scene, encoding="16UC1", kind="ros1", amplitude=True, info=True, radial=False, times=None,
+              sizes=None):
+    """Write ``scene`` as a bag: ``kind`` ros1 | sqlite3 | mcap; returns the path to import."""
+    ros1 = kind == "ros1"
+    ts = _typestore(ros1)
+    img_t = "sensor_msgs/msg/Image"
+    info_t = "sensor_msgs/msg/CameraInfo"
+    if ros1:
+        from rosbags.rosbag1 import Writer
+        writer = Writer(path)
+        ser = ts.serialize_ros1
+    else:
+        from rosbags.rosbag2 import StoragePlugin, Writer
+        writer = Writer(path, version=9,
+                        storage_plugin=StoragePlugin.MCAP if kind == "mcap" else StoragePlugin.SQLITE3)
+        ser = ts.serialize_cdr
+    values = scene.distance_m if radial else scene.zdepth_m
+    stamps = scene.time_s if times is None else times   # header stamps; the bag's log times stay in order
+    with writer as w:
+        cd = w.add_connection(TOPIC_D, img_t, typestore=ts)
+        ca = w.add_connection(TOPIC_A, img_t, typestore=ts) if amplitude else None
+        ci = w.add_connection(TOPIC_I, info_t, typestore=ts) if info else None
+        for k, t in enumerate(stamps):
+            t_ns = int(round(scene.time_s[k] * 1e9))
+            if encoding in ("16UC1", "mono16"):
+                img = np.round(np.nan_to_num(values[k]) * 1000).astype(np.uint16)
+            elif encoding == "32FC1":
+                img = values[k].astype(np.float32)
+            else:
+                img = np.round(np.nan_to_num(values[k]) * 50).astype(np.uint8)
+            if sizes is not None:
+                img = img[: sizes[k][1], : sizes[k][0]]
+            w.write(cd, t_ns, ser(image_msg(ts, t, img, encoding, ros1, k, bigendian=(k % 2 == 1), pad=4 * (k % 3)),
+                                  img_t))
+            if ca is not None:
+                w.write(ca, t_ns, ser(image_msg(ts, t, scene.amplitude[k], "16UC1", ros1, k), img_t))
+            if ci is not None:
+                w.write(ci, t_ns, ser(info_msg(ts, t, scene.intr, scene.dist, ros1), info_t))
+    return path
+
+
+def _expected_from_16uc1(scene, radial: bool) -> np.ndarray:
+    """What a 16UC1 (mm) bag round-trips to: the quantised values divided by the OpenCV ray z."""
+    vals = scene.distance_m if radial else scene.zdepth_m
+    q = np.round(np.nan_to_num(vals) * 1000) / 1000.0
+    out = q if radial else q / scene.ray_z
+    return np.where(q > 0, out, np.nan)
+
+
+@pytest.mark.parametrize("kind", ["ros1", "sqlite3", "mcap"])
+def test_zdepth_16uc1_roundtrip_to_radial_distance(tmp_path, kind):
+    sc = make_scene()
+    bag = write_bag(tmp_path / ("rec.bag" if kind == "ros1" else "rec_bag"), sc, kind=kind)
+    out = tmp_path / "rec.h5"
+    assert main(["import", "rosbag", str(bag), "-o", str(out), "--distance-topic", TOPIC_D,
+                 "--amplitude-topic", TOPIC_A, "--quiet"]) == 0
+    with open_recording(out) as rec:
+        assert rec.attrs["source"] == "import:rosbag"
+        assert rec.raw is None
+        np.testing.assert_allclose(rec.time_s, sc.time_s, rtol=0, atol=1e-6)
+        d = rec.distance[:]
+        want = _expected_from_16uc1(sc, radial=False)
+        assert np.array_equal(np.isnan(d), np.isnan(want))
+        assert np.isnan(d).any()                       # no-return pixels became NaN
+        np.testing.assert_allclose(d, want, rtol=2e-6, atol=0, equal_nan=True)
+        # against the simulated radial truth: within half a millimetre of z, scaled along the ray
+        err = np.abs(d - sc.distance_m)
+        assert np.nanmax(err / (0.5e-3 / sc.ray_z)) <= 1.0 + 1e-3
+        np.testing.assert_array_equal(rec.amplitude[:], sc.amplitude.astype(np.float32))
+        assert rec.sensor.intrinsics == sc.intr
+        assert rec.sensor.distortion == sc.dist
+        assert rec.sensor.frame_rate_hz == pytest.approx(10.0, rel=1e-6)
+
+
+def test_ros2_single_db3_file_and_32fc1_rational_distortion(tmp_path):
+    sc = make_scene(dist=DIST_RATIONAL)
+    bag = write_bag(tmp_path / "b", sc, encoding="32FC1", kind="sqlite3", amplitude=False)
+    db3 = next(bag.glob("*.db3"))
+    out = tmp_path / "rec.h5"
+    assert main(["import", "rosbag", str(db3), "-o", str(out), "--distance-topic", TOPIC_D, "--quiet"]) == 0
+    with open_recording(out) as rec:
+        assert rec.sensor.distortion == DIST_RATIONAL and rec.sensor.distortion.is_rational
+        assert rec.amplitude is None
+        want = sc.zdepth_m.astype(np.float32).astype(np.float64) / sc.ray_z
+        np.testing.assert_allclose(rec.distance[:], want, rtol=3e-6, equal_nan=True)
+        np.testing.assert_allclose(rec.distance[:], sc.distance_m, rtol=3e-6, equal_nan=True)
+
+
+def test_radial_topic_without_camera_info(tmp_path):
+    sc = make_scene()
+    bag = write_bag(tmp_path / "r.bag", sc, encoding="32FC1", info=False, radial=True, amplitude=False)
+    out = tmp_path / "rec.h5"
+    assert main(["import", "rosbag", str(bag), "-o", str(out), "--distance-topic", TOPIC_D,
+                 "--radial", "--quiet"]) == 0
+    with open_recording(out) as rec:
+        np.testing.assert_array_equal(rec.distance[:], sc.distance_m.astype(np.float32))
+        assert rec.sensor.intrinsics is None
+
+
+def _refused(capsys, argv) -> str:
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err
+    return err
+
+
+def test_bad_bags_are_refused_with_one_line(tmp_path, capsys):
+    sc = make_scene(frames=4)
+    out = tmp_path / "x.h5"
+    ok = write_bag(tmp_path / "ok.bag", sc)
+    base = ["import", "rosbag", "-o", str(out), "--quiet"]
+    assert "missing topic /nope" in _refused(capsys, base + [str(ok), "--distance-topic", "/nope"])
+    assert "camera_info" in _refused(capsys, base + [str(write_bag(tmp_path / "ni.bag", sc, info=False)),
+                                                    "--distance-topic", TOPIC_D])
+    assert "unknown encoding 'mono8'" in _refused(
+        capsys, base + [str(write_bag(tmp_path / "m8.bag", sc, encoding="mono8")), "--distance-topic", TOPIC_D])
+    back = sc.time_s.copy()
+    back[2] = back[1] - 0.05
+    assert "non-monotonic" in _refused(
+        capsys, base + [str(write_bag(tmp_path / "nm.bag", sc, times=back)), "--distance-topic", TOPIC_D])
+    sizes = [(W, H), (W, H), (W - 2, H), (W, H)]
+    assert "mixed sizes" in _refused(
+        capsys, base + [str(write_bag(tmp_path / "ms.bag", sc, sizes=sizes, info=False)),
+                        "--distance-topic", TOPIC_D, "--radial"])
+    assert "carries sensor_msgs/msg/CameraInfo" in _refused(capsys, base + [str(ok), "--distance-topic", TOPIC_I])
+    data = ok.read_bytes()
+    trunc = tmp_path / "trunc.bag"
+    trunc.write_bytes(data[: len(data) // 2])
+    assert "trunc.bag" in _refused(capsys, base + [str(trunc), "--distance-topic", TOPIC_D])
+    assert not out.exists()
+    assert not list(tmp_path.glob(".x.h5*"))        # no temporary left behind
