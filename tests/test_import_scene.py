@@ -56,23 +56,26 @@ def _ray_box(d: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
 
 
 def make_scene(frames: int = 6, dist: Distortion = DIST, rng: np.random.Generator | None = None,
-               t0_s: float = 1_700_000_000.25, rate_hz: float = 10.0) -> Scene:
+               t0_s: float = 1_700_000_000.25, rate_hz: float = 10.0, intr: Intrinsics = INTR,
+               w: int = W, h: int = H) -> Scene:
     """Tilted wall plane behind a box sliding sideways; a few pixels with no return.
 
     Parameters
     ----------
     frames : int
-    dist : Distortion
+    dist, intr : Distortion, Intrinsics
+    w, h : int
+        Image size [px].
     rng : numpy.random.Generator
         Draws the amplitude noise and the no-return pixels.
     """
     rng = rng or np.random.default_rng(7)
-    d = opencv_rays(INTR, dist)
+    d = opencv_rays(intr, dist, w, h)
     n = np.array([0.25, -0.15, 1.0])
     n /= np.linalg.norm(n)
     plane_c = 3.2                                   # n . x = c  [m]
     t_plane = plane_c / (d @ n)
-    dist_m = np.empty((frames, H, W))
+    dist_m = np.empty((frames, h, w))
     for k in range(frames):
         lo = np.array([-0.6 + 0.08 * k, -0.3, 1.6])
         hi = lo + np.array([0.5, 0.55, 0.4])
@@ -82,7 +85,7 @@ def make_scene(frames: int = 6, dist: Distortion = DIST, rng: np.random.Generato
     z = dist_m * d[..., 2]
     amp = np.clip(2000.0 / np.nan_to_num(dist_m, nan=10.0) ** 2 + rng.normal(0, 3, dist_m.shape), 0, 65535)
     t = t0_s + np.arange(frames) / rate_hz
-    return Scene(INTR, dist, dist_m, z, d[..., 2], amp.astype(np.uint16), t)
+    return Scene(intr, dist, dist_m, z, d[..., 2], amp.astype(np.uint16), t)
 
 
 def test_scene_rays_reproject_onto_their_pixels():

@@ -134,26 +134,44 @@ def import_k4a(mkv, out, quiet: bool = True, sensor: str = "azure-kinect") -> di
     """
     import av
 
+    import av.logging
+
     path = Path(mkv)
     if not path.is_file():
         raise input_error(path, "no such file")
+    # FFmpeg reports a cut-off Matroska file only in its log ("File ended prematurely"), so the
+    # errors logged while reading are captured and a truncated file is refused, not half imported
+    level = av.logging.get_level()
+    av.logging.set_level(av.logging.ERROR)
     try:
-        container = av.open(str(path))
-    except (av.error.FFmpegError, OSError, UnicodeDecodeError) as exc:
-        raise input_error(path, f"not a readable Matroska file ({_line(exc)})") from None
-    try:
-        return _import_open(container, path, out, quiet, sensor)
-    except av.error.FFmpegError as exc:
-        raise input_error(path, f"cannot decode, truncated or corrupt ({_line(exc)})") from None
+        with av.logging.Capture(True) as logs:
+            try:
+                container = av.open(str(path))
+            except (av.error.FFmpegError, OSError, UnicodeDecodeError) as exc:
+                raise input_error(path, f"not a readable Matroska file ({_line(exc)})") from None
+            try:
+                _truncation_check(logs, path)
+                summary = _import_open(container, path, out, quiet, sensor, lambda: _truncation_check(logs, path))
+            except av.error.FFmpegError as exc:
+                raise input_error(path, f"cannot decode, truncated or corrupt ({_line(exc)})") from None
+            finally:
+                container.close()
     finally:
-        container.close()
+        av.logging.set_level(level)
+    return summary
+
+
+def _truncation_check(logs, path) -> None:
+    for _, _, message in logs:
+        if "prematurely" in message or "truncat" in message.lower():
+            raise input_error(path, f"truncated file ({message.strip()})")
 
 
 def _line(exc: BaseException) -> str:
     return (str(exc).strip() or type(exc).__name__).splitlines()[0]
 
 
-def _import_open(container, path: Path, out, quiet: bool, sensor: str) -> dict:
+def _import_open(container, path: Path, out, quiet: bool, sensor: str, check=lambda: None) -> dict:
     if "matroska" not in container.format.name:
         raise input_error(path, f"is {container.format.name}, not a Matroska recording")
     video = {s.metadata.get("title", s.metadata.get("TITLE", "")): s for s in container.streams.video}
@@ -223,6 +241,7 @@ def _import_open(container, path: Path, out, quiet: bool, sensor: str) -> dict:
                     yield emit(p, d_img, t, amp if amp is not None else np.full(d_img.shape, np.nan, np.float32))
                     for old in [k for k in pending_ir if k < p]:
                         del pending_ir[old]
+        check()
         for p, d_img, t in pending_depth:
             amp = pending_ir.pop(p, None)
             yield emit(p, d_img, t, amp if amp is not None else np.full(d_img.shape, np.nan, np.float32))
