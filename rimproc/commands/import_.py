@@ -56,7 +56,7 @@ def _add_camera(p: argparse.ArgumentParser) -> None:
     p.add_argument("--z-depth", action="store_true", help="the values are z-depth: convert to radial distance")
     p.add_argument("--intrinsics", default=None, metavar="FX,FY,CX,CY[,SKEW]", help="pinhole intrinsics [px]")
     p.add_argument("--distortion", default=None, metavar="K1,K2,P1,P2[,K3[,K4,K5,K6]]",
-                   help="Brown-Conrady distortion, OpenCV order")
+                   help="Brown-Conrady distortion, OpenCV order (write --distortion=-0.2,... for a negative k1)")
     p.add_argument("--calibration", default=None, metavar="CAL.yaml",
                    help="take intrinsics and distortion from a calibration file")
 
