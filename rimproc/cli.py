@@ -20,6 +20,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "info": ("rimproc.commands.info", "summarise a recording (sensor, size, frames, datasets, truth)"),
     "decode": ("rimproc.commands.decode", "decode raw taps to distance, amplitude and intensity"),
     "import": ("rimproc.commands.import_", "import a ROS bag, Azure Kinect MKV, image folder or NumPy file"),
+    "batch": ("rimproc.commands.batch", "run a pipeline of stages over many inputs, resumable, local or on Dask"),
 }
 
 

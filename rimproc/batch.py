@@ -1,0 +1,355 @@
+"""Batch processing: run a pipeline over many inputs, resumable and fault-isolated, locally or on Dask.
+
+Each input gets its own output folder ``OUT_DIR/<name>``, built in a hidden
+temporary folder beside it and renamed into place only when every stage has
+succeeded, with ``stamp.json`` (the input's and the pipeline's SHA-256)
+written last. A rerun skips inputs whose folder holds a matching stamp, and
+removes the temporary folders an interrupted run left behind, so a batch
+killed at any moment leaves no partial output. A failing input is recorded
+in ``summary.json`` with its one-line reason and never stops the others.
+Inputs run in separate processes (``concurrent.futures``) or as tasks on a
+Dask cluster (``dask.distributed.Client``; the output folder must then be on
+a file system the workers share).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import io
+import json
+import os
+import shutil
+import sys
+import time
+import uuid
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+
+from rimproc.batch_pipeline import Pipeline, check_input, cli_parser, file_digest, load_pipeline, stage_argv
+from rimproc.errors import InputError, input_error
+
+__all__ = ["Job", "run_job", "run_batch", "input_digest", "output_names", "STAMP", "SUMMARY"]
+
+STAMP = "stamp.json"
+SUMMARY = "summary.json"
+_PARTIAL = ".partial-"
+_OLD = ".old-"
+
+
+@dataclass(frozen=True)
+class Job:
+    """One input of a batch (plain data, so it pickles to worker processes and Dask workers)."""
+
+    input: str
+    name: str
+    out_dir: str
+    pipeline: Pipeline
+
+
+def input_digest(path: Path) -> str:
+    """SHA-256 of an input's content: a file's bytes, or a folder's relative names and file contents."""
+    path = Path(path)
+    if path.is_file():
+        return file_digest(path)
+    h = hashlib.sha256()
+    for f in sorted(p for p in path.rglob("*") if p.is_file()):
+        h.update(str(f.relative_to(path)).encode() + b"\0")
+        h.update(file_digest(f).encode())
+    return h.hexdigest()
+
+
+def output_names(inputs: list[str]) -> list[str]:
+    """Output folder names: the input's name without its suffix, disambiguated by a path hash if repeated."""
+    stems = [Path(p).name.rsplit(".", 1)[0] if Path(p).suffix else Path(p).name for p in inputs]
+    names = []
+    for p, s in zip(inputs, stems):
+        s = s or "input"
+        if stems.count(s) > 1:
+            s = f"{s}-{hashlib.sha1(str(Path(p).resolve()).encode()).hexdigest()[:8]}"
+        names.append(s)
+    return names
+
+
+def _run_command(argv: list[str]) -> tuple[int, str]:
+    """Run ``rimproc <argv>`` in this process; returns (exit code, its one-line message)."""
+    from rimproc.cli import run_cli
+
+    err, out = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(out):
+        try:
+            code = run_cli(argv, cli_parser())
+        except SystemExit as exc:      # argparse usage error
+            code = exc.code if isinstance(exc.code, int) else 2
+    lines = [ln for ln in err.getvalue().splitlines() if ln.strip()]
+    message = lines[-1] if lines else ("" if code == 0 else f"exit code {code}")
+    for prefix in ("rimproc: error: ", "rimproc: "):
+        if message.startswith(prefix):
+            message = message[len(prefix):]
+            break
+    return int(code), message
+
+
+def _has_truth(recording: str) -> bool:
+    from rimproc.io import open_recording
+
+    with open_recording(recording) as rec:
+        return bool(rec.has_truth)
+
+
+def _has_truth_or_fail(recording: str, stage: str) -> bool:
+    try:
+        return _has_truth(recording)
+    except InputError as exc:
+        raise _StageFailed(f"stage {stage}: {exc}", 2) from None
+
+
+def _read_stamp(folder: Path) -> dict | None:
+    try:
+        return json.loads((folder / STAMP).read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def run_job(job: Job) -> dict:
+    """Process one input through the pipeline (in whatever process or Dask worker runs it).
+
+    Returns
+    -------
+    dict
+        ``input``, ``output``, ``status`` (``ok`` or ``error``), ``error`` (one
+        line) or ``resumed`` (True when a matching stamp made the run a no-op),
+        ``stages`` (name -> seconds or a note) and ``seconds``.
+    """
+    t0 = time.monotonic()
+    src = Path(job.input)
+    out_dir = Path(job.out_dir)
+    final = out_dir / job.name
+    result = {"input": job.input, "output": str(final), "status": "ok"}
+    try:
+        check_input(job.pipeline, src)
+        digest = input_digest(src)
+    except InputError as exc:
+        return {**result, "status": "error", "error": str(exc), "seconds": time.monotonic() - t0}
+    except OSError as exc:
+        return {**result, "status": "error", "error": f"{src}: cannot read ({exc.strerror or exc})",
+                "seconds": time.monotonic() - t0}
+    stamp = _read_stamp(final)
+    if stamp and stamp.get("input_sha256") == digest and stamp.get("pipeline_sha256") == job.pipeline.digest \
+            and all((final / o).exists() for o in stamp.get("outputs", [])):
+        return {**result, "resumed": True, "stages": stamp.get("stages", {}), "seconds": time.monotonic() - t0}
+
+    tmp = out_dir / f".{job.name}{_PARTIAL}{uuid.uuid4().hex[:12]}"
+    tmp.mkdir(parents=True)
+    ctx = {"input": str(src.resolve()), "recording": str(src.resolve()), "calibration": None, "tracks": None}
+    stages: dict[str, object] = {}
+    outputs: list[str] = []
+    try:
+        for stage in job.pipeline.stages:
+            if stage.spec.command == ("score",) and not _has_truth_or_fail(ctx["recording"], stage.name):
+                stages[stage.name] = "skipped: no ground truth"
+                continue
+            argv = stage_argv(stage, ctx, tmp)
+            ts = time.monotonic()
+            code, message = _run_command(argv)
+            if code != 0:
+                kind = "internal error in " if code == 1 else ""
+                raise _StageFailed(f"{kind}stage {stage.name}: {message}", code)
+            stages[stage.name] = round(time.monotonic() - ts, 3)
+            if stage.output not in outputs:
+                outputs.append(stage.output)
+            if stage.spec.produces in ("recording", "calibration", "tracks"):
+                ctx[stage.spec.produces] = str(tmp / stage.output)
+        info = {"input": job.input, "input_sha256": digest, "pipeline": str(job.pipeline.path),
+                "pipeline_sha256": job.pipeline.digest, "outputs": outputs, "stages": stages,
+                "finished": datetime.now(timezone.utc).isoformat(timespec="seconds")}
+        _write_atomic(tmp / STAMP, json.dumps(info, indent=2))    # the stamp is written last
+        _place(tmp, final)
+    except _StageFailed as exc:
+        shutil.rmtree(tmp, ignore_errors=True)
+        return {**result, "status": "error", "error": str(exc), "exit_code": exc.code, "stages": stages,
+                "seconds": time.monotonic() - t0}
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return {**result, "resumed": False, "stages": stages, "seconds": time.monotonic() - t0}
+
+
+class _StageFailed(Exception):
+    def __init__(self, message: str, code: int):
+        super().__init__(message)
+        self.code = code
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    from rimproc.io import atomic_output
+
+    with atomic_output(path) as tmp:
+        with open(tmp, "w") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+
+
+def _place(tmp: Path, final: Path) -> None:
+    """Rename the finished temporary folder onto ``final`` (moving an older one aside first)."""
+    old = None
+    if final.exists():
+        old = final.parent / f".{final.name}{_OLD}{uuid.uuid4().hex[:12]}"
+        os.rename(final, old)
+    os.rename(tmp, final)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def _clean_leftovers(out_dir: Path, names: list[str]) -> int:
+    """Remove temporary folders an interrupted run left for these inputs; returns how many."""
+    n = 0
+    for name in names:
+        for marker in (_PARTIAL, _OLD):
+            for p in out_dir.glob(f".{name}{marker}*"):
+                shutil.rmtree(p, ignore_errors=True)
+                n += 1
+    return n
+
+
+def _summary(pipeline: Pipeline, out_dir: Path, results: dict[int, dict], n: int, started: str,
+             scheduler: str | None, workers: int | None) -> dict:
+    rows = [results[i] for i in sorted(results)]
+    ok = [r for r in rows if r["status"] == "ok"]
+    return {
+        "pipeline": str(pipeline.path), "pipeline_sha256": pipeline.digest,
+        "stages": [s.name for s in pipeline.stages], "output_dir": str(out_dir),
+        "started": started, "updated": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "executor": f"dask {scheduler}" if scheduler else f"processes x{workers}",
+        "counts": {"inputs": n, "done": len(rows), "ok": len(ok), "resumed": sum(bool(r.get("resumed")) for r in ok),
+                   "error": len(rows) - len(ok)},
+        "inputs": rows,
+    }
+
+
+def _bar(total: int, quiet: bool):
+    if quiet or not sys.stderr.isatty():
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc="batch", unit="input")
+
+
+def run_batch(inputs: list[str], pipeline_path, out_dir, workers: int | None = None, scheduler: str | None = None,
+              quiet: bool = False) -> dict:
+    """Run a pipeline over inputs; returns the summary (also written to ``OUT_DIR/summary.json``).
+
+    Parameters
+    ----------
+    inputs : list of str
+        Files or folders.
+    pipeline_path : path-like
+        PIPE.yaml (validated before anything runs).
+    out_dir : path-like
+    workers : int or None
+        Local worker processes (default: one a CPU, at most one an input).
+    scheduler : str or None
+        Dask scheduler address (``tcp://host:8786``): run on that cluster instead.
+    quiet : bool
+        No progress bar.
+
+    Raises
+    ------
+    InputError
+        Invalid pipeline, no inputs, bad worker count, unreachable scheduler.
+    """
+    pipeline = load_pipeline(pipeline_path)
+    if not inputs:
+        raise InputError("no inputs given")
+    if workers is not None and workers < 1:
+        raise InputError(f"--workers must be at least 1, got {workers}")
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise input_error(out_dir, "exists and is not a folder")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    names = output_names(inputs)
+    _clean_leftovers(out_dir, names)
+    jobs = [Job(str(p), n, str(out_dir.resolve()), pipeline) for p, n in zip(inputs, names)]
+    started = datetime.now(timezone.utc).isoformat(timespec="seconds")
+    nworkers = workers or max(1, min(len(jobs), os.cpu_count() or 1))
+    results: dict[int, dict] = {}
+    bar = _bar(len(jobs), quiet)
+
+    def record(i: int, res: dict) -> None:
+        results[i] = res
+        _write_atomic(out_dir / SUMMARY, json.dumps(_summary(pipeline, out_dir, results, len(jobs), started,
+                                                             scheduler, nworkers), indent=2))
+        if bar is not None:
+            bar.update(1)
+
+    def crashed(i: int, exc: BaseException) -> dict:
+        return {"input": jobs[i].input, "output": str(out_dir / jobs[i].name), "status": "error", "exit_code": 1,
+                "error": f"worker failed: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"}
+
+    try:
+        if scheduler:
+            _run_dask(jobs, scheduler, record, crashed)
+        else:
+            _run_local(jobs, nworkers, record, crashed)
+    finally:
+        if bar is not None:
+            bar.close()
+    summary = _summary(pipeline, out_dir, results, len(jobs), started, scheduler, nworkers)
+    _write_atomic(out_dir / SUMMARY, json.dumps(summary, indent=2))
+    return summary
+
+
+def _run_local(jobs: list[Job], workers: int, record, crashed) -> None:
+    """Run jobs in worker processes; if a worker process dies, the unfinished jobs go to a fresh pool.
+
+    A job that was unfinished when a pool broke twice is recorded as failed,
+    so one input that kills its process cannot take the others with it.
+    """
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures.process import BrokenProcessPool
+
+    ctx = multiprocessing.get_context("spawn")
+    pending = list(range(len(jobs)))
+    breaks = {i: 0 for i in pending}
+    while pending:
+        retry: list[int] = []
+        with ProcessPoolExecutor(max_workers=min(workers, len(pending)), mp_context=ctx) as pool:
+            futures = {pool.submit(run_job, jobs[i]): i for i in pending}
+            for fut in as_completed(futures):
+                i = futures[fut]
+                try:
+                    res = fut.result()
+                except BrokenProcessPool as exc:
+                    breaks[i] += 1
+                    if breaks[i] < 2:
+                        retry.append(i)
+                        continue
+                    res = crashed(i, exc)
+                except Exception as exc:
+                    res = crashed(i, exc)
+                record(i, res)
+        pending = sorted(retry)
+
+
+def _run_dask(jobs: list[Job], scheduler: str, record, crashed) -> None:
+    from dask.distributed import Client, as_completed
+
+    try:
+        client = Client(scheduler, timeout="15s")
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise InputError(f"--scheduler {scheduler}: cannot connect ({type(exc).__name__}: {exc})") from None
+    try:
+        futures = {client.submit(run_job, job, pure=False, key=f"rimproc-batch-{job.name}-{uuid.uuid4().hex[:8]}"): i
+                   for i, job in enumerate(jobs)}
+        for fut in as_completed(list(futures)):
+            i = futures[fut]
+            try:
+                res = fut.result()
+            except Exception as exc:
+                res = crashed(i, exc)
+            record(i, res)
+    finally:
+        client.close()
