@@ -206,6 +206,9 @@ def _place(tmp: Path, final: Path) -> None:
 def _clean_leftovers(out_dir: Path, names: list[str]) -> int:
     """Remove temporary folders an interrupted run left for these inputs; returns how many."""
     n = 0
+    for p in out_dir.glob(f".{SUMMARY}.*.tmp"):       # a summary write cut short
+        p.unlink(missing_ok=True)
+        n += 1
     for name in names:
         for marker in (_PARTIAL, _OLD):
             for p in out_dir.glob(f".{name}{marker}*"):

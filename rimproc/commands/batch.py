@@ -32,7 +32,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     where = parser.add_mutually_exclusive_group()
     where.add_argument("--workers", type=int, default=None, help="local worker processes (default: one a CPU)")
     where.add_argument("--scheduler", default=None, metavar="ADDR", help="Dask scheduler address, e.g. tcp://host:8786")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar, no per-input lines")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -44,9 +44,8 @@ def run(args: argparse.Namespace) -> int:
     summary = run_batch(args.inputs, args.pipeline, args.output, workers=args.workers, scheduler=args.scheduler,
                         quiet=args.quiet)
     failed = [r for r in summary["inputs"] if r["status"] != "ok"]
-    if not args.quiet:
-        for r in failed:
-            print(f"failed: {r['error']}", file=sys.stderr)
+    for r in failed:
+        print(f"failed: {r['error']}", file=sys.stderr)
     c = summary["counts"]
     print(f"batch: {c['ok']} of {c['inputs']} inputs ok ({c['resumed']} already done), {c['error']} failed; "
           f"see {args.output}/{SUMMARY}")
