@@ -13,7 +13,6 @@ import math
 import sys
 from dataclasses import dataclass
 from fractions import Fraction
-from pathlib import Path
 from typing import Iterable, Iterator
 
 import numpy as np
@@ -262,11 +261,3 @@ def _rate_from_times(times: list[float]) -> float:
         return math.nan
     return float(1.0 / np.median(np.diff(times)))
 
-
-def check_output(out_path, inputs: Iterable) -> Path:
-    """Refuse an output path that is one of the inputs; returns it as a Path."""
-    out = Path(out_path)
-    for p in inputs:
-        if Path(p).resolve() == out.resolve():
-            raise input_error(out, "output would overwrite the input")
-    return out

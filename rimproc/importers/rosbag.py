@@ -163,13 +163,13 @@ def import_rosbag(bag, out, options: RosbagOptions, quiet: bool = True) -> dict:
         raise input_error(path, f"cannot open bag ({_first_line(exc)})") from None
     try:
         return _import_open(reader, path, out, options, quiet)
-    except _READ_ERRORS() as exc:
+    except _read_errors() as exc:
         raise input_error(path, f"cannot read bag, truncated or corrupt ({_first_line(exc)})") from None
     finally:
         reader.close()
 
 
-def _READ_ERRORS():
+def _read_errors():
     from rosbags.highlevel import AnyReaderError
     from rosbags.rosbag1 import ReaderError as R1
     from rosbags.rosbag2 import ReaderError as R2
