@@ -23,14 +23,14 @@ import shutil
 import sys
 import time
 import uuid
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from datetime import datetime, timezone
 from pathlib import Path
 
 from rimproc.batch_pipeline import Pipeline, check_input, cli_parser, file_digest, load_pipeline, stage_argv
 from rimproc.errors import InputError, input_error
 
-__all__ = ["Job", "run_job", "run_batch", "input_digest", "output_names", "STAMP", "SUMMARY"]
+__all__ = ["Job", "check_job", "run_job", "run_batch", "input_digest", "output_names", "STAMP", "SUMMARY"]
 
 STAMP = "stamp.json"
 SUMMARY = "summary.json"
@@ -46,6 +46,7 @@ class Job:
     name: str
     out_dir: str
     pipeline: Pipeline
+    input_sha256: str | None = None     # set once known, so a worker does not hash the input again
 
 
 def input_digest(path: Path) -> str:
@@ -112,6 +113,32 @@ def _read_stamp(folder: Path) -> dict | None:
         return None
 
 
+def check_job(job: Job) -> tuple[dict | None, str | None]:
+    """Cheap first look at a job: ``(result, digest)``.
+
+    ``result`` is the final result when the input is bad (status ``error``)
+    or already done (a stamp matching the input's SHA-256 and the pipeline's:
+    ``resumed``), else None; ``digest`` is the input's SHA-256 (None on error).
+    """
+    t0 = time.monotonic()
+    src = Path(job.input)
+    final = Path(job.out_dir) / job.name
+    result = {"input": job.input, "output": str(final), "status": "ok"}
+    try:
+        check_input(job.pipeline, src)
+        digest = job.input_sha256 or input_digest(src)
+    except InputError as exc:
+        return {**result, "status": "error", "error": str(exc), "seconds": time.monotonic() - t0}, None
+    except OSError as exc:
+        return {**result, "status": "error", "error": f"{src}: cannot read ({exc.strerror or exc})",
+                "seconds": time.monotonic() - t0}, None
+    stamp = _read_stamp(final)
+    if stamp and stamp.get("input_sha256") == digest and stamp.get("pipeline_sha256") == job.pipeline.digest \
+            and all((final / o).exists() for o in stamp.get("outputs", [])):
+        return {**result, "resumed": True, "stages": stamp.get("stages", {}), "seconds": time.monotonic() - t0}, digest
+    return None, digest
+
+
 def run_job(job: Job) -> dict:
     """Process one input through the pipeline (in whatever process or Dask worker runs it).
 
@@ -123,23 +150,13 @@ def run_job(job: Job) -> dict:
         ``stages`` (name -> seconds or a note) and ``seconds``.
     """
     t0 = time.monotonic()
+    early, digest = check_job(job)
+    if early is not None:
+        return early
     src = Path(job.input)
     out_dir = Path(job.out_dir)
     final = out_dir / job.name
     result = {"input": job.input, "output": str(final), "status": "ok"}
-    try:
-        check_input(job.pipeline, src)
-        digest = input_digest(src)
-    except InputError as exc:
-        return {**result, "status": "error", "error": str(exc), "seconds": time.monotonic() - t0}
-    except OSError as exc:
-        return {**result, "status": "error", "error": f"{src}: cannot read ({exc.strerror or exc})",
-                "seconds": time.monotonic() - t0}
-    stamp = _read_stamp(final)
-    if stamp and stamp.get("input_sha256") == digest and stamp.get("pipeline_sha256") == job.pipeline.digest \
-            and all((final / o).exists() for o in stamp.get("outputs", [])):
-        return {**result, "resumed": True, "stages": stamp.get("stages", {}), "seconds": time.monotonic() - t0}
-
     tmp = out_dir / f".{job.name}{_PARTIAL}{uuid.uuid4().hex[:12]}"
     tmp.mkdir(parents=True)
     ctx = {"input": str(src.resolve()), "recording": str(src.resolve()), "calibration": None, "tracks": None}
@@ -291,11 +308,22 @@ def run_batch(inputs: list[str], pipeline_path, out_dir, workers: int | None = N
         return {"input": jobs[i].input, "output": str(out_dir / jobs[i].name), "status": "error", "exit_code": 1,
                 "error": f"worker failed: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"}
 
-    try:
-        if scheduler:
-            _run_dask(jobs, scheduler, record, crashed)
+    # inputs that are bad or already done are settled here, without starting any worker
+    todo: list[int] = []
+    for i, job in enumerate(jobs):
+        early, digest = check_job(job)
+        if early is None:
+            jobs[i] = replace(job, input_sha256=digest)
+            todo.append(i)
         else:
-            _run_local(jobs, nworkers, record, crashed)
+            record(i, early)
+    try:
+        if todo and scheduler:
+            _run_dask([jobs[i] for i in todo], scheduler, lambda k, r: record(todo[k], r),
+                      lambda k, e: crashed(todo[k], e))
+        elif todo:
+            _run_local([jobs[i] for i in todo], min(nworkers, len(todo)), lambda k, r: record(todo[k], r),
+                       lambda k, e: crashed(todo[k], e))
     finally:
         if bar is not None:
             bar.close()
