@@ -89,7 +89,8 @@ def write_bag(path, scene, encoding="16UC1", kind="ros1", amplitude=True, info=T
             if ca is not None:
                 w.write(ca, t_ns, ser(image_msg(ts, t, scene.amplitude[k], "16UC1", ros1, k), img_t))
             if ci is not None:
-                w.write(ci, t_ns, ser(info_msg(ts, t, scene.intr, scene.dist, ros1), info_t))
+                w.write(ci, t_ns, ser(info_msg(ts, t, scene.intr, scene.dist, ros1, values.shape[2], values.shape[1]),
+                                      info_t))
     return path
 
 
