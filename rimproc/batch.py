@@ -73,23 +73,30 @@ def output_names(inputs: list[str]) -> list[str]:
     return names
 
 
-def _run_command(argv: list[str]) -> tuple[int, str]:
-    """Run ``rimproc <argv>`` in this process; returns (exit code, its one-line message)."""
-    from rimproc.cli import run_cli
+def _run_command(argv: list[str]) -> tuple[int, str, str]:
+    """Run ``rimproc <argv>`` in this process as :func:`rimproc.cli.run_cli` would.
 
-    err, out = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(out):
-        try:
-            code = run_cli(argv, cli_parser())
-        except SystemExit as exc:      # argparse usage error
-            code = exc.code if isinstance(exc.code, int) else 2
-    lines = [ln for ln in err.getvalue().splitlines() if ln.strip()]
-    message = lines[-1] if lines else ("" if code == 0 else f"exit code {code}")
-    for prefix in ("rimproc: error: ", "rimproc: "):
-        if message.startswith(prefix):
-            message = message[len(prefix):]
-            break
-    return int(code), message
+    Returns (exit code, one-line message, traceback of an internal failure).
+    The message comes from the exception itself rather than from captured
+    stderr, so jobs sharing a process (Dask worker threads) cannot mix them up.
+    """
+    import traceback
+
+    err = io.StringIO()
+    try:
+        with contextlib.redirect_stderr(err):
+            args = cli_parser().parse_args(argv)
+    except SystemExit as exc:         # usage error (the pipeline was validated, so rare)
+        lines = [ln for ln in err.getvalue().splitlines() if ln.strip()]
+        return (exc.code if isinstance(exc.code, int) else 2), (lines[-1] if lines else "usage error"), ""
+    try:
+        code = int(args._run(args) or 0)
+    except InputError as exc:
+        return 2, str(exc), ""
+    except Exception as exc:          # internal failure of the stage
+        text = str(exc).strip().splitlines()
+        return 1, f"{type(exc).__name__}: {text[0] if text else ''}", traceback.format_exc(limit=8)
+    return code, "" if code == 0 else f"exit code {code}", ""
 
 
 def _has_truth(recording: str) -> bool:
@@ -169,10 +176,10 @@ def run_job(job: Job) -> dict:
                 continue
             argv = stage_argv(stage, ctx, tmp)
             ts = time.monotonic()
-            code, message = _run_command(argv)
+            code, message, trace = _run_command(argv)
             if code != 0:
                 kind = "internal error in " if code == 1 else ""
-                raise _StageFailed(f"{kind}stage {stage.name}: {message}", code)
+                raise _StageFailed(f"{kind}stage {stage.name}: {message}", code, trace)
             stages[stage.name] = round(time.monotonic() - ts, 3)
             if stage.output not in outputs:
                 outputs.append(stage.output)
@@ -185,8 +192,11 @@ def run_job(job: Job) -> dict:
         _place(tmp, final)
     except _StageFailed as exc:
         shutil.rmtree(tmp, ignore_errors=True)
-        return {**result, "status": "error", "error": str(exc), "exit_code": exc.code, "stages": stages,
-                "seconds": time.monotonic() - t0}
+        res = {**result, "status": "error", "error": str(exc), "exit_code": exc.code, "stages": stages,
+               "seconds": time.monotonic() - t0}
+        if exc.trace:
+            res["traceback"] = exc.trace
+        return res
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
@@ -194,9 +204,10 @@ def run_job(job: Job) -> dict:
 
 
 class _StageFailed(Exception):
-    def __init__(self, message: str, code: int):
+    def __init__(self, message: str, code: int, trace: str = ""):
         super().__init__(message)
         self.code = code
+        self.trace = trace
 
 
 def _write_atomic(path: Path, text: str) -> None:
@@ -289,6 +300,27 @@ def run_batch(inputs: list[str], pipeline_path, out_dir, workers: int | None = N
     if out_dir.exists() and not out_dir.is_dir():
         raise input_error(out_dir, "exists and is not a folder")
     out_dir.mkdir(parents=True, exist_ok=True)
+    with _exclusive(out_dir):
+        return _run_batch_locked(inputs, pipeline, out_dir, workers, scheduler, quiet)
+
+
+@contextlib.contextmanager
+def _exclusive(out_dir: Path):
+    """Hold an advisory lock on OUT_DIR for the batch (released by the OS even after SIGKILL)."""
+    import fcntl
+
+    fd = os.open(out_dir / ".lock", os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            raise input_error(out_dir, "another batch is running on this output folder") from None
+        yield
+    finally:
+        os.close(fd)
+
+
+def _run_batch_locked(inputs, pipeline: Pipeline, out_dir: Path, workers, scheduler, quiet) -> dict:
     names = output_names(inputs)
     _clean_leftovers(out_dir, names)
     jobs = [Job(str(p), n, str(out_dir.resolve()), pipeline) for p, n in zip(inputs, names)]

@@ -16,7 +16,8 @@ says which command, what it reads (the current recording, the calibration
 and tracks made by earlier stages) and what it writes into the input's
 output folder. Options become ``--option value`` arguments of that command
 (underscores become dashes, ``true`` a bare flag); a string option naming an
-existing file relative to the pipeline file is made absolute. A stage whose
+existing file relative to the pipeline file (or else to the current
+folder) is made absolute. A stage whose
 command this installation lacks, an unknown option, or a stage whose inputs
 no earlier stage provides is refused before anything runs.
 """
@@ -206,9 +207,9 @@ def _resolve(value, base: Path):
     """Make a string option that names an existing file relative to the pipeline file absolute."""
     if isinstance(value, str) and value and not value.startswith("-"):
         p = Path(value)
-        cand = p if p.is_absolute() else base / p
-        if cand.exists():
-            return str(cand.resolve())
+        for cand in ([p] if p.is_absolute() else [base / p, Path.cwd() / p]):
+            if cand.exists():
+                return str(cand.resolve())
     if isinstance(value, list):
         return [_resolve(v, base) for v in value]
     return value

@@ -42,7 +42,7 @@ def _summary(out: Path) -> dict:
 
 
 def _no_leftovers(out: Path) -> None:
-    hidden = [p.name for p in out.rglob(".*")]
+    hidden = [p.name for p in out.rglob(".*") if p.name != ".lock"]
     assert hidden == [], hidden
     for h5 in out.rglob("*.h5"):
         with open_recording(h5):
@@ -269,3 +269,19 @@ def test_unreachable_scheduler_is_one_line(tmp_path, capsys):
                  "--scheduler", "tcp://127.0.0.1:9", "--quiet"])
     err = capsys.readouterr().err.strip()
     assert code == 2 and len(err.splitlines()) == 1 and "cannot connect" in err
+
+
+def test_second_batch_on_the_same_output_folder_is_refused(tmp_path, capsys):
+    import fcntl
+    bags = _bags(tmp_path / "in", 1)
+    out = tmp_path / "out"
+    out.mkdir()
+    fd = os.open(out / ".lock", os.O_RDWR | os.O_CREAT)
+    fcntl.flock(fd, fcntl.LOCK_EX)          # what a running batch holds
+    try:
+        code = main(["batch", str(bags[0]), "--pipeline", str(_import_pipe(tmp_path)), "-o", str(out), "--quiet"])
+    finally:
+        os.close(fd)
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and "another batch is running" in err and len(err.splitlines()) == 1
+    assert main(["batch", str(bags[0]), "--pipeline", str(_import_pipe(tmp_path)), "-o", str(out), "--quiet"]) == 0
