@@ -53,7 +53,7 @@ def info_msg(ts, t_s, intr, dist, ros1: bool, w=W, h=H):
 
 
 def write_bag(path, scene, encoding="16UC1", kind="ros1", amplitude=True, info=True, radial=False, times=None,
-              sizes=None):
+              sizes=None, drop_amplitude=()):
     """Write ``scene`` as a bag: ``kind`` ros1 | sqlite3 | mcap; returns the path to import."""
     ros1 = kind == "ros1"
     ts = _typestore(ros1)
@@ -86,7 +86,7 @@ def write_bag(path, scene, encoding="16UC1", kind="ros1", amplitude=True, info=T
                 img = img[: sizes[k][1], : sizes[k][0]]
             w.write(cd, t_ns, ser(image_msg(ts, t, img, encoding, ros1, k, bigendian=(k % 2 == 1), pad=4 * (k % 3)),
                                   img_t))
-            if ca is not None:
+            if ca is not None and k not in drop_amplitude:
                 w.write(ca, t_ns, ser(image_msg(ts, t, scene.amplitude[k], "16UC1", ros1, k), img_t))
             if ci is not None:
                 w.write(ci, t_ns, ser(info_msg(ts, t, scene.intr, scene.dist, ros1, values.shape[2], values.shape[1]),
@@ -184,3 +184,26 @@ def test_bad_bags_are_refused_with_one_line(tmp_path, capsys):
     assert "trunc.bag" in _refused(capsys, base + [str(trunc), "--distance-topic", TOPIC_D])
     assert not out.exists()
     assert not list(tmp_path.glob(".x.h5*"))        # no temporary left behind
+
+
+def test_dropped_amplitude_frames_become_nan(tmp_path):
+    sc = make_scene(frames=6)
+    bag = write_bag(tmp_path / "d.bag", sc, drop_amplitude=(2, 5))
+    out = tmp_path / "d.h5"
+    assert main(["import", "rosbag", str(bag), "-o", str(out), "--distance-topic", TOPIC_D,
+                 "--amplitude-topic", TOPIC_A, "--quiet"]) == 0
+    with open_recording(out) as rec:
+        amp = rec.amplitude[:]
+        assert rec.num_frames == 6
+        assert np.isnan(amp[[2, 5]]).all()
+        np.testing.assert_array_equal(amp[[0, 1, 3, 4]], sc.amplitude[[0, 1, 3, 4]].astype(np.float32))
+
+
+def test_pair_by_key_streams_and_bounds_memory():
+    from rimproc.importers.common import pair_by_key
+    items = [(True, 1, "d1"), (False, 1, "a1"), (True, 2, "d2"), (True, 3, "d3"), (False, 3, "a3"),
+             (False, 4, "a4"), (True, 5, "d5")]
+    assert list(pair_by_key(items)) == [("d1", "a1"), ("d2", None), ("d3", "a3"), ("d5", None)]
+    # a secondary stream that never comes: primaries are released once max_pending are waiting
+    gen = pair_by_key(((True, k, k) for k in range(10_000)), max_pending=4)
+    assert next(gen) == (0, None)

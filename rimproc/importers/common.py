@@ -21,7 +21,7 @@ from rimproc.errors import InputError, input_error
 from rimproc.model import Distortion, Intrinsics, SensorInfo
 
 __all__ = ["DepthFrame", "ImportMeta", "write_depth_recording", "radial_per_depth", "to_metres",
-           "parse_scale", "parse_floats", "progress"]
+           "parse_scale", "parse_floats", "progress", "pair_by_key"]
 
 #: Frames buffered before each append to the recording (one HDF5 write per batch).
 _BATCH_FRAMES = 16
@@ -134,6 +134,52 @@ def progress(iterable, total: int | None, desc: str, quiet: bool):
     from tqdm import tqdm
 
     return tqdm(iterable, total=total, desc=desc, unit="frame", leave=False)
+
+
+def pair_by_key(items: Iterable[tuple[bool, int, object]], max_pending: int = 64) -> Iterator[tuple[object, object]]:
+    """Pair a primary stream (depth) with a secondary one (amplitude / IR) by time stamp, streaming.
+
+    Parameters
+    ----------
+    items : iterable of (is_primary, key, payload)
+        Both streams interleaved in file order; keys (integer time stamps)
+        increase within each stream.
+    max_pending : int
+        Primary items held back waiting for their partner before they are
+        released without one (bounds memory on long recordings).
+
+    Yields
+    ------
+    (primary_payload, secondary_payload or None)
+        In primary order; None when the secondary stream has no item of that key.
+    """
+    from collections import deque
+
+    primaries: deque = deque()
+    secondaries: dict[int, object] = {}
+    newest: int | None = None
+    for is_primary, key, payload in items:
+        if is_primary:
+            primaries.append((key, payload))
+        else:
+            secondaries[key] = payload
+            newest = key if newest is None else max(newest, key)
+        while primaries:
+            k, p = primaries[0]
+            if k in secondaries:
+                partner = secondaries.pop(k)
+            elif (newest is not None and newest > k) or len(primaries) > max_pending:
+                partner = None          # the secondary stream has passed this stamp: it has none
+            else:
+                break
+            primaries.popleft()
+            for old in [s for s in secondaries if s < k]:
+                del secondaries[old]
+            yield p, partner
+        while len(secondaries) > 2 * max_pending:
+            del secondaries[min(secondaries)]
+    for k, p in primaries:
+        yield p, secondaries.pop(k, None)
 
 
 def write_depth_recording(out_path, source_path, frames: Iterable[DepthFrame], meta: ImportMeta) -> dict:

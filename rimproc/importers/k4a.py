@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from rimproc.errors import input_error
-from rimproc.importers.common import DepthFrame, ImportMeta, progress, write_depth_recording
+from rimproc.importers.common import DepthFrame, ImportMeta, pair_by_key, progress, write_depth_recording
 from rimproc.model import Distortion, Intrinsics
 
 __all__ = ["DEPTH_MODES", "depth_camera_from_calibration", "import_k4a"]
@@ -208,43 +208,23 @@ def _import_open(container, path: Path, out, quiet: bool, sensor: str, check=lam
     streams = [depth] + ([ir] if ir is not None else [])
     total = depth.frames or None
 
-    def frames():
-        pending_ir: dict[int, np.ndarray] = {}
-        pending_depth: list[tuple[int, np.ndarray, float]] = []
-        count = 0
-
-        def emit(pts, img, t, amp):
-            nonlocal count
-            label = f"DEPTH frame {count} (pts {pts})"
-            count += 1
-            return DepthFrame(t, img.astype(np.float64) * 1e-3, amp, label=label)
-
+    def items():
         for packet in container.demux(streams):
             for frame in packet.decode():
-                pts = frame.pts
-                if pts is None:
+                if frame.pts is None:
                     raise input_error(path, f"{packet.stream.metadata.get('title')} frame without a time stamp")
-                img = frame.to_ndarray()
                 if packet.stream is depth:
-                    t = float(pts * depth.time_base) + offset_s
-                    if ir is None:
-                        yield emit(pts, img, t, None)
-                    else:
-                        pending_depth.append((pts, img, t))
+                    yield True, frame.pts, (frame.pts, frame.to_ndarray())
                 else:
-                    pending_ir[pts] = img.astype(np.float32)
-                # release depth frames whose IR has arrived (or will not: IR is past them)
-                while pending_depth and (pending_depth[0][0] in pending_ir
-                                         or (pending_ir and max(pending_ir) > pending_depth[0][0])):
-                    p, d_img, t = pending_depth.pop(0)
-                    amp = pending_ir.pop(p, None)
-                    yield emit(p, d_img, t, amp if amp is not None else np.full(d_img.shape, np.nan, np.float32))
-                    for old in [k for k in pending_ir if k < p]:
-                        del pending_ir[old]
+                    yield False, frame.pts, frame.to_ndarray().astype(np.float32)
         check()
-        for p, d_img, t in pending_depth:
-            amp = pending_ir.pop(p, None)
-            yield emit(p, d_img, t, amp if amp is not None else np.full(d_img.shape, np.nan, np.float32))
+
+    def frames():
+        for count, ((pts, img), ir_img) in enumerate(pair_by_key(items())):
+            if ir is not None and ir_img is None:
+                ir_img = np.full(img.shape, np.nan, np.float32)
+            yield DepthFrame(float(pts * depth.time_base) + offset_s, img.astype(np.float64) * 1e-3, ir_img,
+                             label=f"DEPTH frame {count} (pts {pts})")
 
     attrs = {"k4a_depth_mode": mode, "k4a_metric_radius": metric_radius, "k4a_start_offset_s": offset_s}
     serial = _tag(container, None, "K4A_DEVICE_SERIAL_NUMBER")

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from rimproc.errors import input_error
-from rimproc.importers.common import DepthFrame, ImportMeta, progress, write_depth_recording
+from rimproc.importers.common import DepthFrame, ImportMeta, pair_by_key, progress, write_depth_recording
 from rimproc.model import Distortion, Intrinsics
 
 __all__ = ["RosbagOptions", "import_rosbag", "image_to_array", "camera_from_info", "ENCODINGS"]
@@ -36,7 +36,8 @@ class RosbagOptions:
     distance_topic : str
         Image topic of z-depth (or radial distance with ``radial``).
     amplitude_topic : str or None
-        Image topic of amplitude / IR, matched to the depth frames by header stamp.
+        Image topic of amplitude / IR, matched to the depth frames by header stamp
+        (a depth frame without one gets a NaN amplitude image).
     camera_info_topic : str or None
         None: the bag's only CameraInfo topic, if it has exactly one.
     radial : bool
@@ -220,18 +221,26 @@ def _import_open(reader, path: Path, out, opt: RosbagOptions, quiet: bool) -> di
         raise input_error(path, "depth images hold z-depth; converting them to radial distance needs "
                                 "camera_info (--camera-info-topic), or say --radial if they hold radial distance")
 
-    amplitude: dict[int, np.ndarray] = {}
-    if amp_conns:
-        for i, (conn, _, raw) in enumerate(reader.messages(connections=amp_conns)):
-            msg = reader.deserialize(raw, conn.msgtype)
-            amplitude[_stamp_ns(msg)] = image_to_array(msg, path, opt.amplitude_topic, i, scale=False)
+    if opt.amplitude_topic == opt.distance_topic:
+        raise input_error(path, "the amplitude and distance topics are the same")
     frame_ids: list[str] = []
     total = sum(c.msgcount for c in depth_conns)
 
-    def frames():
-        for i, (conn, _, raw) in enumerate(progress(reader.messages(connections=depth_conns), total,
-                                                    "import", quiet)):
+    def items():
+        count = {True: 0, False: 0}
+        for conn, _, raw in reader.messages(connections=depth_conns + amp_conns):
             msg = reader.deserialize(raw, conn.msgtype)
+            primary = conn.topic == opt.distance_topic
+            i = count[primary]
+            count[primary] += 1
+            if primary:
+                yield True, _stamp_ns(msg), (i, msg)
+            else:
+                yield False, _stamp_ns(msg), image_to_array(msg, path, opt.amplitude_topic, i,
+                                                            scale=False).astype(np.float32)
+
+    def frames():
+        for (i, msg), amp in progress(pair_by_key(items()), total, "import", quiet):
             if not frame_ids:
                 frame_ids.append(str(msg.header.frame_id))
             depth_m = image_to_array(msg, path, opt.distance_topic, i)
@@ -239,11 +248,8 @@ def _import_open(reader, path: Path, out, opt: RosbagOptions, quiet: bool) -> di
                 raise input_error(path, f"topic {opt.distance_topic} message {i}: image is "
                                         f"{depth_m.shape[1]}x{depth_m.shape[0]}, camera_info says "
                                         f"{info_size[0]}x{info_size[1]}")
-            amp = None
-            if amp_conns:
-                amp = amplitude.get(_stamp_ns(msg))
-                if amp is None:
-                    amp = np.full(depth_m.shape, np.nan)
+            if amp_conns and amp is None:
+                amp = np.full(depth_m.shape, np.nan, np.float32)
             yield DepthFrame(_stamp_s(msg), depth_m, amp, label=f"topic {opt.distance_topic} message {i}")
 
     it = frames()
