@@ -207,3 +207,51 @@ def test_pair_by_key_streams_and_bounds_memory():
     # a secondary stream that never comes: primaries are released once max_pending are waiting
     gen = pair_by_key(((True, k, k) for k in range(10_000)), max_pending=4)
     assert next(gen) == (0, None)
+
+
+def _compressed_depth_msg(ts, t_s, z_m: np.ndarray, encoding: str, ros1: bool, depth_max=10.0, z0=100.0):
+    """A compressedDepth CompressedImage as image_transport's codec writes it (header + 16-bit PNG)."""
+    import struct
+
+    import cv2
+    if encoding == "16UC1":
+        img = np.round(np.nan_to_num(z_m) * 1000).astype(np.uint16)
+        a = b = 0.0
+    else:
+        a = np.float32(z0 * (z0 + 1.0))
+        b = np.float32(1.0 - a / depth_max)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            q = np.where(np.isfinite(z_m) & (z_m < depth_max), a / z_m.astype(np.float32) + b, 0)
+        img = q.astype(np.uint16)                 # the codec's float -> ushort conversion truncates
+    ok, png = cv2.imencode(".png", img)
+    data = struct.pack("<iff", 0, a, b) + png.tobytes()
+    Compressed = ts.types["sensor_msgs/msg/CompressedImage"]
+    return Compressed(header=_header(ts, t_s, ros1), format=f"{encoding}; compressedDepth png",
+                      data=np.frombuffer(data, np.uint8).copy()), img, (a, b)
+
+
+@pytest.mark.parametrize("encoding", ["16UC1", "32FC1"])
+def test_compressed_depth_topic(tmp_path, encoding):
+    from rosbags.rosbag2 import Writer
+    sc = make_scene(frames=3)
+    ts = _typestore(False)
+    bag = tmp_path / "c"
+    expected = []
+    with Writer(bag, version=9) as w:
+        cd = w.add_connection(TOPIC_D, "sensor_msgs/msg/CompressedImage", typestore=ts)
+        ci = w.add_connection(TOPIC_I, "sensor_msgs/msg/CameraInfo", typestore=ts)
+        for k, t in enumerate(sc.time_s):
+            msg, img, (a, b) = _compressed_depth_msg(ts, t, sc.zdepth_m[k], encoding, False)
+            z = img / 1000.0 if encoding == "16UC1" else np.float64(a) / (img - np.float64(b))
+            expected.append(np.where(img > 0, z / sc.ray_z, np.nan))
+            w.write(cd, int(t * 1e9), ts.serialize_cdr(msg, "sensor_msgs/msg/CompressedImage"))
+            w.write(ci, int(t * 1e9), ts.serialize_cdr(info_msg(ts, t, sc.intr, sc.dist, False),
+                                                       "sensor_msgs/msg/CameraInfo"))
+    out = tmp_path / "c.h5"
+    assert main(["import", "rosbag", str(bag), "-o", str(out), "--distance-topic", TOPIC_D, "--quiet"]) == 0
+    with open_recording(out) as rec:
+        np.testing.assert_allclose(rec.distance[:], np.stack(expected), rtol=3e-6, equal_nan=True)
+        # inverse-depth quantisation step at z: z^2 / A (A = z0 (z0 + 1), codec defaults z0 = 100, 10 m):
+        # at most one step (truncation) from the truth, 3 mm at 5.6 m
+        step = np.nanmax(sc.zdepth_m) ** 2 / (100.0 * 101.0) if encoding == "32FC1" else 0.5e-3
+        assert np.nanmax(np.abs(rec.distance[:] - sc.distance_m) * sc.ray_z) <= step * 1.001

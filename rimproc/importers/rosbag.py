@@ -2,7 +2,9 @@
 
 Reads ``sensor_msgs/Image`` depth (and optional amplitude) topics and a
 ``sensor_msgs/CameraInfo`` topic with the ``rosbags`` library. Encodings
-``16UC1`` / ``mono16`` hold millimetres, ``32FC1`` metres (REP 118). ROS
+``16UC1`` / ``mono16`` hold millimetres, ``32FC1`` metres (REP 118). Depth
+topics may also be ``sensor_msgs/CompressedImage`` in image_transport's
+``compressedDepth`` PNG format (16UC1 as is; 32FC1 as quantised inverse depth). ROS
 depth images hold z-depth, converted to radial distance with the
 camera_info intrinsics and distortion unless the topic already holds radial
 distance (``radial=True``). Frame times are the images' header stamps.
@@ -19,11 +21,13 @@ from rimproc.errors import input_error
 from rimproc.importers.common import DepthFrame, ImportMeta, pair_by_key, progress, write_depth_recording
 from rimproc.model import Distortion, Intrinsics
 
-__all__ = ["RosbagOptions", "import_rosbag", "image_to_array", "camera_from_info", "ENCODINGS"]
+__all__ = ["RosbagOptions", "import_rosbag", "image_to_array", "compressed_depth_to_array", "camera_from_info",
+           "ENCODINGS"]
 
 #: Supported image encodings -> (numpy dtype, metres per count).
 ENCODINGS = {"16UC1": (np.uint16, 1e-3), "mono16": (np.uint16, 1e-3), "32FC1": (np.float32, 1.0)}
 _IMAGE_TYPES = ("sensor_msgs/msg/Image", "sensor_msgs/Image")
+_COMPRESSED_TYPES = ("sensor_msgs/msg/CompressedImage", "sensor_msgs/CompressedImage")
 _INFO_TYPES = ("sensor_msgs/msg/CameraInfo", "sensor_msgs/CameraInfo")
 
 
@@ -83,6 +87,45 @@ def image_to_array(msg, path, topic: str, index: int, scale: bool = True) -> np.
     rows = data.reshape(h, step)[:, : w * dt.itemsize]
     img = np.ascontiguousarray(rows).view(dt).reshape(h, w).astype(np.float64)
     return img * metres if scale else img
+
+
+def compressed_depth_to_array(msg, path, topic: str, index: int) -> np.ndarray:
+    """Decode a ``compressedDepth`` ``sensor_msgs/CompressedImage`` to metres, ``(H, W)`` float64.
+
+    Notes
+    -----
+    image_transport's compressed_depth codec: 12 header bytes (int32 format,
+    float32 ``A``, ``B``) then a 16-bit PNG. For 16UC1 the PNG holds the mm
+    values; for 32FC1 it holds quantised inverse depth ``q`` with
+    ``z = A / (q - B)`` [m], ``q = 0`` meaning no return.
+    """
+    import struct
+
+    import cv2
+
+    fmt = str(msg.format)
+    enc, _, rest = fmt.partition(";")
+    enc, rest = enc.strip(), rest.strip()
+    where = f"topic {topic} message {index}"
+    if not rest.startswith("compressedDepth"):
+        raise input_error(path, f"{where}: unknown encoding {fmt!r} (compressed depth must be "
+                                "'16UC1; compressedDepth png' or '32FC1; compressedDepth png')")
+    if rest not in ("compressedDepth", "compressedDepth png"):
+        raise input_error(path, f"{where}: compressed depth format {fmt!r} is not supported (png only)")
+    data = np.asarray(msg.data, dtype=np.uint8).tobytes()
+    if len(data) <= 12:
+        raise input_error(path, f"{where}: compressed depth message of {len(data)} bytes has no image")
+    quant_a, quant_b = struct.unpack("<ff", data[4:12])
+    img = cv2.imdecode(np.frombuffer(data, np.uint8, offset=12), cv2.IMREAD_UNCHANGED)
+    if img is None or img.ndim != 2 or img.dtype != np.uint16:
+        raise input_error(path, f"{where}: compressed depth image is not a 16-bit grey PNG (corrupt?)")
+    if enc == "16UC1":
+        return img.astype(np.float64) * 1e-3
+    if enc == "32FC1":
+        q = img.astype(np.float64)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(q > 0, np.float64(np.float32(quant_a)) / (q - np.float64(np.float32(quant_b))), np.nan)
+    raise input_error(path, f"{where}: unknown encoding {enc!r} in compressed depth (16UC1 or 32FC1)")
 
 
 def camera_from_info(info, path, topic: str) -> tuple[Intrinsics, Distortion, int, int]:
@@ -196,7 +239,7 @@ def _connections(reader, path, topic: str, types: tuple[str, ...], what: str) ->
 
 
 def _import_open(reader, path: Path, out, opt: RosbagOptions, quiet: bool) -> dict:
-    depth_conns = _connections(reader, path, opt.distance_topic, _IMAGE_TYPES, "distance")
+    depth_conns = _connections(reader, path, opt.distance_topic, _IMAGE_TYPES + _COMPRESSED_TYPES, "distance")
     amp_conns = (_connections(reader, path, opt.amplitude_topic, _IMAGE_TYPES, "amplitude")
                  if opt.amplitude_topic else [])
     info_topic = opt.camera_info_topic
@@ -243,7 +286,10 @@ def _import_open(reader, path: Path, out, opt: RosbagOptions, quiet: bool) -> di
         for (i, msg), amp in progress(pair_by_key(items()), total, "import", quiet):
             if not frame_ids:
                 frame_ids.append(str(msg.header.frame_id))
-            depth_m = image_to_array(msg, path, opt.distance_topic, i)
+            if hasattr(msg, "format"):          # sensor_msgs/CompressedImage
+                depth_m = compressed_depth_to_array(msg, path, opt.distance_topic, i)
+            else:
+                depth_m = image_to_array(msg, path, opt.distance_topic, i)
             if info_size is not None and depth_m.shape != (info_size[1], info_size[0]):
                 raise input_error(path, f"topic {opt.distance_topic} message {i}: image is "
                                         f"{depth_m.shape[1]}x{depth_m.shape[0]}, camera_info says "
