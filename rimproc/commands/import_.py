@@ -2,7 +2,8 @@
 
 Kinds:
   rosbag   ROS 1 .bag or ROS 2 bag (folder, .db3, .mcap): sensor_msgs/Image depth
-           (16UC1 mm or 32FC1 m, z-depth per REP 118 unless --radial) and camera_info
+           (16UC1 mm or 32FC1 m, z-depth per REP 118 unless --radial; or CompressedImage
+           in image_transport's compressedDepth png format) and camera_info
   k4a      Azure Kinect Matroska (DEPTH and IR tracks, calibration.json attachment)
   images   folder of 16-bit PNG/TIFF distance or z-depth images (--scale 1/5000 for TUM)
   npz      NumPy .npz/.npy: taps [T,4,H,W] (-> /raw) or distance [T,H,W]
