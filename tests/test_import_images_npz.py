@@ -90,6 +90,10 @@ def test_bad_image_folders(tmp_path, capsys):
     rgb.mkdir()
     Image.fromarray(np.zeros((H, W, 3), np.uint8)).save(rgb / "0.png")
     assert "channels" in _refused(capsys, ["import", "images", str(rgb), "-o", out])
+    grey8 = tmp_path / "grey8"
+    grey8.mkdir()
+    Image.fromarray(np.full((H, W), 9, np.uint8)).save(grey8 / "0.png")
+    assert "8-bit image" in _refused(capsys, ["import", "images", str(grey8), "-o", out])
     assert "no images match" in _refused(capsys, ["import", "images", str(tmp_path / "rgb"), "-o", out,
                                                   "--distance-glob", "*.tif"])
     ts = tmp_path / "t.txt"
@@ -146,6 +150,11 @@ def test_bad_npz(tmp_path, capsys):
     assert "exactly one" in _refused(capsys, ["import", "npz", str(f), "-o", out])
     np.savez(f, distance=np.ones((3, 4, 5)), amplitude=np.ones((3, 4, 6)), frame_rate_hz=5.0)
     assert "amplitude has shape" in _refused(capsys, ["import", "npz", str(f), "-o", out])
+    np.savez(f, distance=np.full((2, 4, 5), 1500, np.uint16), frame_rate_hz=5.0)
+    assert "give --scale" in _refused(capsys, ["import", "npz", str(f), "-o", out])
+    assert main(["import", "npz", str(f), "-o", out, "--scale", "1/1000", "--quiet"]) == 0
+    with open_recording(out) as rec:
+        np.testing.assert_allclose(rec.distance[:], 1.5, rtol=1e-7)
     data = f.read_bytes()
     f.write_bytes(data[: len(data) // 2])
     assert "truncated or corrupt" in _refused(capsys, ["import", "npz", str(f), "-o", out])

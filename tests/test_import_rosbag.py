@@ -255,3 +255,17 @@ def test_compressed_depth_topic(tmp_path, encoding):
         # at most one step (truncation) from the truth, 3 mm at 5.6 m
         step = np.nanmax(sc.zdepth_m) ** 2 / (100.0 * 101.0) if encoding == "32FC1" else 0.5e-3
         assert np.nanmax(np.abs(rec.distance[:] - sc.distance_m) * sc.ray_z) <= step * 1.001
+
+
+def test_empty_header_stamps_need_the_bag_time(tmp_path, capsys):
+    sc = make_scene(frames=4)
+    bag = write_bag(tmp_path / "z.bag", sc, times=np.zeros(4), amplitude=True)
+    out = tmp_path / "z.h5"
+    base = ["import", "rosbag", str(bag), "-o", str(out), "--distance-topic", TOPIC_D, "--amplitude-topic", TOPIC_A,
+            "--quiet"]
+    assert "non-monotonic" in _refused(capsys, base)
+    assert main(base + ["--time-source", "bag"]) == 0
+    with open_recording(out) as rec:
+        np.testing.assert_allclose(rec.time_s, sc.time_s, atol=1e-6)       # the bag's log times
+        np.testing.assert_array_equal(rec.amplitude[:], sc.amplitude.astype(np.float32))
+        assert rec.attrs["ros_time_source"] == "bag"

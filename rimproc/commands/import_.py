@@ -47,6 +47,9 @@ def _add_rosbag(p: argparse.ArgumentParser) -> None:
     p.add_argument("--camera-info-topic", default=None,
                    help="sensor_msgs/CameraInfo topic (default: the bag's only one)")
     p.add_argument("--radial", action="store_true", help="the distance topic holds radial distance, not z-depth")
+    p.add_argument("--time-source", choices=("header", "bag"), default="header",
+                   help="frame times from the images' header stamps (default) or the bag's receive times "
+                        "(for drivers that leave the stamps empty)")
 
 
 def _add_k4a(p: argparse.ArgumentParser) -> None:
@@ -76,6 +79,8 @@ def _add_images(p: argparse.ArgumentParser) -> None:
 def _add_npz(p: argparse.ArgumentParser) -> None:
     p.add_argument("--modulation-hz", type=float, default=None, help="modulation frequency [Hz] (needed for taps)")
     p.add_argument("--frame-rate", type=float, default=None, help="frame rate [Hz] when the file has no time_s")
+    p.add_argument("--scale", default=None, metavar="S",
+                   help="metres per count of an integer distance array (e.g. 0.001 or 1/1000 for mm)")
     _add_camera(p)
 
 
@@ -112,7 +117,8 @@ def _camera_args(args):
 def _run_rosbag(args) -> dict:
     from rimproc.importers.rosbag import RosbagOptions, import_rosbag
 
-    opt = RosbagOptions(args.distance_topic, args.amplitude_topic, args.camera_info_topic, args.radial, args.sensor)
+    opt = RosbagOptions(args.distance_topic, args.amplitude_topic, args.camera_info_topic, args.radial, args.sensor,
+                        time_source=args.time_source)
     return import_rosbag(args.input, args.output, opt, quiet=args.quiet)
 
 
@@ -138,8 +144,11 @@ def _run_images(args) -> dict:
 def _run_npz(args) -> dict:
     from rimproc.importers.npz import NpzOptions, import_npz
 
+    from rimproc.importers.common import parse_scale
+
     intr, dist = _camera_args(args)
-    opt = NpzOptions(modulation_hz=args.modulation_hz, frame_rate_hz=args.frame_rate, z_depth=args.z_depth,
+    opt = NpzOptions(modulation_hz=args.modulation_hz, frame_rate_hz=args.frame_rate,
+                     scale_m=parse_scale(args.scale) if args.scale is not None else None, z_depth=args.z_depth,
                      sensor=args.sensor, intrinsics=intr, distortion=dist)
     return import_npz(args.input, args.output, opt, quiet=args.quiet)
 

@@ -86,7 +86,7 @@ def read_timestamps(path, files: list[Path]) -> list[float]:
     return [by_name[f.name] for f in files]
 
 
-def _read_image(path: Path) -> np.ndarray:
+def _read_image(path: Path, depth: bool = True) -> np.ndarray:
     import cv2
 
     img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
@@ -96,6 +96,8 @@ def _read_image(path: Path) -> np.ndarray:
         raise input_error(path, f"image has {img.shape[2]} channels, expected one (grey)")
     if img.dtype.kind not in "uif":
         raise input_error(path, f"unsupported pixel type {img.dtype}")
+    if depth and img.dtype.itemsize == 1:
+        raise input_error(path, "8-bit image: distance images need 16-bit integers or floats")
     return img
 
 
@@ -152,7 +154,7 @@ def import_images(folder, out, options: ImagesOptions, quiet: bool = True) -> di
         for i, f in enumerate(progress(files, len(files), "import", quiet)):
             img = _read_image(f)
             scale = options.scale_m if options.scale_m is not None else (1e-3 if img.dtype.kind in "ui" else 1.0)
-            amp = _read_image(amp_files[i]).astype(np.float32) if amp_files else None
+            amp = _read_image(amp_files[i], depth=False).astype(np.float32) if amp_files else None
             if amp is not None and amp.shape != img.shape:
                 raise input_error(amp_files[i], f"amplitude image is {amp.shape[1]}x{amp.shape[0]}, "
                                                 f"its distance image {f.name} is {img.shape[1]}x{img.shape[0]}")

@@ -36,6 +36,8 @@ class NpzOptions:
     Attributes
     ----------
     modulation_hz, frame_rate_hz : float or None
+    scale_m : float or None
+        Metres per count of an integer ``distance`` array (required for one; floats are metres).
     z_depth : bool
         ``distance`` holds z-depth.
     sensor : str or None
@@ -45,6 +47,7 @@ class NpzOptions:
 
     modulation_hz: float | None = None
     frame_rate_hz: float | None = None
+    scale_m: float | None = None
     z_depth: bool = False
     sensor: str | None = None
     intrinsics: Intrinsics | None = None
@@ -179,13 +182,17 @@ def import_npz(npz, out, options: NpzOptions = NpzOptions(), quiet: bool = True)
         raise input_error(path, f"distance has shape {distance.shape}, expected [T, H, W]")
     if distance.dtype.kind not in "uif":
         raise input_error(path, f"distance is {distance.dtype}, expected numbers [m]")
+    scale = options.scale_m
+    if scale is None and distance.dtype.kind in "ui":
+        raise input_error(path, f"distance is {distance.dtype}: give --scale (metres per count, e.g. 0.001 for mm)")
     if amp is not None and np.shape(amp) != distance.shape:
         raise input_error(path, f"amplitude has shape {np.shape(amp)}, distance has {distance.shape}")
     n = distance.shape[0]
     if n == 0:
         raise input_error(path, "no frames to import")
     t, rate = _times(arrays, n, rate, path)
-    frames = (DepthFrame(float(t[i]), distance[i], None if amp is None else amp[i], label=f"frame {i}")
+    scale = 1.0 if scale is None else scale
+    frames = (DepthFrame(float(t[i]), distance[i] * scale, None if amp is None else amp[i], label=f"frame {i}")
               for i in range(n))
     meta = ImportMeta(kind="npz", sensor=sensor, intrinsics=intr, distortion=dist, z_depth=options.z_depth,
                       modulation_hz=mod if mod is not None else math.nan,

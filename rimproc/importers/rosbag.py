@@ -48,6 +48,8 @@ class RosbagOptions:
         The distance topic already holds radial distance (no conversion).
     sensor : str or None
         Sensor name (default: the images' ``frame_id``).
+    time_source : {"header", "bag"}
+        Frame times from the header stamps, or from the bag's receive (log) times.
     """
 
     distance_topic: str
@@ -55,6 +57,7 @@ class RosbagOptions:
     camera_info_topic: str | None = None
     radial: bool = False
     sensor: str | None = None
+    time_source: str = "header"
 
 
 def image_to_array(msg, path, topic: str, index: int, scale: bool = True) -> np.ndarray:
@@ -271,19 +274,19 @@ def _import_open(reader, path: Path, out, opt: RosbagOptions, quiet: bool) -> di
 
     def items():
         count = {True: 0, False: 0}
-        for conn, _, raw in reader.messages(connections=depth_conns + amp_conns):
+        for conn, log_ns, raw in reader.messages(connections=depth_conns + amp_conns):
             msg = reader.deserialize(raw, conn.msgtype)
             primary = conn.topic == opt.distance_topic
             i = count[primary]
             count[primary] += 1
+            key = int(log_ns) if opt.time_source == "bag" else _stamp_ns(msg)
             if primary:
-                yield True, _stamp_ns(msg), (i, msg)
+                yield True, key, (i, msg, key)
             else:
-                yield False, _stamp_ns(msg), image_to_array(msg, path, opt.amplitude_topic, i,
-                                                            scale=False).astype(np.float32)
+                yield False, key, image_to_array(msg, path, opt.amplitude_topic, i, scale=False).astype(np.float32)
 
     def frames():
-        for (i, msg), amp in progress(pair_by_key(items()), total, "import", quiet):
+        for (i, msg, key_ns), amp in progress(pair_by_key(items()), total, "import", quiet):
             if not frame_ids:
                 frame_ids.append(str(msg.header.frame_id))
             if hasattr(msg, "format"):          # sensor_msgs/CompressedImage
@@ -296,13 +299,17 @@ def _import_open(reader, path: Path, out, opt: RosbagOptions, quiet: bool) -> di
                                         f"{info_size[0]}x{info_size[1]}")
             if amp_conns and amp is None:
                 amp = np.full(depth_m.shape, np.nan, np.float32)
-            yield DepthFrame(_stamp_s(msg), depth_m, amp, label=f"topic {opt.distance_topic} message {i}")
+            t_s = _stamp_s(msg) if opt.time_source == "header" else key_ns * 1e-9
+            yield DepthFrame(t_s, depth_m, amp, label=f"topic {opt.distance_topic} message {i}")
 
     it = frames()
     first = next(it, None)
     if first is None:
         raise input_error(path, f"topic {opt.distance_topic} has no messages")
-    attrs = {"ros_distance_topic": opt.distance_topic, "ros_frame_id": frame_ids[0] if frame_ids else ""}
+    if opt.time_source not in ("header", "bag"):
+        raise input_error(path, f"unknown time source {opt.time_source!r} (header or bag)")
+    attrs = {"ros_distance_topic": opt.distance_topic, "ros_frame_id": frame_ids[0] if frame_ids else "",
+             "ros_time_source": opt.time_source}
     if opt.amplitude_topic:
         attrs["ros_amplitude_topic"] = opt.amplitude_topic
     if info_topic:
