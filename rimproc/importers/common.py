@@ -20,7 +20,7 @@ import numpy as np
 from rimproc.errors import InputError, input_error
 from rimproc.model import Distortion, Intrinsics, SensorInfo
 
-__all__ = ["DepthFrame", "ImportMeta", "write_depth_recording", "radial_per_depth", "to_metres",
+__all__ = ["DepthFrame", "ImportMeta", "write_depth_recording", "radial_per_depth",
            "parse_scale", "parse_floats", "progress", "pair_by_key"]
 
 #: Frames buffered before each append to the recording (one HDF5 write per batch).
@@ -96,13 +96,6 @@ def radial_per_depth(width: int, height: int, intr: Intrinsics, dist: Distortion
     from rimproc.camera import zdepth_to_radial
 
     return zdepth_to_radial(np.ones((height, width)), intr, dist)
-
-
-def to_metres(counts: np.ndarray, scale_m: float) -> np.ndarray:
-    """Scale raw image values to metres, float32, with 0 and non-finite values as NaN."""
-    out = np.asarray(counts, dtype=np.float64) * scale_m
-    out[~np.isfinite(out) | (out <= 0)] = np.nan
-    return out.astype(np.float32)
 
 
 def parse_scale(text: str) -> float:
@@ -224,7 +217,7 @@ def write_depth_recording(out_path, source_path, frames: Iterable[DepthFrame], m
     factor = radial_per_depth(w, h, meta.intrinsics, meta.distortion) if meta.z_depth else None
 
     writer = None
-    times: list[float] = []
+    times: list[float] = []          # of the first batch (frame rate estimate), then the last one only
     batch_t: list[float] = []
     batch_d: list[np.ndarray] = []
     batch_a: list[np.ndarray] = []
@@ -270,7 +263,9 @@ def write_depth_recording(out_path, source_path, frames: Iterable[DepthFrame], m
         if with_amp:
             data["amplitude"] = np.stack(batch_a)
         writer.append(time_s=batch_t, frames=data)
-        batch_t.clear(); batch_d.clear(); batch_a.clear()
+        batch_t.clear()
+        batch_d.clear()
+        batch_a.clear()
 
     try:
         frame = first
@@ -282,6 +277,8 @@ def write_depth_recording(out_path, source_path, frames: Iterable[DepthFrame], m
                 d = d * factor
             d = d.astype(np.float32)
             n_valid += int(np.count_nonzero(np.isfinite(d)))
+            if writer is not None:
+                times.clear()
             times.append(float(frame.time_s))
             batch_t.append(float(frame.time_s))
             batch_d.append(d)

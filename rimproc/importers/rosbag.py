@@ -242,6 +242,8 @@ def _connections(reader, path, topic: str, types: tuple[str, ...], what: str) ->
 
 
 def _import_open(reader, path: Path, out, opt: RosbagOptions, quiet: bool) -> dict:
+    if opt.time_source not in ("header", "bag"):
+        raise input_error(path, f"unknown time source {opt.time_source!r} (header or bag)")
     depth_conns = _connections(reader, path, opt.distance_topic, _IMAGE_TYPES + _COMPRESSED_TYPES, "distance")
     amp_conns = (_connections(reader, path, opt.amplitude_topic, _IMAGE_TYPES, "amplitude")
                  if opt.amplitude_topic else [])
@@ -259,7 +261,7 @@ def _import_open(reader, path: Path, out, opt: RosbagOptions, quiet: bool) -> di
         for conn, _, raw in reader.messages(connections=info_conns):
             info = reader.deserialize(raw, conn.msgtype)
             intr, dist, iw, ih = camera_from_info(info, path, info_topic)
-            info_size = (iw, ih)
+            info_size = (iw, ih) if iw > 0 and ih > 0 else None     # some drivers leave the size at 0
             break
         if intr is None:
             raise input_error(path, f"topic {info_topic}: no camera_info message")
@@ -306,8 +308,6 @@ def _import_open(reader, path: Path, out, opt: RosbagOptions, quiet: bool) -> di
     first = next(it, None)
     if first is None:
         raise input_error(path, f"topic {opt.distance_topic} has no messages")
-    if opt.time_source not in ("header", "bag"):
-        raise input_error(path, f"unknown time source {opt.time_source!r} (header or bag)")
     attrs = {"ros_distance_topic": opt.distance_topic, "ros_frame_id": frame_ids[0] if frame_ids else "",
              "ros_time_source": opt.time_source}
     if opt.amplitude_topic:
