@@ -133,7 +133,6 @@ def import_k4a(mkv, out, quiet: bool = True, sensor: str = "azure-kinect") -> di
     the IR image of the same time stamp becomes ``/amplitude``.
     """
     import av
-
     import av.logging
 
     path = Path(mkv)
