@@ -251,7 +251,7 @@ def _summary(pipeline: Pipeline, out_dir: Path, results: dict[int, dict], n: int
     ok = [r for r in rows if r["status"] == "ok"]
     return {
         "pipeline": str(pipeline.path), "pipeline_sha256": pipeline.digest,
-        "stages": [s.name for s in pipeline.stages], "output_dir": str(out_dir),
+        "stages": pipeline.stage_list(), "output_dir": str(out_dir),
         "started": started, "updated": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "executor": f"dask {scheduler}" if scheduler else f"processes x{workers}",
         "counts": {"inputs": n, "done": len(rows), "ok": len(ok), "resumed": sum(bool(r.get("resumed")) for r in ok),

@@ -51,8 +51,10 @@ class StageSpec:
     output : str
         File or folder name written in the input's output folder.
     reads : tuple of str
-        ``input`` (the batch input itself), ``recording``; ``calibration`` and
-        ``tracks`` as required (``correct``) or optional (``track``) extras.
+        What the stage needs: ``input`` (the batch input itself), ``recording``
+        (the input or an earlier stage's), and ``calibration`` / ``tracks``
+        (an option of that name or an earlier stage's output; ``"a or b"`` for
+        either). The track stage also uses an earlier calibration when there is one.
     """
 
     command: tuple[str, ...]
@@ -70,7 +72,7 @@ STAGES: dict[str, StageSpec] = {
     "calibrate warmup": StageSpec(("calibrate", "warmup"), "calibration", "calibration.yaml"),
     "calibrate geometry": StageSpec(("calibrate", "geometry"), "calibration", "calibration.yaml"),
     "track": StageSpec(("track",), "tracks", "tracks"),
-    "score": StageSpec(("score",), "scores", "scores.json"),
+    "score": StageSpec(("score",), "scores", "scores.json", ("recording", "tracks or calibration")),
 }
 
 
@@ -83,10 +85,6 @@ class Stage:
     options: tuple[tuple[str, object], ...] = ()
     output: str = ""
 
-    @property
-    def label(self) -> str:
-        return self.name
-
 
 @dataclass(frozen=True)
 class Pipeline:
@@ -98,8 +96,9 @@ class Pipeline:
     description: str = ""
     extra_files: tuple[str, ...] = field(default=())
 
-    def as_dict(self) -> dict:
-        return {"pipeline": str(self.path), "stages": [{s.name: dict(s.options)} for s in self.stages]}
+    def stage_list(self) -> list[dict]:
+        """The stages as ``[{name: options}]`` (for the summary)."""
+        return [{s.name: dict(s.options)} for s in self.stages]
 
 
 @functools.lru_cache(maxsize=1)
@@ -284,13 +283,14 @@ def load_pipeline(path) -> Pipeline:
             raise input_error(path, f"stage {i + 1} (import): needs the option 'kind' (rosbag, k4a, images or npz)")
         if i > 0 and spec.command == ("import",):
             raise input_error(path, f"stage {i + 1} (import): import can only be the first stage")
-        if spec.command == ("correct",) and not (opts.get("calibration") or have["calibration"]):
-            raise input_error(path, f"stage {i + 1} (correct): needs a calibration (option 'calibration' "
-                                    "or an earlier calibrate stage)")
-        if spec.command == ("score",) and not (opts.get("tracks") or opts.get("calibration") or have["tracks"]
-                                               or have["calibration"]):
-            raise input_error(path, f"stage {i + 1} (score): needs tracks or a calibration from an earlier stage "
-                                    "(or the option 'tracks' / 'calibration')")
+        for need in spec.reads:
+            if need in ("input", "recording"):
+                continue
+            alternatives = need.split(" or ")
+            if not any(opts.get(a) or have[a] for a in alternatives):
+                raise input_error(path, f"stage {i + 1} ({name}): needs {need} (the option "
+                                        f"{' or '.join(repr(a) for a in alternatives)}, or an earlier stage "
+                                        "that makes it)")
         output = spec.output
         if spec.produces != "calibration" and output in used_outputs:
             stem, dot, ext = output.partition(".")

@@ -184,12 +184,21 @@ def test_bad_pipelines_are_refused_before_running(tmp_path, capsys, text, messag
     assert not (tmp_path / "o").exists()
 
 
+def test_score_needs_tracks_or_a_calibration(tmp_path, capsys):
+    if not command_exists(("score",)):
+        pytest.skip("rimproc score is not in this installation yet")
+    pipe = _pipe(tmp_path / "p.yaml", "stages:\n  - decode\n  - score\n")
+    assert main(["batch", str(tmp_path / "a.h5"), "--pipeline", str(pipe), "-o", str(tmp_path / "o")]) == 2
+    assert "stage 2 (score): needs tracks or calibration" in capsys.readouterr().err
+
+
 def test_correct_needs_a_calibration(tmp_path, capsys):
     if not command_exists(("correct",)):
         pytest.skip("rimproc correct is not in this installation yet")
     pipe = _pipe(tmp_path / "p.yaml", "stages:\n  - correct\n")
     assert main(["batch", str(tmp_path / "a.h5"), "--pipeline", str(pipe), "-o", str(tmp_path / "o")]) == 2
-    assert "needs a calibration" in capsys.readouterr().err
+    assert "stage 1 (correct): needs calibration (the option 'calibration', or an earlier stage" in \
+        capsys.readouterr().err
 
 
 def _tap_inputs(folder: Path, n: int):
