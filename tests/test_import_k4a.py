@@ -160,3 +160,23 @@ def test_bad_k4a_files_are_refused(tmp_path, capsys, k4a_scene):
     (tmp_path / "i.mkv").write_bytes(good[: int(0.6 * len(good))])
     assert "truncated" in run(tmp_path / "i.mkv")
     assert not out.exists()
+
+
+@pytest.mark.slow
+def test_k4a_full_size_nfov_unbinned(tmp_path):
+    """The device's usual mode at full size (640x576), with the published device's distortion."""
+    mode = "NFOV_UNBINNED"
+    w, h = DEPTH_MODES[mode][2]
+    intr = Intrinsics(fx=503.927643, fy=503.978729, cx=332.064270, cy=325.880615)
+    dist = Distortion(k1=3.130577, k2=2.324939, p1=0.000081, p2=-0.000051, k3=0.130416, k4=3.458652,
+                      k5=3.350115, k6=0.662942)
+    sc = make_scene(frames=3, dist=dist, intr=intr, w=w, h=h)
+    depth_mm = np.round(np.nan_to_num(sc.zdepth_m) * 1000).astype(np.uint16)
+    pts_ms = np.array([0.0, 33.0, 67.0])
+    mkv = write_k4a(tmp_path / "full.mkv", depth_mm, sc.amplitude, pts_ms, k4a_calibration(intr, dist, mode), mode=mode)
+    out = tmp_path / "full.h5"
+    assert main(["import", "k4a", str(mkv), "-o", str(out), "--quiet"]) == 0
+    with open_recording(out) as rec:
+        want = np.where(depth_mm > 0, depth_mm / 1000.0 / sc.ray_z, np.nan)
+        np.testing.assert_allclose(rec.distance[:], want, rtol=3e-6, equal_nan=True)
+        assert rec.sensor.intrinsics.cx == pytest.approx(intr.cx, abs=1e-9)
