@@ -90,7 +90,8 @@ def _run_command(argv: list[str]) -> tuple[int, str, str]:
         lines = [ln for ln in err.getvalue().splitlines() if ln.strip()]
         return (exc.code if isinstance(exc.code, int) else 2), (lines[-1] if lines else "usage error"), ""
     try:
-        code = int(args._run(args) or 0)
+        with contextlib.redirect_stdout(io.StringIO()):     # a stage's own report lines stay out of the batch's
+            code = int(args._run(args) or 0)
     except InputError as exc:
         return 2, str(exc), ""
     except Exception as exc:          # internal failure of the stage

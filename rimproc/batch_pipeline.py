@@ -183,7 +183,8 @@ def stage_argv(stage: Stage, ctx: dict, out_dir: Path, quiet: bool = True) -> li
             _option_args(stage.options, ("tracks", "calibration"))
     else:
         argv = words + [str(ctx["recording"]), "-o", out] + _option_args(stage.options)
-    if quiet and accepts_option(spec.command, "--quiet") and "--quiet" not in argv:
+    words = ("import", str(opts["kind"])) if spec.command == ("import",) else spec.command
+    if quiet and accepts_option(words, "--quiet") and "--quiet" not in argv:
         argv.append("--quiet")
     return argv
 
