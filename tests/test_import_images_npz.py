@@ -36,7 +36,7 @@ def test_tum_png_sequence_with_timestamps_and_zdepth(tmp_path):
     i = sc.intr
     d = sc.dist
     out = tmp_path / "rec.h5"
-    assert main(["import", "images", str(folder), "-o", str(out), "--scale", "1/5000", "--z-depth",
+    assert main(["import", "images", str(folder), "-o", str(out), "--scale", "tum", "--z-depth", "--modulation-hz", "30e6",
                  "--timestamps", str(tmp_path / "depth.txt"), f"--intrinsics={i.fx},{i.fy},{i.cx},{i.cy}",
                  f"--distortion={d.k1},{d.k2},{d.p1},{d.p2},{d.k3}", "--quiet"]) == 0
     with open_recording(out) as rec:
@@ -47,6 +47,7 @@ def test_tum_png_sequence_with_timestamps_and_zdepth(tmp_path):
         # within half a quantisation step (0.1 mm of z) of the ray-cast truth, plus float32 rounding
         assert np.nanmax(np.abs(rec.distance[:] - sc.distance_m) * sc.ray_z) <= 0.1e-3 + 1e-6
         assert rec.sensor.intrinsics == sc.intr
+        assert rec.sensor.modulation_hz == 30e6
 
 
 def test_radial_png_with_amplitude_natural_order(tmp_path):
@@ -173,3 +174,16 @@ def test_zdepth_npz_with_calibration_file(tmp_path):
     assert main(["import", "npz", str(f), "-o", str(out), "--z-depth", "--calibration", str(cal), "--quiet"]) == 0
     with open_recording(out) as rec:
         np.testing.assert_allclose(rec.distance[:], sc.distance_m, rtol=2e-6, equal_nan=True)
+
+
+def test_scale_forms():
+    from rimproc.errors import InputError
+    from rimproc.importers.common import parse_scale
+    assert parse_scale("1/5000") == parse_scale("tum") == parse_scale("0.0002") == 0.0002
+    for bad in ("0", "-1/10", "1/0", "mm"):
+        try:
+            parse_scale(bad)
+        except InputError as exc:
+            assert "--scale" in str(exc)
+        else:
+            raise AssertionError(f"{bad!r} accepted")

@@ -37,6 +37,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         p.add_argument("-o", "--output", required=True, help="output recording REC.h5 (written atomically)")
         p.add_argument("--quiet", action="store_true", help="no progress bar")
         p.add_argument("--sensor", default=None, help="sensor name stored in the recording")
+        p.add_argument("--modulation-hz", type=float, default=None,
+                       help="modulation frequency [Hz] stored in the recording (unknown, NaN, by default; "
+                            "NumPy taps need it unless the file has it)")
         globals()[add_name](p)
         p.set_defaults(_import=globals()[run_name])
 
@@ -69,7 +72,7 @@ def _add_images(p: argparse.ArgumentParser) -> None:
     p.add_argument("--distance-glob", default="*.png", help="distance / depth images (default *.png)")
     p.add_argument("--amplitude-glob", default=None, help="amplitude images, same count and order")
     p.add_argument("--scale", default=None, metavar="S",
-                   help="metres per count of integer images (default 0.001; TUM RGB-D: 1/5000)")
+                   help="metres per count of integer images (default 0.001; TUM RGB-D: 1/5000 or tum)")
     p.add_argument("--timestamps", default=None, metavar="FILE",
                    help="one time [s] a line, or 'time name' lines (TUM depth.txt)")
     p.add_argument("--frame-rate", type=float, default=30.0, help="frame rate [Hz] without --timestamps (default 30)")
@@ -77,7 +80,6 @@ def _add_images(p: argparse.ArgumentParser) -> None:
 
 
 def _add_npz(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--modulation-hz", type=float, default=None, help="modulation frequency [Hz] (needed for taps)")
     p.add_argument("--frame-rate", type=float, default=None, help="frame rate [Hz] when the file has no time_s")
     p.add_argument("--scale", default=None, metavar="S",
                    help="metres per count of an integer distance array (e.g. 0.001 or 1/1000 for mm)")
@@ -118,14 +120,15 @@ def _run_rosbag(args) -> dict:
     from rimproc.importers.rosbag import RosbagOptions, import_rosbag
 
     opt = RosbagOptions(args.distance_topic, args.amplitude_topic, args.camera_info_topic, args.radial, args.sensor,
-                        time_source=args.time_source)
+                        time_source=args.time_source, modulation_hz=args.modulation_hz)
     return import_rosbag(args.input, args.output, opt, quiet=args.quiet)
 
 
 def _run_k4a(args) -> dict:
     from rimproc.importers.k4a import import_k4a
 
-    return import_k4a(args.input, args.output, quiet=args.quiet, sensor=args.sensor or "azure-kinect")
+    return import_k4a(args.input, args.output, quiet=args.quiet, sensor=args.sensor or "azure-kinect",
+                      modulation_hz=args.modulation_hz)
 
 
 def _run_images(args) -> dict:
@@ -137,7 +140,8 @@ def _run_images(args) -> dict:
     opt = ImagesOptions(distance_glob=args.distance_glob, amplitude_glob=args.amplitude_glob,
                         scale_m=parse_scale(args.scale) if args.scale is not None else None,
                         timestamps=args.timestamps, frame_rate_hz=args.frame_rate, z_depth=args.z_depth,
-                        intrinsics=intr, distortion=dist or Distortion(), sensor=args.sensor or "unknown")
+                        intrinsics=intr, distortion=dist or Distortion(), sensor=args.sensor or "unknown",
+                        modulation_hz=args.modulation_hz)
     return import_images(args.input, args.output, opt, quiet=args.quiet)
 
 

@@ -99,7 +99,9 @@ def radial_per_depth(width: int, height: int, intr: Intrinsics, dist: Distortion
 
 
 def parse_scale(text: str) -> float:
-    """Parse a scale given as a number or a fraction (``0.001``, ``1/5000``) [m per count]."""
+    """Parse a scale given as a number, a fraction or ``tum`` (``0.001``, ``1/5000``) [m per count]."""
+    if text.strip().lower() == "tum":
+        return 1.0 / 5000.0          # TUM RGB-D depth PNGs: 5000 counts per metre
     try:
         value = float(Fraction(text.strip()))
     except (ValueError, ZeroDivisionError):

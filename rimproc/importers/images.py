@@ -41,6 +41,8 @@ class ImagesOptions:
         The images hold z-depth (converted to radial distance with ``intrinsics``).
     intrinsics, distortion : Intrinsics or None, Distortion
     sensor : str
+    modulation_hz : float or None
+        Stored when known (NaN otherwise).
     """
 
     distance_glob: str = "*.png"
@@ -52,6 +54,7 @@ class ImagesOptions:
     intrinsics: Intrinsics | None = None
     distortion: Distortion = Distortion()
     sensor: str = "unknown"
+    modulation_hz: float | None = None
 
 
 def natural_key(path: Path):
@@ -163,6 +166,7 @@ def import_images(folder, out, options: ImagesOptions, quiet: bool = True) -> di
     meta = ImportMeta(kind="images", sensor=options.sensor, intrinsics=options.intrinsics,
                       distortion=options.distortion, z_depth=options.z_depth,
                       frame_rate_hz=None if options.timestamps else options.frame_rate_hz,
+                      modulation_hz=float("nan") if options.modulation_hz is None else float(options.modulation_hz),
                       attrs=(("images_glob", options.distance_glob),))
     return write_depth_recording(out, folder, frames(), meta)
 

@@ -100,7 +100,7 @@ def _tag(container, stream, name: str) -> str | None:
     return None
 
 
-def import_k4a(mkv, out, quiet: bool = True, sensor: str = "azure-kinect") -> dict:
+def import_k4a(mkv, out, quiet: bool = True, sensor: str = "azure-kinect", modulation_hz: float | None = None) -> dict:
     """Import an Azure Kinect recording's depth (and IR, as amplitude) as a depth-only recording.
 
     Parameters
@@ -113,6 +113,8 @@ def import_k4a(mkv, out, quiet: bool = True, sensor: str = "azure-kinect") -> di
         No progress bar.
     sensor : str
         Sensor name for the recording.
+    modulation_hz : float or None
+        Stored when given; the Azure Kinect mixes several frequencies, so NaN by default.
 
     Returns
     -------
@@ -150,7 +152,8 @@ def import_k4a(mkv, out, quiet: bool = True, sensor: str = "azure-kinect") -> di
                 raise input_error(path, f"not a readable Matroska file ({_line(exc)})") from None
             try:
                 _truncation_check(logs, path)
-                summary = _import_open(container, path, out, quiet, sensor, lambda: _truncation_check(logs, path))
+                summary = _import_open(container, path, out, quiet, sensor, lambda: _truncation_check(logs, path),
+                                       modulation_hz)
             except av.error.FFmpegError as exc:
                 raise input_error(path, f"cannot decode, truncated or corrupt ({_line(exc)})") from None
             finally:
@@ -170,7 +173,8 @@ def _line(exc: BaseException) -> str:
     return (str(exc).strip() or type(exc).__name__).splitlines()[0]
 
 
-def _import_open(container, path: Path, out, quiet: bool, sensor: str, check=lambda: None) -> dict:
+def _import_open(container, path: Path, out, quiet: bool, sensor: str, check=lambda: None,
+                 modulation_hz: float | None = None) -> dict:
     if "matroska" not in container.format.name:
         raise input_error(path, f"is {container.format.name}, not a Matroska recording")
     video = {s.metadata.get("title", s.metadata.get("TITLE", "")): s for s in container.streams.video}
@@ -230,5 +234,6 @@ def _import_open(container, path: Path, out, quiet: bool, sensor: str, check=lam
     if serial:
         attrs["k4a_device_serial_number"] = serial
     meta = ImportMeta(kind="k4a", sensor=sensor, intrinsics=intr, distortion=dist, z_depth=True,
-                      attrs=tuple(attrs.items()))
+                      attrs=tuple(attrs.items()),
+                      modulation_hz=float("nan") if modulation_hz is None else float(modulation_hz))
     return write_depth_recording(out, path, progress(frames(), total, "import", quiet), meta)

@@ -12,6 +12,7 @@ distance (``radial=True``). Frame times are the images' header stamps.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -50,6 +51,8 @@ class RosbagOptions:
         Sensor name (default: the images' ``frame_id``).
     time_source : {"header", "bag"}
         Frame times from the header stamps, or from the bag's receive (log) times.
+    modulation_hz : float or None
+        Stored in the recording when known (NaN otherwise).
     """
 
     distance_topic: str
@@ -58,6 +61,7 @@ class RosbagOptions:
     radial: bool = False
     sensor: str | None = None
     time_source: str = "header"
+    modulation_hz: float | None = None
 
 
 def image_to_array(msg, path, topic: str, index: int, scale: bool = True) -> np.ndarray:
@@ -315,7 +319,8 @@ def _import_open(reader, path: Path, out, opt: RosbagOptions, quiet: bool) -> di
     if info_topic:
         attrs["ros_camera_info_topic"] = info_topic
     meta = ImportMeta(kind="rosbag", sensor=opt.sensor or (frame_ids[0] if frame_ids and frame_ids[0] else "ros"),
-                      intrinsics=intr, distortion=dist, z_depth=not opt.radial, attrs=tuple(attrs.items()))
+                      intrinsics=intr, distortion=dist, z_depth=not opt.radial, attrs=tuple(attrs.items()),
+                      modulation_hz=math.nan if opt.modulation_hz is None else float(opt.modulation_hz))
 
     def chained():
         yield first
