@@ -143,7 +143,8 @@ def check_job(job: Job) -> tuple[dict | None, str | None]:
     stamp = _read_stamp(final)
     if stamp and stamp.get("input_sha256") == digest and stamp.get("pipeline_sha256") == job.pipeline.digest \
             and all((final / o).exists() for o in stamp.get("outputs", [])):
-        return {**result, "resumed": True, "stages": stamp.get("stages", {}), "seconds": time.monotonic() - t0}, digest
+        return {**result, "resumed": True, "stages": stamp.get("stages", {}), "outputs": stamp.get("outputs", []),
+                "seconds": time.monotonic() - t0}, digest
     return None, digest
 
 
@@ -153,9 +154,10 @@ def run_job(job: Job) -> dict:
     Returns
     -------
     dict
-        ``input``, ``output``, ``status`` (``ok`` or ``error``), ``error`` (one
-        line) or ``resumed`` (True when a matching stamp made the run a no-op),
-        ``stages`` (name -> seconds or a note) and ``seconds``.
+        ``input``, ``output`` (its folder), ``status`` (``ok`` or ``error``),
+        ``error`` (one line) and ``exit_code``, or ``resumed`` (True when a
+        matching stamp made the run a no-op) and ``outputs`` (names in the
+        folder); ``stages`` (name -> seconds or a note) and ``seconds``.
     """
     t0 = time.monotonic()
     early, digest = check_job(job)
@@ -201,7 +203,7 @@ def run_job(job: Job) -> dict:
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    return {**result, "resumed": False, "stages": stages, "seconds": time.monotonic() - t0}
+    return {**result, "resumed": False, "stages": stages, "outputs": outputs, "seconds": time.monotonic() - t0}
 
 
 class _StageFailed(Exception):

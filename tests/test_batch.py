@@ -68,6 +68,7 @@ def test_five_inputs_two_corrupt(tmp_path, capsys):
     assert "unknown encoding 'mono8'" in rows["wrong_encoding.bag"]["error"]
     assert all(len(r["error"].splitlines()) == 1 for r in rows.values() if r["status"] == "error")
     assert not (out / "truncated").exists() and not (out / "wrong_encoding").exists()
+    assert rows["rec0.bag"]["outputs"] == ["recording.h5"] and rows["rec0.bag"]["output"] == str(out.resolve() / "rec0")
     # the batch's recordings are what a direct import gives
     for g in good:
         direct = tmp_path / f"{g.stem}_direct.h5"
