@@ -22,7 +22,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "calibrate": ("rimproc.commands.calibrate", "calibration stages: geometry (bundle adjustment), distance, warmup"),
     "correct": ("rimproc.commands.correct", "apply a distance calibration (warm-up, cyclic, FPN, reflectivity)"),
     "track": ("rimproc.commands.track", "detect and track people (threshold filter or Condensation), 3D trajectories"),
-    "score": ("rimproc.commands.score", "score tracks against ground truth (MOTA, MOTP, IDF1, HOTA, 3D RMSE)"),
+    "score": ("rimproc.commands.score", "score tracks or a calibration against ground truth (tracking, distance, warmup, geometry)"),
     "export": ("rimproc.commands.export", "export intrinsics as OpenCV FileStorage or ROS camera_info YAML"),
     "import": ("rimproc.commands.import_", "import a ROS bag, Azure Kinect MKV, image folder or NumPy file"),
     "batch": ("rimproc.commands.batch", "run a pipeline of stages over many inputs, resumable, local or on Dask"),

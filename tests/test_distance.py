@@ -192,3 +192,23 @@ def test_range_edges_flag_both_sides_of_a_jump_and_holes():
     e = range_edges(r)
     assert e[:, 5].all() and e[:, 6].all() and not e[:, 8].any()
     assert e[2, 1] and e[2, 3] and e[1, 2] and e[3, 2] and not e[5, 2]
+
+
+def test_score_command_with_calibration_writes_the_distance_section(reduced_trackline, tmp_path, capsys):
+    import json
+
+    from rimproc.cli import main
+    s, fit, held, d = reduced_trackline
+    _fit_to_file(fit, tmp_path / "cal.yaml")
+    out = tmp_path / "scores.json"
+    assert main(["score", str(held), "--calibration", str(tmp_path / "cal.yaml"), "-o", str(out)]) == 0
+    scores = json.loads(out.read_text())
+    assert scores["distance"] == json.loads(json.dumps(score_distance(held, tmp_path / "cal.yaml")))
+    assert "warmup" not in scores and "geometry" not in scores
+    # a calibration with nothing that applies to this recording is refused in one line
+    from rimproc.calibfile import write_calibration_sections
+    write_calibration_sections(tmp_path / "g.yaml", {"intrinsics": {"fx": 1.0}})
+    capsys.readouterr()
+    assert main(["score", str(held), "--calibration", str(tmp_path / "g.yaml"), "-o", str(tmp_path / "x.json")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "nothing to score" in err[0]

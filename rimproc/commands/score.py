@@ -1,6 +1,11 @@
-"""rimproc score REC.h5 --tracks TRACKS_DIR -o SCORES.json | rimproc score --mot-gt GT.txt --mot-tracks TRACKS.txt -o SCORES.json
+"""rimproc score REC.h5 (--tracks TRACKS_DIR | --calibration CAL.yaml) -o SCORES.json | rimproc score --mot-gt GT.txt --mot-tracks TRACKS.txt -o SCORES.json
 
 Score results against ground truth and write SCORES.json. With a recording
+and --calibration: every section the recording's truth and the calibration
+allow -- "distance" (track line or wall: systematic error, FPN residual,
+precision), "warmup" (stable-after time, drift residual), "geometry" (LED
+field: intrinsics against the true camera, precision, significance, OpenCV
+side by side); score on a recording not used for the fit. With a recording
 and --tracks: the "tracking" section (MOTA, MOTP, IDF1 and ID switches with
 motmetrics, HOTA with TrackEval, boxes matched at IoU >= 0.5 against the
 recording's /truth/people/box_px, and the 3D RMSE of the tracks' body centres
@@ -18,9 +23,26 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Command-line options of ``rimproc score``."""
     parser.add_argument("recording", metavar="REC.h5", nargs="?", help="recording with /truth")
     parser.add_argument("--tracks", metavar="TRACKS_DIR", help="output directory of 'rimproc track'")
+    parser.add_argument("--calibration", metavar="CAL.yaml", help="calibration file to score on the recording")
     parser.add_argument("--mot-gt", metavar="GT.txt", help="MOTChallenge ground-truth file")
     parser.add_argument("--mot-tracks", metavar="TRACKS.txt", help="MOTChallenge tracker file")
     parser.add_argument("-o", "--output", metavar="SCORES.json", required=True, help="scores file to write")
+
+
+def _calibration_sections(rec, calibration) -> dict:
+    """Each calibration section (distance, warmup, geometry) that applies to ``rec``."""
+    from rimproc.calibfile import read_calibration
+    from rimproc.score.distance import score_distance
+    from rimproc.score.geometry import score_geometry
+    from rimproc.score.warmup import score_warmup
+
+    read_calibration(calibration)  # refuse a bad file before any work
+    out = {}
+    for name, scorer in (("distance", score_distance), ("warmup", score_warmup), ("geometry", score_geometry)):
+        section = scorer(rec, calibration)
+        if section is not None:
+            out[name] = section
+    return out
 
 
 def run(args: argparse.Namespace) -> int:
@@ -43,15 +65,24 @@ def run(args: argparse.Namespace) -> int:
     else:
         if not args.recording:
             raise input_error(None, "give REC.h5 with --tracks, or --mot-gt and --mot-tracks")
-        if not args.tracks:
-            raise input_error(None, "give --tracks TRACKS_DIR to score a recording's tracks")
-        if not (Path(args.tracks) / "tracks.csv").exists():
+        if not (args.tracks or args.calibration):
+            raise input_error(None, "give --tracks TRACKS_DIR or --calibration CAL.yaml to score a recording")
+        if args.tracks and not (Path(args.tracks) / "tracks.csv").exists():
             raise input_error(args.tracks, "has no tracks.csv (run 'rimproc track' first)")
         from rimproc.io import open_recording
-        from rimproc.score.tracking import score_tracking
 
         with open_recording(args.recording) as rec:
-            sections["tracking"] = score_tracking(rec, args.tracks)
+            if not rec.has_truth:
+                raise input_error(args.recording, "has no ground truth (/truth) to score against")
+            if args.tracks:
+                from rimproc.score.tracking import score_tracking
+
+                sections["tracking"] = score_tracking(rec, args.tracks)
+            if args.calibration:
+                sections.update(_calibration_sections(rec, args.calibration))
+                if not sections:
+                    raise input_error(args.recording, f"nothing to score: its truth fits no section of "
+                                                      f"{args.calibration} (distance, warmup, geometry)")
     out = Path(args.output)
     scores = {}
     if out.exists():
@@ -65,5 +96,6 @@ def run(args: argparse.Namespace) -> int:
     with atomic_output(out) as tmp:
         Path(tmp).write_text(json.dumps(scores, indent=2) + "\n")
     for name, sec in sections.items():
-        print(f"{name}: " + ", ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in sec.items()))
+        print(f"{name}: " + ", ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}"
+                                      for k, v in sec.items() if not isinstance(v, (dict, list))))
     return 0
