@@ -13,6 +13,23 @@ Every stage is a small adapter that calls the rimproc command line in process
 (``rimproc calibrate ...``, ``rimproc track ...``, ``rimproc score ...``). A
 stage whose command is not part of this build is reported as "not available"
 with the reason and does not fail the bench; a stage that runs and fails does.
+
+``results.json``::
+
+    {"suite": NAME, "scenes": {SCENE: {
+        "scene": FILE, "seed": S, "frames": N|null,
+        "recording": {"status"},
+        "stages": {"decode"|"distance"|"warmup"|"geometry"|"tracking/<method>": {"status", "reason"?, "artifacts"?}},
+        "decode": {...}, "distance": {...}, "warmup": {...}, "geometry": {...},   (DESIGN keys)
+        "tracking": {"condensation": {...}, "threshold": {...}},                  (DESIGN keys per method)
+        "timing": {"render_s", "render_holdout_s", "<stage>_s", ...},
+        "timing_steps": {STAGE: {"calibrate_distance_s", "score_s", ...}}}}}
+
+Everything but ``timing`` and ``timing_steps`` is the same for every executor
+and cache state. A baseline (``scenes/baseline.json``) holds judged metrics as
+``"<scene>.<section>[.<method>].<metric>": {"value", "tolerance", "better"}``
+(see :data:`METRICS`); derived metrics are ``<param>_abs_error`` (geometry,
+``|est - true|``) and ``stable_after_abs_error_s`` (warm-up).
 """
 
 from __future__ import annotations
