@@ -192,10 +192,14 @@ def _distance_figures(entry, art, rec, out_dir) -> list[str]:
     per = np.asarray(sec.get("per_distance") or [], dtype=float)
     cyc = _truth(rec, "truth/sensor/cyclic_error_m")
     if per.size or cyc is not None:
-        fig, axes = _figure(1, 1, (6.4, 3.4))
+        fig, axes = _figure(1, 1, (6.4, 4.2))
         ax = axes[0, 0]
         if cyc is not None:
-            ax.plot(cyc[:, 0], cyc[:, 1] * 1e3, color="0.6", lw=1, label="true cyclic error (sensor model)")
+            ax.plot(cyc[:, 0], cyc[:, 1] * 1e3, color="0.6", lw=1, label="true cyclic error at the pixel's range")
+            steps = _image_mean_truth(rec, cyc, per[:, 0]) if per.size else None
+            if steps is not None:
+                ax.plot(per[:, 0], steps * 1e3, "k--", lw=1,
+                        label="true cyclic error, mean over the image at each step")
         raw = np.asarray(sec.get("per_distance_raw_mean_m") or [], dtype=float)
         if per.size and raw.shape == (per.shape[0],):
             ax.plot(per[:, 0], raw * 1e3, "s", ms=3, color="tab:red", label="raw, held-out: mean error (with FPN mean and amplitude term)")
@@ -205,7 +209,7 @@ def _distance_figures(entry, art, rec, out_dir) -> list[str]:
         ax.axhline(0, color="k", lw=0.5)
         ax.set_xlabel("reference distance [m]")
         ax.set_ylabel("error [mm]")
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2)
         figs.append(_img(_png(fig), "Cyclic (systematic) distance error against distance"))
     fpn_true = _truth(rec, "truth/sensor/fpn_m")
     fpn_est = _calibration_array(art.get("calibration") and out_dir / art["calibration"], "fpn")
@@ -214,6 +218,35 @@ def _distance_figures(entry, art, rec, out_dir) -> list[str]:
                         ("true FPN [mm]", "estimated FPN [mm]"), "mm")
         figs.append(_img(_png(fig), "Fixed-pattern noise: truth and calibration"))
     return figs
+
+
+def _image_mean_truth(rec, cyc, distances_m):
+    """Mean over pixels of the true cyclic error at each pixel's true range, per track-line step.
+
+    A step's pixels see the plate at ranges ``d / cos(theta)`` (up to ~15 % beyond the
+    perpendicular distance ``d`` in the corners), so the image mean of the error is the
+    cyclic curve smeared over that span, which is what the per-step means measure.
+    """
+    import numpy as np
+
+    from rimproc.errors import InputError
+    from rimproc.io import open_recording
+
+    try:
+        with open_recording(rec) as r:
+            if not r.has_truth or "reference_distance_m" not in r.truth or "range_m" not in r.truth:
+                return None
+            ref = r.read("truth/reference_distance_m")
+            out = np.full(len(distances_m), np.nan)
+            for i, d in enumerate(distances_m):
+                idx = np.flatnonzero(np.isclose(ref, d, atol=1e-3))
+                if idx.size:
+                    rng_m = r.read("truth/range_m", int(idx[0]))
+                    ok = np.isfinite(rng_m)
+                    out[i] = np.interp(rng_m[ok], cyc[:, 0], cyc[:, 1]).mean() if ok.any() else np.nan
+            return out
+    except InputError:
+        return None
 
 
 def _warmup_figures(entry, art, rec) -> list[str]:
