@@ -5,7 +5,10 @@ Runs the bench's task graph (render -> decode stage scored against truth) on
 render cache, once on 1 worker process and once on 2. The scene is the real
 ``scenes/wall_sr3000.yaml`` when ``simbench render`` is part of the build,
 otherwise the analytic wall renderer of the tests (``renderer`` in the JSON
-says which). Last line: JSON {throughput_1, throughput_2, ratio, ...}.
+says which). Each run includes starting its worker processes (imports and JIT
+compilation, a few seconds a process). The machine's load average before and
+after is reported: on a shared machine other processes take the cores the
+second worker would use. Last line: JSON {throughput_1, throughput_2, ratio, ...}.
 """
 
 from __future__ import annotations
@@ -50,7 +53,9 @@ def main() -> None:
     args = ap.parse_args()
     from simbench.bench import run_bench
 
-    out = {}
+    import os
+
+    out = {"cpu_count": os.cpu_count(), "load_avg_1min_before": round(os.getloadavg()[0], 2)}
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
         suite, renderer = _suite(tmp, args.scenes, args.frames)
@@ -65,6 +70,7 @@ def main() -> None:
             out[f"seconds_{n}"] = round(wall, 3)
             out[f"throughput_{n}"] = args.scenes / wall
     out["ratio"] = out["throughput_2"] / out["throughput_1"]
+    out["load_avg_1min_after"] = round(os.getloadavg()[0], 2)  # other processes on the machine compete
     out.update({"scenes": args.scenes, "frames": args.frames, "renderer": renderer})
     print(json.dumps(out))
 
