@@ -56,8 +56,15 @@ def test_every_scene_renders(tmp_path, name):
             assert list(rec.read("truth/station")) == [0] * per
 
 
-def test_same_scene_and_seed_give_identical_bytes(tmp_path):
-    a = _render(tmp_path, "walk_cross", "--frames", "2", "--created", CREATED, out="a.h5")
+@pytest.fixture(scope="module")
+def cross_rec(tmp_path_factory):
+    """Two frames of the crossing scene with a fixed `created` (shared by several tests)."""
+    return _render(tmp_path_factory.mktemp("cross"), "walk_cross", "--frames", "2", "--created", CREATED,
+                   out="a.h5")
+
+
+def test_same_scene_and_seed_give_identical_bytes(tmp_path, cross_rec):
+    a = cross_rec
     b = _render(tmp_path, "walk_cross", "--frames", "2", "--created", CREATED, out="b.h5")
     assert a.read_bytes() == b.read_bytes()
     c = _render(tmp_path, "walk_cross", "--frames", "2", "--created", CREATED, "--seed", "5", out="c.h5")
@@ -88,17 +95,16 @@ def test_led_pixels_stand_out_in_intensity(tmp_path):
         assert np.all(led > plate * 1.5)
 
 
-def test_preview_png_and_gif(tmp_path):
+def test_preview_png_and_gif(tmp_path, cross_rec):
     from PIL import Image
 
-    rec = _render(tmp_path, "walk_cross", "--frames", "3")
     for suffix in ("png", "gif"):
         out = tmp_path / f"p.{suffix}"
-        assert simbench_main(["preview", str(rec), "-o", str(out)]) == 0
+        assert simbench_main(["preview", str(cross_rec), "-o", str(out)]) == 0
         with Image.open(out) as im:
             assert im.size[0] > 400
             if suffix == "gif":
-                assert im.n_frames == 3
+                assert im.n_frames == 2
 
 
 def test_preview_rejects_other_suffix(tmp_path, capsys):
