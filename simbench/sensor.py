@@ -500,7 +500,7 @@ def prnu_map(sensor: SensorModel) -> np.ndarray:
 
 @dataclass(frozen=True)
 class _Static:
-    """Per-unit maps, computed once per SensorModel (read-only arrays, flattened [P])."""
+    """Per-unit maps, computed once per SensorModel (shared arrays, never modified; flattened [P])."""
 
     signal_gain: np.ndarray   # electrons per tap per (rho cos / r^2 [m^-2]) incl. cone, vignetting, PRNU
     ambient_gain: np.ndarray  # electrons per tap per (rho * E_ambient [W/m^2]) incl. vignetting, PRNU
@@ -517,10 +517,8 @@ def _static_maps(sensor: SensorModel) -> _Static:
     amb = sensor.electrons_per_w_m2 * vig * prnu
     sig = sensor.emitter_intensity_w_sr * cos_t ** sensor.emitter_cos_power * amb
     fpn_phase = fpn_map_m(sensor) * sensor.phase_per_m
+    # shared between calls and never modified; left writeable so that the compiled kernels see one array type
     maps = [np.ascontiguousarray(a.ravel(), np.float32) for a in (sig, amb, prnu, fpn_phase)]
-    for a in maps:
-        a.setflags(write=False)
-    cos_t.setflags(write=False)
     return _Static(*maps, cos_t)
 
 
@@ -571,9 +569,7 @@ def _check_samples(samples: PixelSamples, sensor: SensorModel) -> tuple[np.ndarr
 
 @functools.lru_cache(maxsize=8)
 def _zeros(n: int) -> np.ndarray:
-    z = np.zeros(n, np.float32)
-    z.setflags(write=False)
-    return z
+    return np.zeros(n, np.float32)      # shared, never modified (see _static_maps)
 
 
 def _per_pixel(value, sensor: SensorModel, what: str) -> np.ndarray:
@@ -662,14 +658,16 @@ def _electrons_to_dn(e: np.ndarray, sensor: SensorModel) -> np.ndarray:
 # taps
 # ---------------------------------------------------------------------------
 
-def simulate_taps(samples: PixelSamples, time_since_power_on_s: float, sensor: SensorModel,
-                  rng: np.random.Generator, noise: str = "fast") -> np.ndarray:
+def simulate_taps(samples: PixelSamples | Sequence[PixelSamples], time_since_power_on_s: float,
+                  sensor: SensorModel, rng: np.random.Generator, noise: str = "fast") -> np.ndarray:
     """Four-tap raw samples of one frame.
 
     Parameters
     ----------
-    samples : PixelSamples
-        Rendered sub-samples, arrays [H, W, S] (or [H, W] for S = 1).
+    samples : PixelSamples, or a sequence of four
+        Rendered sub-samples, arrays [H, W, S] (or [H, W] for S = 1). Four
+        PixelSamples (the scene at the four tap instants) give motion
+        artefacts: tap i is integrated from ``samples[i]``.
     time_since_power_on_s : float
         Time since the camera was switched on [s] (warm-up); ``np.inf`` = warm.
     sensor : SensorModel
@@ -693,15 +691,23 @@ def simulate_taps(samples: PixelSamples, time_since_power_on_s: float, sensor: S
     the charge chain described in the module docstring and :func:`tap_means`.
     Fast noise: the table holds the 65536 mid-quantiles of N(0, 1), rescaled to
     unit variance, so the first two moments are exact and the tails stop at
-    4.3 sigma; for means >= 50 e- the Poisson -> Gaussian error in the
-    standard deviation is below 0.1 %. The same generator state gives the same
-    bytes.
+    4.3 sigma; the 16-bit indices are the generator's raw bits
+    (``rng.bit_generator.random_raw``, 64 a pixel). For means >= 50 e- the
+    Poisson -> Gaussian error in the standard deviation is below 0.1 %. The
+    same generator state gives the same bytes. See :mod:`simbench.sensor_kernel`
+    for the compiled implementation and the error bound of each shortcut.
     """
-    from simbench.sensor_kernel import run_frame
+    from simbench.sensor_kernel import run_frame, run_frame_instants
 
-    r, rho, cosi = _check_samples(samples, sensor)
     if noise not in ("fast", "exact"):
         raise ValueError(f"noise must be 'fast' or 'exact', got {noise!r}")
+    if not isinstance(samples, PixelSamples):
+        if len(samples) != 4:
+            raise ValueError(f"give one PixelSamples or four (one per tap instant), got {len(samples)}")
+        inputs = [(*_check_samples(s, sensor), _per_pixel(s.ambient_w_m2, sensor, "ambient_w_m2"),
+                   _per_pixel(s.emitter_e, sensor, "emitter_e")) for s in samples]
+        return run_frame_instants(inputs, float(time_since_power_on_s), sensor, _static_maps(sensor), rng, noise)
+    r, rho, cosi = _check_samples(samples, sensor)
     return run_frame(r, rho, cosi, _per_pixel(samples.ambient_w_m2, sensor, "ambient_w_m2"),
                      _per_pixel(samples.emitter_e, sensor, "emitter_e"), float(time_since_power_on_s),
                      sensor, _static_maps(sensor), rng, noise)
@@ -739,6 +745,8 @@ def simulate_taps_batch(samples: Sequence[PixelSamples] | PixelSamples, times_s,
     uint16 [T, 4, H, W]
     """
     frames = _frames(samples)
+    if len(frames) and not isinstance(frames[0], PixelSamples):
+        raise ValueError("simulate_taps_batch takes PixelSamples frames (use simulate_taps for four instants)")
     times = np.broadcast_to(np.asarray(times_s, dtype=float), (len(frames),))
     out = np.empty((len(frames), 4, sensor.height, sensor.width), np.uint16)
     for t, (fr, ts) in enumerate(zip(frames, times)):

@@ -1,0 +1,126 @@
+"""Image box + range -> 3D point in the camera frame (intrinsics, undistortion) -> world frame.
+
+References
+----------
+Seed paper, section 4.3.4 (the 3D trajectory of the tracked person).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rimproc.camera import pixel_to_normalized
+from rimproc.model import Distortion, Intrinsics
+
+__all__ = ["pixel_to_camera", "camera_to_world", "box_position_cam", "body_centre_world"]
+
+
+def pixel_to_camera(uv_px: np.ndarray, distance_m: np.ndarray, intr: Intrinsics,
+                    dist: Distortion = Distortion()) -> np.ndarray:
+    """Points in the camera frame at radial distance along the rays of pixels.
+
+    Parameters
+    ----------
+    uv_px : (..., 2) float
+        Pixel positions (u, v) [px] (distorted, as observed).
+    distance_m : (...) float
+        Radial distance along each ray [m].
+    intr, dist : Intrinsics, Distortion
+
+    Returns
+    -------
+    (..., 3) float
+        ``p_cam = distance * (x, y, 1) / |(x, y, 1)|`` with (x, y) the
+        undistorted normalised coordinates.
+    """
+    xy = pixel_to_normalized(np.asarray(uv_px, float), intr, dist)
+    ray = np.concatenate([xy, np.ones(xy.shape[:-1] + (1,))], axis=-1)
+    ray /= np.linalg.norm(ray, axis=-1, keepdims=True)
+    return ray * np.asarray(distance_m, float)[..., None]
+
+
+def camera_to_world(points_cam: np.ndarray, T_world_cam: np.ndarray) -> np.ndarray:
+    """``x_world = R x_cam + t`` for points (..., 3) and a 4x4 pose T_world_cam."""
+    p = np.asarray(points_cam, float)
+    return p @ T_world_cam[:3, :3].T + T_world_cam[:3, 3]
+
+
+def box_position_cam(distance_m: np.ndarray, foreground: np.ndarray, box_px, intr: Intrinsics,
+                     dist: Distortion = Distortion(), body_depth_m: float = 0.12) -> np.ndarray | None:
+    """Body centre of a person in the camera frame from the box centre and the person's range.
+
+    Parameters
+    ----------
+    distance_m : (H, W) float
+        Range image [m].
+    foreground : (H, W) bool
+        Pixels that belong to the person (non-background, not claimed by others).
+    box_px : (4,) float
+        u_min, v_min, u_max, v_max [px].
+    intr, dist : Intrinsics, Distortion
+    body_depth_m : float
+        Distance from the visible surface to the body centre along the ray
+        [m] (half a torso's depth).
+
+    Returns
+    -------
+    (3,) float or None
+        The point on the ray through the box centre at the median range of
+        the foreground pixels in the box plus ``body_depth_m``; None when the
+        box holds no foreground pixel.
+    """
+    h, w = distance_m.shape
+    u0, v0 = max(int(np.ceil(box_px[0])), 0), max(int(np.ceil(box_px[1])), 0)
+    u1, v1 = min(int(np.floor(box_px[2])), w - 1), min(int(np.floor(box_px[3])), h - 1)
+    if u1 < u0 or v1 < v0:
+        return None
+    patch = distance_m[v0:v1 + 1, u0:u1 + 1]
+    sel = foreground[v0:v1 + 1, u0:u1 + 1] & np.isfinite(patch)
+    if not sel.any():
+        return None
+    r = float(np.median(patch[sel])) + body_depth_m
+    centre = np.array([0.5 * (box_px[0] + box_px[2]), 0.5 * (box_px[1] + box_px[3])])
+    return pixel_to_camera(centre, np.asarray(r), intr, dist)
+
+
+def body_centre_world(points_cam: np.ndarray, T_world_cam: np.ndarray, body_depth_m: float = 0.12,
+                      percentile: float = 2.0, floor_z_m: float | None = 0.0,
+                      floor_snap_m: float = 0.35) -> np.ndarray:
+    """Body centre in the world (z up) from the 3D points of a person's visible pixels.
+
+    Parameters
+    ----------
+    points_cam : (n, 3) float
+        Points of the person's pixels in the camera frame [m].
+    T_world_cam : (4, 4) float
+        Camera pose.
+    body_depth_m : float
+        Visible surface to body axis, horizontally away from the camera [m].
+    percentile : float
+        The vertical extent is taken between this and ``100 - percentile``
+        percent of the points' heights (robust to stray pixels).
+    floor_z_m : float or None
+        Height of the floor in the world frame [m] (scenes: z = 0), or None.
+        The feet are within the background test's minimum difference of the
+        floor and so never foreground: when the lowest point is within
+        ``floor_snap_m`` of the floor, the extent starts at the floor.
+    floor_snap_m : float
+
+    Returns
+    -------
+    (3,) float
+        ``(x, y)``: median of the points' horizontal coordinates moved by
+        ``body_depth_m`` along the horizontal direction from the camera;
+        ``z``: middle of the vertical extent (from the floor when the person
+        stands on it).
+    """
+    pw = camera_to_world(points_cam, T_world_cam)
+    xy = np.median(pw[:, :2], axis=0)
+    away = xy - T_world_cam[:2, 3]
+    n = np.linalg.norm(away)
+    if n > 0:
+        xy = xy + body_depth_m * away / n
+    z_lo, z_hi = np.percentile(pw[:, 2], [percentile, 100.0 - percentile])
+    if floor_z_m is not None and z_lo - floor_z_m < floor_snap_m:
+        z_lo = floor_z_m
+    return np.array([xy[0], xy[1], 0.5 * (z_lo + z_hi)])

@@ -1,0 +1,216 @@
+"""Background, threshold clusters, 3D body centres, several people end to end through the recording format and CLI."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from rimproc.camera import pixel_rays, project
+from rimproc.track.background import (BackgroundParams, OnlineBackground, background_from_frames,
+                                      foreground_mask)
+from rimproc.track.synthetic import (SyntheticPerson, SyntheticRoom, camera_pose, render_sequence, straight_walk,
+                                     write_recording)
+from rimproc.track.threshold import ClusterParams, assign, clean_mask, find_clusters
+from rimproc.track.trajectory import body_centre_world, camera_to_world, pixel_to_camera
+
+
+def test_background_mean_and_variance_and_online_equal_numpy():
+    rng = np.random.default_rng(0)
+    frames = 3.0 + 0.01 * rng.standard_normal((40, 6, 7))
+    frames[5, 2, 3] = np.nan
+    plain = background_from_frames(frames, BackgroundParams(clip_sigma=None, min_sigma_m=0.0))
+    np.testing.assert_allclose(plain.mean_m, np.nanmean(frames, axis=0), atol=1e-12)
+    np.testing.assert_allclose(plain.var_m2, np.nanvar(frames, axis=0, ddof=1), atol=1e-15)
+    assert plain.count[2, 3] == 39
+    acc = OnlineBackground((6, 7), min_sigma_m=0.0)
+    for f in frames:
+        acc.update(f)
+    online = acc.result()
+    np.testing.assert_allclose(online.mean_m, plain.mean_m, atol=1e-12)
+    np.testing.assert_allclose(online.var_m2, plain.var_m2, atol=1e-15)
+
+
+def test_sigma_clipped_background_ignores_a_person_standing_a_third_of_the_time():
+    rng = np.random.default_rng(1)
+    frames = 5.0 + 0.01 * rng.standard_normal((30, 4, 4))
+    frames[:10, 1, 1] = 3.0  # a person in front of the wall for 10 of 30 frames
+    plain = background_from_frames(frames, BackgroundParams(clip_sigma=None))
+    clipped = background_from_frames(frames)
+    assert abs(plain.mean_m[1, 1] - 5.0) > 0.5  # the seed's plain mean is pulled towards the person
+    assert abs(clipped.mean_m[1, 1] - 5.0) < 3 * 0.01 / np.sqrt(20) + 1e-3
+    assert clipped.sigma_m[1, 1] == pytest.approx(0.01, rel=0.5)
+    fg = foreground_mask(frames[0], clipped)
+    assert fg[1, 1] and fg.sum() == 1
+
+
+def _room_two_people(n=24, seed=0):
+    room = SyntheticRoom()
+    people = [SyntheticPerson(1, straight_walk((-1.6, 4.5), (1.6, 3.5), n)),
+              SyntheticPerson(2, straight_walk((1.6, 5.2), (-1.6, 4.6), n))]
+    return room, people, render_sequence(room, people, np.random.default_rng(seed))
+
+
+def test_clusters_separate_people_by_range_continuity_and_give_their_boxes():
+    room, people, data = _room_two_people()
+    t = 12  # the two overlap in the image, the far one partly hidden
+    bg = background_from_frames(data["distance"])
+    d = data["distance"][t].astype(float)
+    fg = clean_mask(foreground_mask(d, bg))
+    rays = pixel_rays(room.width, room.height, room.intrinsics, room.distortion)[:, :, 0, :]
+    clusters, labels = find_clusters(d, fg, rays, room.intrinsics.fy)
+    truth = data["instance"][t]
+    boxes = data["box_px"][t]
+    assert len(clusters) == 2
+    for k, cl in enumerate(clusters):
+        ids, counts = np.unique(truth[labels == k], return_counts=True)
+        pid = ids[np.argmax(counts)]
+        assert counts.max() / counts.sum() > 0.97  # one person per cluster
+        # the detectable part of the person: pixels further than the minimum difference from the background
+        # (the feet touch the floor), by the true ranges
+        sep = np.abs(data["range_m"][t] - bg.mean_m) > BackgroundParams().min_difference_m
+        vv, uu = np.nonzero((truth == pid) & sep)
+        np.testing.assert_allclose(cl.box_px, [uu.min(), vv.min(), uu.max(), vv.max()], atol=1.5)
+        np.testing.assert_allclose(cl.box_px[:3], boxes[pid - 1][:3], atol=1.5)
+    # without range continuity (a huge jump allowed) the touching people merge into one cluster
+    merged, _ = find_clusters(d, fg, rays, room.intrinsics.fy, ClusterParams(range_jump_m=10.0))
+    assert len(merged) == 1
+
+
+def test_pixel_to_camera_inverts_projection_and_body_centre_hits_the_axis():
+    room = SyntheticRoom()
+    rng = np.random.default_rng(2)
+    pts = np.column_stack([rng.uniform(-1, 1, 20), rng.uniform(-0.5, 0.8, 20), rng.uniform(2, 6, 20)])
+    uv = project(pts, room.intrinsics, room.distortion)
+    back = pixel_to_camera(uv, np.linalg.norm(pts, axis=1), room.intrinsics, room.distortion)
+    np.testing.assert_allclose(back, pts, atol=1e-9)
+    # a person standing still: the body centre from its visible points is near the cylinder's axis
+    person = SyntheticPerson(1, np.tile([[0.4, 4.0, 0.88]], (1, 1)))
+    data = render_sequence(SyntheticRoom(noise_m=0.0), [person], rng)
+    vv, uu = np.nonzero(data["instance"][0] == 1)
+    rays = pixel_rays(room.width, room.height, room.intrinsics, room.distortion)[:, :, 0, :]
+    p_cam = rays[vv, uu] * data["range_m"][0][vv, uu][:, None]
+    centre = body_centre_world(p_cam, camera_pose(room), body_depth_m=0.1)
+    np.testing.assert_allclose(camera_to_world(p_cam, camera_pose(room))[:, 2].max(), 1.76, atol=0.01)
+    # b = 0.14 m cylinder: median visible surface ~ b (1 - pi/4) + ... in front of the axis; 0.1 m offset:
+    assert np.linalg.norm(centre[:2] - [0.4, 4.0]) < 0.05
+    assert abs(centre[2] - 0.88) < 0.05
+
+
+def test_hungarian_assignment_respects_the_gate():
+    cost = np.array([[0.1, 2.0], [0.2, 0.3], [np.inf, 5.0]])
+    assert sorted(assign(cost, 0.5)) == [(0, 0), (1, 1)]
+    assert assign(np.zeros((0, 3)), 1.0) == []
+
+
+@pytest.fixture(scope="module")
+def crossing_recording(tmp_path_factory):
+    path = tmp_path_factory.mktemp("rec") / "cross.h5"
+    n = 30
+    room = SyntheticRoom()
+    people = [SyntheticPerson(1, straight_walk((-1.8, 4.6), (1.8, 3.6), n)),
+              SyntheticPerson(2, straight_walk((1.8, 5.3), (-1.8, 4.5), n))]
+    write_recording(path, room, people, 5.0, np.random.default_rng(4))
+    return path
+
+
+@pytest.mark.parametrize("method", ["condensation", "threshold"])
+def test_two_people_crossing_end_to_end_through_the_cli(crossing_recording, tmp_path, method):
+    from rimproc.cli import COMMANDS, build_parser, run_cli
+
+    parser = build_parser({k: COMMANDS[k] for k in ("track", "score")})
+    out = tmp_path / method
+    assert run_cli(["track", str(crossing_recording), "--method", method, "-o", str(out), "--quiet"], parser) == 0
+    for name in ("tracks.csv", "trajectories_3d.csv", "trajectories.png", "overlay.gif"):
+        assert (out / name).stat().st_size > 0
+    rows = list(csv.reader(open(out / "tracks.csv")))
+    assert all(len(r) == 10 for r in rows) and min(int(r[0]) for r in rows) == 1  # 1-based frames
+    scores_path = tmp_path / "scores.json"
+    assert run_cli(["score", str(crossing_recording), "--tracks", str(out), "-o", str(scores_path)], parser) == 0
+    s = json.loads(scores_path.read_text())["tracking"]
+    assert set(s) == {"mota", "motp", "idf1", "hota", "id_switches", "num_frames", "num_gt_tracks",
+                      "trajectory_rmse_m"}
+    assert s["num_frames"] == 30 and s["num_gt_tracks"] == 2
+    assert s["id_switches"] <= 1 and s["idf1"] >= 0.9 and s["mota"] >= 0.9
+    assert s["trajectory_rmse_m"] < 0.15
+
+
+def test_track_command_bad_input(tmp_path, capsys):
+    from rimproc.cli import COMMANDS, build_parser, run_cli
+
+    parser = build_parser({"track": COMMANDS["track"]})
+    bad = tmp_path / "x.h5"
+    bad.write_text("not hdf5")
+    assert run_cli(["track", str(bad), "-o", str(tmp_path / "o")], parser) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "x.h5" in err
+    assert not (tmp_path / "o" / "tracks.csv").exists()
+
+
+@pytest.mark.parametrize("method", ["condensation", "threshold"])
+def test_a_person_who_sits_down_keeps_one_identity(tmp_path, method):
+    from rimproc.io import open_recording
+    from rimproc.score.tracking import score_tracking
+    from rimproc.track.multi import TrackerParams
+    from rimproc.track.runner import track_recording, write_tracks
+
+    n_walk, n_sit, n_stay = 12, 5, 13
+    walk = straight_walk((-1.6, 4.3), (0.2, 4.0), n_walk)
+    half_h = np.concatenate([np.full(n_walk, 0.88), np.linspace(0.88, 0.62, n_sit + 1)[1:], np.full(n_stay, 0.62)])
+    xy = np.vstack([walk[:, :2], np.repeat(walk[-1:, :2], n_sit + n_stay, axis=0)])
+    centre = np.column_stack([xy, half_h])  # feet stay on the floor while the body lowers
+    axes = np.column_stack([np.full_like(half_h, 0.22), np.where(half_h < 0.8, 0.3, 0.14), half_h])
+    path = tmp_path / "sit.h5"
+    write_recording(path, SyntheticRoom(), [SyntheticPerson(1, centre, axes)], 5.0, np.random.default_rng(1))
+    with open_recording(path) as rec:
+        rows, _ = track_recording(rec, TrackerParams(method=method), np.random.default_rng(0))
+        write_tracks(rows, tmp_path / "t")
+        s = score_tracking(rec, tmp_path / "t")
+    assert {r.id for r in rows} == {1}  # one identity, through the sit and while sitting still
+    assert s["id_switches"] == 0 and s["mota"] >= 0.9 and s["idf1"] >= 0.9
+    assert max(r.frame for r in rows) == n_walk + n_sit + n_stay - 1  # still tracked in the last frame
+
+
+def test_track_a_raw_recording_without_truth_with_a_calibration_file(tmp_path):
+    """Real-recording path: /raw only (decoded on the fly), no truth or pose, intrinsics from CAL.yaml,
+    background from the first (empty) frames; positions come out in the camera frame."""
+    from rimproc.calibfile import write_calibration_sections
+    from rimproc.cli import COMMANDS, build_parser, run_cli
+    from rimproc.io import RecordingWriter
+    from rimproc.model import SPEED_OF_LIGHT_M_S, Distortion
+    from tests.helpers import synth_taps
+
+    room = SyntheticRoom(wall_y_m=6.0)  # every range inside the 7.49 m unambiguous range of 20 MHz
+    n_empty, n_walk = 6, 12
+    centre = np.vstack([np.full((n_empty, 3), np.nan), straight_walk((-1.2, 4.0), (1.2, 4.0), n_walk)])
+    data = render_sequence(room, [SyntheticPerson(1, centre)], np.random.default_rng(3))
+    f_mod = 20e6
+    phase = 4 * np.pi * f_mod * data["distance"].astype(float) / SPEED_OF_LIGHT_M_S
+    taps = np.round(synth_taps(phase, 800.0, 1500.0)).astype(np.uint16)
+    sensor = room.sensor(5.0)
+    from dataclasses import replace
+
+    sensor = replace(sensor, intrinsics=None, distortion=Distortion())  # the file carries no camera model
+    rec = tmp_path / "raw.h5"
+    with RecordingWriter(rec, sensor, attrs={"source": "import:test"}) as w:
+        w.append(np.arange(len(taps)) / 5.0, {"raw": taps})
+    cal = tmp_path / "cal.yaml"
+    write_calibration_sections(cal, {"intrinsics": room.intrinsics.as_dict(),
+                                     "distortion": {k: v for k, v in room.distortion.as_dict().items()
+                                                    if k in ("k1", "k2", "p1", "p2", "k3")}})
+    parser = build_parser({"track": COMMANDS["track"]})
+    out = tmp_path / "tracks"
+    assert run_cli(["track", str(rec), "-o", str(out), "--quiet"], parser) == 2  # no intrinsics: one-line error
+    assert run_cli(["track", str(rec), "-o", str(out), "--quiet", "--calibration", str(cal),
+                    "--background-frames", str(n_empty)], parser) == 0
+    rows = list(csv.DictReader(open(out / "trajectories_3d.csv")))
+    assert {r["frame_name"] for r in rows} == {"camera"} and {r["id"] for r in rows} == {"1"}
+    assert len(rows) >= n_walk - 1
+    # camera frame: the ray through the box centre at the person's range (plus half a body depth)
+    p = np.array([[float(r[k]) for k in ("x_m", "y_m", "z_m")] for r in rows])
+    frames = np.array([int(r["frame"]) - 1 - n_empty for r in rows])
+    truth_cam = (np.linalg.inv(camera_pose(room)) @ np.column_stack([centre[n_empty:], np.ones(n_walk)]).T).T[:, :3]
+    err = np.linalg.norm(p - truth_cam[frames], axis=1)
+    assert np.all(err < 0.3), err  # the box centre is not the body centre: a coarser estimate than with a pose
