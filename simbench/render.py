@@ -417,12 +417,16 @@ class Renderer:
         if scene.people:
             from simbench.humans import Humanoid, PersonSpec
 
-            for p in scene.people:
-                spec = PersonSpec(id=p.id, waypoints_m=p.waypoints_m, speed_m_s=p.speed_m_s, clip=p.clip,
-                                  height_m=p.height_m, start_s=p.start_s, sit_at_end=p.sit_at_end,
-                                  sit_duration_s=p.sit_duration_s, seat_height_m=p.seat_height_m,
-                                  final_heading_rad=p.final_heading_rad, reflectance=p.reflectance)
-                self.humans.append((p, Humanoid(spec)))
+            for j, p in enumerate(scene.people):
+                try:
+                    spec = PersonSpec(id=p.id, waypoints_m=p.waypoints_m, speed_m_s=p.speed_m_s, clip=p.clip,
+                                      height_m=p.height_m, start_s=p.start_s, sit_at_end=p.sit_at_end,
+                                      sit_duration_s=p.sit_duration_s, seat_height_m=p.seat_height_m,
+                                      final_heading_rad=p.final_heading_rad, reflectance=p.reflectance)
+                    self.humans.append((p, Humanoid(spec)))
+                except (ValueError, OSError) as exc:  # a bad person of the scene file: say which
+                    self.close()
+                    raise input_error(scene.path or None, f"people[{j}]: {exc}") from None
         self._led_cache: dict[bytes, tuple] = {}
 
     def close(self) -> None:

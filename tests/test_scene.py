@@ -130,3 +130,13 @@ def test_cli_render_bad_scene_exit_2(tmp_path, capsys):
 def test_cli_missing_scene_exit_2(tmp_path, capsys):
     rc = simbench_main(["render", str(tmp_path / "nope.yaml"), "-o", str(tmp_path / "out.h5")])
     assert rc == 2 and "nope.yaml" in capsys.readouterr().err
+
+
+def test_cli_render_unknown_clip_exit_2(tmp_path, capsys):
+    d = _base()
+    d["people"][0]["clip"] = "moonwalk"
+    p = tmp_path / "clip.yaml"
+    p.write_text(yaml.safe_dump(d))
+    rc = simbench_main(["render", str(p), "-o", str(tmp_path / "out.h5"), "--frames", "1"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and len(err.splitlines()) == 1 and "people[0]" in err and str(p) in err
