@@ -154,3 +154,12 @@ def test_every_scene_renders_in_full(tmp_path, name):
     with open_recording(out) as rec:
         assert rec.num_frames == load_scene(SCENES / f"{name}.yaml").num_frames()
         assert np.all(np.diff(rec.time_s) > 0)
+
+
+def test_source_date_epoch_fixes_created(tmp_path, monkeypatch):
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", "1767225600")
+    a = _render(tmp_path, "wall_sr2", "--frames", "1", out="a.h5")
+    b = _render(tmp_path, "wall_sr2", "--frames", "1", out="b.h5")
+    assert a.read_bytes() == b.read_bytes()
+    with open_recording(a) as rec:
+        assert rec.attrs["created"] == "2026-01-01T00:00:00+00:00"

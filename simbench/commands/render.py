@@ -8,8 +8,9 @@ people boxes and positions, LED centres, reference distances). The schema of
 scene files is in scenes/README.md.
 
 --frames N keeps the first N frames (for the LED field: the first N stations).
---created fixes the root `created` attribute, so the same scene and seed give
-byte-identical files.
+--created fixes the root `created` attribute (default: now, or the time given
+by the SOURCE_DATE_EPOCH environment variable when it is set, as reproducible
+builds do), so the same scene and seed give byte-identical files.
 """
 
 from __future__ import annotations
@@ -25,13 +26,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="render only the first N frames (LED field: stations)")
     parser.add_argument("--seed", type=int, default=None, help="random seed (overrides the scene's)")
     parser.add_argument("--created", default=None,
-                        help="fixed ISO 8601 value of the `created` attribute (reproducible bytes)")
+                        help="fixed ISO 8601 value of the `created` attribute (reproducible bytes); "
+                             "default now, or SOURCE_DATE_EPOCH when set")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
 def run(args: argparse.Namespace) -> int:
     """Load, validate and render the scene."""
+    import os
     import sys
+    from datetime import datetime, timezone
 
     from rimproc.errors import input_error
     from simbench.render import render_scene
@@ -39,7 +43,15 @@ def run(args: argparse.Namespace) -> int:
 
     if args.frames is not None and args.frames < 1:
         raise input_error(None, f"--frames must be at least 1, got {args.frames}")
+    created = args.created
+    if created is None and os.environ.get("SOURCE_DATE_EPOCH"):
+        try:
+            epoch = int(os.environ["SOURCE_DATE_EPOCH"])
+        except ValueError:
+            raise input_error(None, f"SOURCE_DATE_EPOCH must be an integer, got "
+                                    f"{os.environ['SOURCE_DATE_EPOCH']!r}") from None
+        created = datetime.fromtimestamp(epoch, timezone.utc).isoformat(timespec="seconds")
     scene = load_scene(args.scene)
-    render_scene(scene, args.output, frames=args.frames, seed=args.seed, created=args.created,
+    render_scene(scene, args.output, frames=args.frames, seed=args.seed, created=created,
                  progress=not args.quiet and sys.stderr.isatty())
     return 0
