@@ -123,45 +123,53 @@ def _kernels():
             b_out[p] = st + unmod + np.float32(dark_e)
 
     @numba.njit(cache=True, nogil=True, fastmath=fm)
-    def means_one_b(r, fpn_phase, kph, drift_phase, gtab4, odd, amp_coef_rad, ln_amp_ref, use_amp, contrast,
+    def means_one_b(r, fpn_phase, kph, drift_phase, gtab, odd, amp_coef_rad, ln_amp_ref, use_amp, contrast,
                     s_tot, ln_a, b_in, mean_out):
-        """Pass 2: phase + offsets, the correlation waveform sampled at the four taps (interpolated).
+        """Pass 2: phase + offsets, the correlation waveform gtab [4, N + 1] sampled at the four taps.
 
-        With odd harmonics only, g(x + pi) = -g(x): taps 2 and 3 mirror taps 0 and 1."""
-        ntab = gtab4.shape[0] - 1
+        Two loops: table position (vectorised), then the interpolated look-ups. With odd harmonics
+        only, g(x + pi) = -g(x): taps 2 and 3 mirror taps 0 and 1."""
+        npx = r.shape[0]
+        ntab = gtab.shape[1] - 1
         tab_per_rad = np.float32(ntab / (2.0 * np.pi))
         mask = ntab - 1
-        for p in range(r.shape[0]):
+        zero = np.float32(0.0)
+        nn = np.empty(npx, np.int32)
+        ff = np.empty(npx, np.float32)
+        for p in range(npx):
             rr = r[p]
-            ok = rr > np.float32(0.0) and rr < np.float32(1e30)
-            st = s_tot[p]
-            delta = fpn_phase[p] + np.float32(drift_phase)
-            if use_amp:
-                delta += np.float32(amp_coef_rad) * (np.float32(ln_amp_ref) - ln_a[p]) if st > 0 else np.float32(0.0)
-            x = ((rr if ok else np.float32(0.0)) * np.float32(kph) + delta) * tab_per_rad
+            ok = rr > zero and rr < np.float32(1e30)
+            amp = np.float32(amp_coef_rad) * (np.float32(ln_amp_ref) - ln_a[p])
+            delta = fpn_phase[p] + np.float32(drift_phase) + (amp if (use_amp and s_tot[p] > zero) else zero)
+            x = ((rr if ok else zero) * np.float32(kph) + delta) * tab_per_rad
             fl = np.floor(x)
-            f = x - fl
-            n = np.int32(fl) & mask
+            ff[p] = x - fl
+            nn[p] = np.int32(fl) & mask
+        for p in range(npx):
+            n = nn[p]
+            f = ff[p]
             b = b_in[p]
-            ms = np.float32(contrast) * st
+            ms = np.float32(contrast) * s_tot[p]
+            a0 = gtab[0, n]
+            a1 = gtab[1, n]
+            m0 = ms * (a0 + f * (gtab[0, n + 1] - a0))
+            m1 = ms * (a1 + f * (gtab[1, n + 1] - a1))
             if odd:
-                a0 = gtab4[n, 0]
-                a1 = gtab4[n, 1]
-                m0 = ms * (a0 + f * (gtab4[n + 1, 0] - a0))
-                m1 = ms * (a1 + f * (gtab4[n + 1, 1] - a1))
-                v = b + m0
-                mean_out[0, p] = v if v > np.float32(0.0) else np.float32(0.0)
-                v = b + m1
-                mean_out[1, p] = v if v > np.float32(0.0) else np.float32(0.0)
-                v = b - m0
-                mean_out[2, p] = v if v > np.float32(0.0) else np.float32(0.0)
-                v = b - m1
-                mean_out[3, p] = v if v > np.float32(0.0) else np.float32(0.0)
+                m2 = -m0
+                m3 = -m1
             else:
-                for i in range(4):
-                    g0 = gtab4[n, i]
-                    m = b + ms * (g0 + f * (gtab4[n + 1, i] - g0))
-                    mean_out[i, p] = m if m > np.float32(0.0) else np.float32(0.0)
+                a2 = gtab[2, n]
+                a3 = gtab[3, n]
+                m2 = ms * (a2 + f * (gtab[2, n + 1] - a2))
+                m3 = ms * (a3 + f * (gtab[3, n + 1] - a3))
+            v = b + m0
+            mean_out[0, p] = v if v > zero else zero
+            v = b + m1
+            mean_out[1, p] = v if v > zero else zero
+            v = b + m2
+            mean_out[2, p] = v if v > zero else zero
+            v = b + m3
+            mean_out[3, p] = v if v > zero else zero
 
     @numba.njit(cache=True, nogil=True, fastmath=fm)
     def means_mixed(r, rho, cosi, amb, emit, sig_gain, amb_gain, prnu, fpn_phase,
@@ -265,7 +273,7 @@ def _kernels():
 
     @numba.njit(cache=True, nogil=True)
     def frame_one(r, rho, cosi, amb, emit, sig_gain, amb_gain, prnu, fpn_phase, intensity, contrast, use_amb,
-                  dark_e, eta, kph, drift_phase, gtab4, odd, amp_coef_rad, ln_amp_ref, use_amp,
+                  dark_e, eta, kph, drift_phase, gtab, odd, amp_coef_rad, ln_amp_ref, use_amp,
                   b16, table, use_noise, shot, read_var, inv_gain_step, step, top_e, convert, mean, rem, taps):
         """One frame, one sub-sample a pixel: all passes in one call (no per-pass dispatch).
 
@@ -279,7 +287,7 @@ def _kernels():
                     s_tot, a_e, b, rem[0])
         if use_amp:
             log_f32(a_e, ln_a)
-        means_one_b(r, fpn_phase, kph, drift_phase, gtab4, odd, amp_coef_rad, ln_amp_ref, use_amp, contrast,
+        means_one_b(r, fpn_phase, kph, drift_phase, gtab, odd, amp_coef_rad, ln_amp_ref, use_amp, contrast,
                     s_tot, ln_a, b, mean)
         if convert:
             z = np.empty(4 * npx if use_noise else 1, np.float32)
@@ -292,12 +300,13 @@ def _kernels():
 
 @functools.lru_cache(maxsize=16)
 def _tables(sensor):
-    """Per-sensor constants (cached, never modified): float32 correlation table [N + 1, 4], odd-harmonics flag."""
-    tab4 = np.ascontiguousarray(correlation_table(sensor).T, np.float32)   # the four taps of one phase together
+    """Per-sensor constants (cached, never modified): float32 tables [4, N + 1] and [N + 1, 4], odd flag."""
+    tab = np.ascontiguousarray(correlation_table(sensor), np.float32)
+    tab4 = np.ascontiguousarray(tab.T)                                      # the four taps of one phase together
     from simbench.sensor import _harmonic_table
 
     odd = bool(np.all(_harmonic_table(sensor)[0] % 2 == 1))   # then g(x + pi) = -g(x)
-    return tab4, odd
+    return tab, tab4, odd
 
 
 def _convert(e: np.ndarray, sensor) -> np.ndarray:
@@ -330,7 +339,7 @@ class _Frame:
         self.top_e = float(sensor.full_well_e) if sensor.saturation else 3e38
         self.inv_gain_step = 1.0 / (sensor.adc_gain_e_per_dn * self.step)
         self.shot = 1.0 if sensor.shot_noise else 0.0
-        self.tab4, self.odd = _tables(sensor)
+        self.tab, self.tab4, self.odd = _tables(sensor)
 
 
 def _means_and_maybe_taps(r, rho, cosi, amb, emit, sensor, static, fr, rng, convert):
@@ -350,7 +359,7 @@ def _means_and_maybe_taps(r, rho, cosi, amb, emit, sensor, static, fr, rng, conv
         b16 = (rng.bit_generator.random_raw(npx) if convert and fr.fast else np.zeros(1, np.uint64)).view(np.uint16)
         frame_one(r2, rho2, cos2, amb, emit, static.signal_gain, static.ambient_gain, static.prnu,
                   static.fpn_phase, fr.intensity, float(sensor.demodulation_contrast), bool(sensor.ambient), fr.dark_e,
-                  float(sensor.background_suppression), float(sensor.phase_per_m), fr.drift_phase, fr.tab4, fr.odd,
+                  float(sensor.background_suppression), float(sensor.phase_per_m), fr.drift_phase, fr.tab, fr.odd,
                   fr.amp_coef, fr.ln_ref, bool(sensor.amplitude_offset), b16, normal_table32(), fr.fast, fr.shot,
                   fr.read_var, fr.inv_gain_step, fr.step, fr.top_e, convert, mean, rem, taps)
         return mean, rem, (taps if convert else None)
