@@ -108,9 +108,10 @@ def test_harmonics_3_and_5_partly_cancel():
 @pytest.mark.parametrize("sensor", [SR3000, SR2], ids=["SR3000", "SR2"])
 def test_kernel_matches_numpy_reference_chain(sensor):
     """Noise-free taps of the compiled kernel = the numpy reference of the chain, within one ADC step."""
-    model = sensor.replace(shot_noise=False, read_noise=False)
     rng = np.random.default_rng(5)
-    for k in (1, 2):
+    plain = sensor.replace(shot_noise=False, read_noise=False)
+    even = plain.replace(harmonics=((2, 0.04, 0.3), (3, 0.05, -0.2), (4, 0.02, 1.0)))   # no tap symmetry
+    for model, k in ((plain, 1), (plain, 2), (even, 1), (even, 3)):
         s = wall_samples(model, 2.0, 0.6, subsamples=k, ambient_w_m2=0.3)
         s.range_m = s.range_m * rng.uniform(0.5, 2.5, s.range_m.shape).astype(np.float32)
         s.emitter_e = rng.uniform(0, 2000, (model.height, model.width))
