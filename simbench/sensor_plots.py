@@ -56,7 +56,7 @@ def plot_cyclic_error(sensor: SensorModel, path) -> Path:
     s = PixelSamples(r, probe.reflectance * (30000.0 / b[..., None]), np.ones_like(r))
     dec = decode(simulate_taps(s, np.inf, model, np.random.default_rng(0)), decode_params(model)).distance_m
     err = dec.ravel() - d
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig, ax = plt.subplots(figsize=(7, 4.4))
     ax.plot(d[::40], 100 * err[::40], ".", ms=3, label="simulated sweep (decoded - true)")
     ax.plot(d, 100 * cyclic_error_m(d, model), "-", lw=1, label="harmonic series prediction")
     ax.plot(d, -100 * cyclic_error_m(d, model), "--", lw=0.8, color="grey", label="additive LUT (= -error)")
@@ -66,7 +66,7 @@ def plot_cyclic_error(sensor: SensorModel, path) -> Path:
                  f"{model.unambiguous_range_m / 4:.2f} m")
     ax.axhline(0, color="k", lw=0.5)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="upper right")
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=3, frameon=False)
     fig.tight_layout()
     return _save(fig, path)
 
