@@ -27,6 +27,21 @@ distance error comes from (it is not added as a distance offset). Mixed
 pixels: the complex returns of a pixel's sub-samples are summed, harmonic by
 harmonic, before the taps are formed.
 
+Examples
+--------
+A white wall at the seed's 2.463 m seen by a warm SR-3000, decoded:
+
+>>> import numpy as np
+>>> from rimproc.decode import decode
+>>> from simbench.sensor import SR3000, decode_params, simulate_taps, wall_samples
+>>> wall = wall_samples(SR3000, 2.463, reflectance=0.8)
+>>> taps = simulate_taps(wall, np.inf, SR3000, np.random.default_rng(0))
+>>> taps.shape, taps.dtype
+((4, 144, 176), dtype('uint16'))
+>>> d = decode(taps, decode_params(SR3000)).distance_m
+>>> bool(abs(d[72, 88] - wall.range_m[72, 88, 0]) < 0.1)   # within FPN + cyclic error + noise
+True
+
 References
 ----------
 Kahlmann, Remondino, Guillaume, "Range imaging technology: new developments

@@ -379,3 +379,12 @@ def test_taps_at_four_instants_give_motion_artefacts():
     d_static = [decode(simulate_taps(m, WARM, model, np.random.default_rng(0)), decode_params(model)).distance_m
                 for m in moving]
     assert np.nanmax(np.abs(d_moving - d_static[0])) > 0.02      # the motion shows in the decoded distance
+
+
+def test_module_examples_run():
+    import doctest
+
+    import simbench.sensor
+
+    result = doctest.testmod(simbench.sensor, optionflags=doctest.ELLIPSIS)
+    assert result.attempted > 0 and result.failed == 0
