@@ -160,7 +160,9 @@ def _noise_floor(path):
     return np.asarray(step_se), np.sqrt(np.mean(pix_var / n ** 2))
 
 
+@pytest.mark.slow
 def test_held_out_trackline_scores(reduced_trackline):
+    """The independent synthetic sensor (the simulator's own model is tested in test_distance_sensor.py)."""
     s, fit, held, d = reduced_trackline
     cal, _ = _fit_to_file(fit, d / "cal.yaml")
     sc = score_distance(held, d / "cal.yaml")

@@ -58,7 +58,8 @@ def sr3000_small(tmp_path_factory):
     held = write_plane_recording(d / "held.h5", s, steps, 4, 2, 3600.0, 0.1, "trackline")
     wall = write_plane_recording(d / "wall.h5", s, [2.463], 30, 3, 3600.0, 0.1, "wall", split=False)
     cal, cal_wall = d / "cal.yaml", d / "cal_wall.yaml"
-    assert _cli(["calibrate", "distance", str(fit), "-o", str(cal), "--quiet"]) == 0
+    assert _cli(["calibrate", "distance", str(fit), "-o", str(cal), "--quiet",
+                 "--models", "lut,bspline-0.25m,harmonic"]) == 0
     assert _cli(["calibrate", "distance", str(fit), "--wall", str(wall), "-o", str(cal_wall), "--quiet",
                  "--models", "harmonic,bspline-0.25m"]) == 0
     return s, d, fit, held, wall, cal, cal_wall
