@@ -18,6 +18,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "sensor": ("simbench.commands.sensor", "plot a sensor preset's cyclic error, FPN, warm-up and precision"),
     "render": ("simbench.commands.render", "render a scene to raw four-tap data with ground truth"),
     "preview": ("simbench.commands.preview", "draw range and intensity frames of a recording with the true boxes"),
+    "bench": ("simbench.commands.bench", "render a scene suite, process and score it, report and judge against a baseline"),
+    "generate": ("simbench.commands.generate", "render a suite for many seeds into a dataset with truth and a manifest (resumable)"),
 }
 
 
