@@ -82,6 +82,7 @@ def test_correct_command_and_no_added_noise(walls, tmp_path):
     write_calibration_sections(calf, {"distance": sec}, arrays)
     out = tmp_path / "out.h5"
     assert _cli(["correct", str(wall), "--calibration", str(calf), "-o", str(out), "--quiet"]) == 0
+    assert _cli(["correct", str(out), "--calibration", str(calf), "-o", str(tmp_path / "twice.h5")]) == 2
     with open_recording(wall) as a, open_recording(out) as b:
         raw, amp = a.read("distance"), a.read("amplitude")
         corr = b.read("distance")

@@ -21,7 +21,12 @@ error of nominal rays grows with distance towards the image edges).
 
 With ``--wall`` (a wall at a known perpendicular distance: its
 /truth/reference_distance_m or ``--wall-distance-m``) the FPN map is taken
-from the wall instead of the track line.
+from the wall instead of the track line. Without a wall, a pixel that always
+sees the same reflectance (each half of a two-tone plate) cannot tell its own
+offset from its reflectance's: the FPN map then carries the plate's
+reflectivity offsets, which is exact for the track line's geometry but not
+for a scene of other reflectances; a wall of one reflectance separates the
+two, so give one when you have it.
 """
 
 from __future__ import annotations

@@ -35,7 +35,11 @@ def run(args: argparse.Namespace) -> int:
     from rimproc.correct import correct_distance, correct_intensity, load_correction, time_since_power_on_s
     from rimproc.io import derive_recording, open_recording
 
+    from rimproc.errors import input_error
     with open_recording(args.recording) as rec:
+        if "corrected_with" in rec.attrs:
+            raise input_error(args.recording, f"is already corrected (with {rec.attrs['corrected_with']}); "
+                                              f"correct the original recording")
         tables = load_correction(args.calibration, (rec.height, rec.width))
         t_on = time_since_power_on_s(rec, args.time_since_power_on)
 
