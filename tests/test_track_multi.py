@@ -92,9 +92,9 @@ def test_pixel_to_camera_inverts_projection_and_body_centre_hits_the_axis():
     vv, uu = np.nonzero(data["instance"][0] == 1)
     rays = pixel_rays(room.width, room.height, room.intrinsics, room.distortion)[:, :, 0, :]
     p_cam = rays[vv, uu] * data["range_m"][0][vv, uu][:, None]
-    centre = body_centre_world(p_cam, camera_pose(room), body_depth_m=0.1)
+    # the cylinder's centre is at half its height (a real body's pelvis at 0.53 of it, the default)
+    centre = body_centre_world(p_cam, camera_pose(room), body_depth_m=0.1, centre_height_fraction=0.5)
     np.testing.assert_allclose(camera_to_world(p_cam, camera_pose(room))[:, 2].max(), 1.76, atol=0.01)
-    # b = 0.14 m cylinder: median visible surface ~ b (1 - pi/4) + ... in front of the axis; 0.1 m offset:
     assert np.linalg.norm(centre[:2] - [0.4, 4.0]) < 0.05
     assert abs(centre[2] - 0.88) < 0.05
 

@@ -29,9 +29,10 @@ class BackgroundParams:
         None: the seed's plain mean and variance over all frames. A number:
         the mean and variance are re-estimated (twice) from the samples within
         ``clip_sigma`` standard deviations (and within ``min_difference_m``) of
-        the current mean, starting from the ``start_percentile`` percentile of
-        the pixel's ranges less its Gaussian offset ``z_p * 1.4826 * MAD``
-        (people are in front of the background), so people
+        the current mean, starting from the mean and standard deviation of a
+        Gaussian through the ``start_percentile`` and ``start_percentile - 15``
+        percentiles of the pixel's ranges (people are in front of the
+        background), so people
         passing through or staying on a pixel neither pull its mean nor
         inflate its variance.
     min_sigma_m : float
@@ -45,7 +46,7 @@ class BackgroundParams:
     min_difference_m: float = 0.15
     clip_sigma: float | None = 3.0
     min_sigma_m: float = 0.005
-    start_percentile: float = 90.0
+    start_percentile: float = 95.0
 
 
 @dataclass(frozen=True)
@@ -120,12 +121,12 @@ def background_from_frames(distance_m: np.ndarray, params: BackgroundParams = Ba
 
         with np.errstate(invalid="ignore"):
             samples = np.where(use, frames, np.nan)
-            far = np.nanpercentile(samples, params.start_percentile, axis=0)
-            med = np.nanmedian(samples, axis=0)
-            sigma0 = 1.4826 * np.nanmedian(np.abs(samples - med), axis=0)
+            far, mid = np.nanpercentile(samples, [params.start_percentile, params.start_percentile - 15.0], axis=0)
+        # the far mode's spread from two of its quantiles, and its mean from the far one (Gaussian noise)
+        z_far, z_mid = norm.ppf(params.start_percentile / 100.0), norm.ppf(params.start_percentile / 100.0 - 0.15)
+        sigma0 = (far - mid) / (z_far - z_mid)
         sigma0 = np.where(np.isfinite(sigma0), np.maximum(sigma0, params.min_sigma_m), params.min_sigma_m)
-        # the percentile of Gaussian noise lies z sigma above the mean
-        far = far - norm.ppf(params.start_percentile / 100.0) * sigma0
+        far = far - z_far * sigma0
         mean = np.where(np.isfinite(far), far, mean)
         var = sigma0 ** 2
         for _ in range(3):

@@ -82,7 +82,7 @@ class TrackerParams:
     gate_m: float = 0.7
     timeout_s: float = 1.0
     support_rho: float = 0.85
-    body_depth_m: float = 0.12
+    body_depth_m: float = 0.08
     velocity_smoothing: float = 0.5
     person_depth_m: float = 0.6
     refine_box: bool = True

@@ -85,7 +85,7 @@ def box_position_cam(distance_m: np.ndarray, foreground: np.ndarray, box_px, int
 
 def body_centre_world(points_cam: np.ndarray, T_world_cam: np.ndarray, body_depth_m: float = 0.12,
                       percentile: float = 2.0, floor_z_m: float | None = 0.0,
-                      floor_snap_m: float = 0.35) -> np.ndarray:
+                      floor_snap_m: float = 0.35, centre_height_fraction: float = 0.53) -> np.ndarray:
     """Body centre in the world (z up) from the 3D points of a person's visible pixels.
 
     Parameters
@@ -105,14 +105,19 @@ def body_centre_world(points_cam: np.ndarray, T_world_cam: np.ndarray, body_dept
         floor and so never foreground: when the lowest point is within
         ``floor_snap_m`` of the floor, the extent starts at the floor.
     floor_snap_m : float
+    centre_height_fraction : float
+        Height of the body centre (pelvis) above the floor as a fraction of
+        the visible height when the person stands on the floor; 0.53 is the
+        hip (greater trochanter) height over stature of Drillis and Contini's
+        segment table.
 
     Returns
     -------
     (3,) float
         ``(x, y)``: median of the points' horizontal coordinates moved by
         ``body_depth_m`` along the horizontal direction from the camera;
-        ``z``: middle of the vertical extent (from the floor when the person
-        stands on it).
+        ``z``: ``centre_height_fraction`` of the height above the floor when
+        the person stands on it, else the middle of the vertical extent.
     """
     pw = camera_to_world(points_cam, T_world_cam)
     xy = np.median(pw[:, :2], axis=0)
@@ -122,5 +127,7 @@ def body_centre_world(points_cam: np.ndarray, T_world_cam: np.ndarray, body_dept
         xy = xy + body_depth_m * away / n
     z_lo, z_hi = np.percentile(pw[:, 2], [percentile, 100.0 - percentile])
     if floor_z_m is not None and z_lo - floor_z_m < floor_snap_m:
-        z_lo = floor_z_m
-    return np.array([xy[0], xy[1], 0.5 * (z_lo + z_hi)])
+        z = floor_z_m + centre_height_fraction * (z_hi - floor_z_m)
+    else:
+        z = 0.5 * (z_lo + z_hi)
+    return np.array([xy[0], xy[1], z])
