@@ -326,7 +326,8 @@ def _exclusive(out_dir: Path):
 def _run_batch_locked(inputs, pipeline: Pipeline, out_dir: Path, workers, scheduler, quiet) -> dict:
     names = output_names(inputs)
     _clean_leftovers(out_dir, names)
-    jobs = [Job(str(p), n, str(out_dir.resolve()), pipeline) for p, n in zip(inputs, names)]
+    # absolute paths, so that workers with another current folder (Dask) find everything
+    jobs = [Job(str(Path(p).absolute()), n, str(out_dir.resolve()), pipeline) for p, n in zip(inputs, names)]
     started = datetime.now(timezone.utc).isoformat(timespec="seconds")
     nworkers = workers or max(1, min(len(jobs), os.cpu_count() or 1))
     results: dict[int, dict] = {}
