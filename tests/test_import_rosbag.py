@@ -37,14 +37,14 @@ def image_msg(ts, t_s, arr: np.ndarray, encoding: str, ros1: bool, seq: int = 0,
                  is_bigendian=int(bigendian), step=rows.shape[1], data=np.ascontiguousarray(rows).ravel())
 
 
-def info_msg(ts, t_s, intr, dist, ros1: bool, w=W, h=H):
-    """A sensor_msgs/CameraInfo with plumb_bob or rational_polynomial distortion."""
+def info_msg(ts, t_s, intr, dist, ros1: bool, w=W, h=H, p_intr=None):
+    """A sensor_msgs/CameraInfo with plumb_bob or rational_polynomial distortion (P from ``p_intr``)."""
     CameraInfo = ts.types["sensor_msgs/msg/CameraInfo"]
     Roi = ts.types["sensor_msgs/msg/RegionOfInterest"]
     k = intr.matrix().ravel()
     d = dist.opencv()
     model = "rational_polynomial" if dist.is_rational else "plumb_bob"
-    p = np.concatenate([intr.matrix(), np.zeros((3, 1))], axis=1).ravel()
+    p = np.concatenate([(p_intr or intr).matrix(), np.zeros((3, 1))], axis=1).ravel()
     fields = dict(header=_header(ts, t_s, ros1), height=h, width=w, distortion_model=model,
                   binning_x=0, binning_y=0, roi=Roi(x_offset=0, y_offset=0, height=0, width=0, do_rectify=False))
     if ros1:
@@ -269,3 +269,28 @@ def test_empty_header_stamps_need_the_bag_time(tmp_path, capsys):
         np.testing.assert_allclose(rec.time_s, sc.time_s, atol=1e-6)       # the bag's log times
         np.testing.assert_array_equal(rec.amplitude[:], sc.amplitude.astype(np.float32))
         assert rec.attrs["ros_time_source"] == "bag"
+
+
+def test_rectified_topic_takes_p_and_no_distortion(tmp_path):
+    """A rectified depth image: an undistorted camera (P) describes it, K and D belong to the raw image."""
+    from rosbags.rosbag1 import Writer
+    from rimproc.model import Distortion
+    from tests.test_import_scene import INTR
+    sc = make_scene(frames=2, dist=Distortion())           # the rectified image: an ideal pinhole camera
+    ts = _typestore(True)
+    bag = tmp_path / "rect.bag"
+    with Writer(bag) as w:
+        cd = w.add_connection(TOPIC_D, "sensor_msgs/msg/Image", typestore=ts)
+        ci = w.add_connection(TOPIC_I, "sensor_msgs/msg/CameraInfo", typestore=ts)
+        for k, t in enumerate(sc.time_s):
+            img = sc.zdepth_m[k].astype(np.float32)
+            w.write(cd, int(t * 1e9), ts.serialize_ros1(image_msg(ts, t, img, "32FC1", True, k), "sensor_msgs/msg/Image"))
+            raw_k = type(INTR)(fx=INTR.fx * 1.1, fy=INTR.fy * 1.1, cx=INTR.cx + 2, cy=INTR.cy - 1)
+            w.write(ci, int(t * 1e9), ts.serialize_ros1(info_msg(ts, t, raw_k, DIST_RATIONAL, True, p_intr=INTR),
+                                                        "sensor_msgs/msg/CameraInfo"))
+    out = tmp_path / "rect.h5"
+    assert main(["import", "rosbag", str(bag), "-o", str(out), "--distance-topic", TOPIC_D, "--rectified",
+                 "--quiet"]) == 0
+    with open_recording(out) as rec:
+        assert rec.sensor.intrinsics == INTR and rec.sensor.distortion.is_zero
+        np.testing.assert_allclose(rec.distance[:], sc.distance_m, rtol=3e-6, equal_nan=True)

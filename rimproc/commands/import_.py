@@ -50,6 +50,8 @@ def _add_rosbag(p: argparse.ArgumentParser) -> None:
     p.add_argument("--camera-info-topic", default=None,
                    help="sensor_msgs/CameraInfo topic (default: the bag's only one)")
     p.add_argument("--radial", action="store_true", help="the distance topic holds radial distance, not z-depth")
+    p.add_argument("--rectified", action="store_true",
+                   help="the images are rectified (image_rect): intrinsics from camera_info's P, no distortion")
     p.add_argument("--time-source", choices=("header", "bag"), default="header",
                    help="frame times from the images' header stamps (default) or the bag's receive times "
                         "(for drivers that leave the stamps empty)")
@@ -120,7 +122,7 @@ def _run_rosbag(args) -> dict:
     from rimproc.importers.rosbag import RosbagOptions, import_rosbag
 
     opt = RosbagOptions(args.distance_topic, args.amplitude_topic, args.camera_info_topic, args.radial, args.sensor,
-                        time_source=args.time_source, modulation_hz=args.modulation_hz)
+                        time_source=args.time_source, modulation_hz=args.modulation_hz, rectified=args.rectified)
     return import_rosbag(args.input, args.output, opt, quiet=args.quiet)
 
 

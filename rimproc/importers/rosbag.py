@@ -53,6 +53,8 @@ class RosbagOptions:
         Frame times from the header stamps, or from the bag's receive (log) times.
     modulation_hz : float or None
         Stored in the recording when known (NaN otherwise).
+    rectified : bool
+        The images are rectified: intrinsics from camera_info's P, no distortion.
     """
 
     distance_topic: str
@@ -62,6 +64,7 @@ class RosbagOptions:
     sensor: str | None = None
     time_source: str = "header"
     modulation_hz: float | None = None
+    rectified: bool = False
 
 
 def image_to_array(msg, path, topic: str, index: int, scale: bool = True) -> np.ndarray:
@@ -135,8 +138,20 @@ def compressed_depth_to_array(msg, path, topic: str, index: int) -> np.ndarray:
     raise input_error(path, f"{where}: unknown encoding {enc!r} in compressed depth (16UC1 or 32FC1)")
 
 
-def camera_from_info(info, path, topic: str) -> tuple[Intrinsics, Distortion, int, int]:
-    """Intrinsics, distortion and image size from a ``sensor_msgs/CameraInfo`` (ROS 1 or 2 field names)."""
+def camera_from_info(info, path, topic: str, rectified: bool = False) -> tuple[Intrinsics, Distortion, int, int]:
+    """Intrinsics, distortion and image size from a ``sensor_msgs/CameraInfo`` (ROS 1 or 2 field names).
+
+    With ``rectified`` (images already undistorted, e.g. ``image_rect``) the
+    intrinsics are the projection matrix P's left 3x3 block and there is no
+    distortion, as the camera_info documentation prescribes for rectified images.
+    """
+    if rectified:
+        pm = np.asarray(getattr(info, "p", getattr(info, "P", None)), dtype=float)
+        if pm.size != 12 or not np.all(np.isfinite(pm)) or pm[0] <= 0 or pm[5] <= 0:
+            raise input_error(path, f"topic {topic}: camera_info has no valid P matrix (needed with --rectified)")
+        pm = pm.reshape(3, 4)
+        intr = Intrinsics(fx=pm[0, 0], fy=pm[1, 1], cx=pm[0, 2], cy=pm[1, 2], skew=pm[0, 1])
+        return intr, Distortion(), int(info.width), int(info.height)
     k = np.asarray(getattr(info, "k", getattr(info, "K", None)), dtype=float)
     d = np.asarray(getattr(info, "d", getattr(info, "D", None)), dtype=float)
     if k.size != 9 or not np.all(np.isfinite(k)) or k[0] <= 0 or k[4] <= 0:
@@ -264,7 +279,7 @@ def _import_open(reader, path: Path, out, opt: RosbagOptions, quiet: bool) -> di
         info_conns = _connections(reader, path, info_topic, _INFO_TYPES, "camera_info")
         for conn, _, raw in reader.messages(connections=info_conns):
             info = reader.deserialize(raw, conn.msgtype)
-            intr, dist, iw, ih = camera_from_info(info, path, info_topic)
+            intr, dist, iw, ih = camera_from_info(info, path, info_topic, rectified=opt.rectified)
             info_size = (iw, ih) if iw > 0 and ih > 0 else None     # some drivers leave the size at 0
             break
         if intr is None:
@@ -318,6 +333,7 @@ def _import_open(reader, path: Path, out, opt: RosbagOptions, quiet: bool) -> di
         attrs["ros_amplitude_topic"] = opt.amplitude_topic
     if info_topic:
         attrs["ros_camera_info_topic"] = info_topic
+        attrs["ros_camera_model"] = "P (rectified)" if opt.rectified else "K, D"
     meta = ImportMeta(kind="rosbag", sensor=opt.sensor or (frame_ids[0] if frame_ids and frame_ids[0] else "ros"),
                       intrinsics=intr, distortion=dist, z_depth=not opt.radial, attrs=tuple(attrs.items()),
                       modulation_hz=math.nan if opt.modulation_hz is None else float(opt.modulation_hz))
