@@ -176,9 +176,15 @@ def stage_argv(stage: Stage, ctx: dict, out_dir: Path, quiet: bool = True) -> li
         argv = ["track", str(ctx["recording"])] + (["--calibration", str(cal)] if cal else []) + ["-o", out] + \
             _option_args(stage.options, ("calibration",))
     elif spec.command == ("score",):
-        extra = opts.get("tracks") or ctx.get("tracks")
-        ref = ["--tracks", str(extra)] if extra else ["--calibration", str(opts.get("calibration") or
-                                                                          ctx.get("calibration"))]
+        # what to score: an option names it; else this pipeline's tracks, else its calibration
+        if opts.get("tracks"):
+            ref = ["--tracks", str(opts["tracks"])]
+        elif opts.get("calibration"):
+            ref = ["--calibration", str(opts["calibration"])]
+        elif ctx.get("tracks"):
+            ref = ["--tracks", str(ctx["tracks"])]
+        else:
+            ref = ["--calibration", str(ctx.get("calibration"))]
         argv = ["score", str(ctx["recording"])] + ref + ["-o", out] + \
             _option_args(stage.options, ("tracks", "calibration"))
     else:

@@ -295,3 +295,26 @@ def test_second_batch_on_the_same_output_folder_is_refused(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert code == 2 and "another batch is running" in err and len(err.splitlines()) == 1
     assert main(["batch", str(bags[0]), "--pipeline", str(_import_pipe(tmp_path)), "-o", str(out), "--quiet"]) == 0
+
+
+def test_stage_command_lines():
+    """How each stage's command line is built from the pipeline context and its options."""
+    from pathlib import Path as P
+    from rimproc.batch_pipeline import STAGES, Stage, stage_argv
+    ctx = {"input": "in.bag", "recording": "rec.h5", "calibration": "own.yaml", "tracks": "tr"}
+    out = P("OUT")
+
+    def argv(name, **opts):
+        return stage_argv(Stage(name, STAGES[name], tuple(opts.items()), STAGES[name].output), ctx, out, quiet=False)
+
+    assert argv("import", kind="rosbag", distance_topic="/d", radial=True) == \
+        ["import", "rosbag", "in.bag", "-o", "OUT/recording.h5", "--distance-topic=/d", "--radial"]
+    assert argv("decode", min_amplitude=-1) == ["decode", "rec.h5", "-o", "OUT/decoded.h5", "--min-amplitude=-1"]
+    assert argv("correct") == ["correct", "rec.h5", "--calibration", "own.yaml", "-o", "OUT/corrected.h5"]
+    assert argv("correct", calibration="c.yaml")[3] == "c.yaml"
+    assert argv("calibrate distance", wall="w.h5", no_reflectivity=True, plots=False) == \
+        ["calibrate", "distance", "rec.h5", "-o", "OUT/calibration.yaml", "--wall=w.h5", "--no-reflectivity"]
+    assert argv("track", method="threshold") == ["track", "rec.h5", "--calibration", "own.yaml", "-o", "OUT/tracks",
+                                                 "--method=threshold"]
+    assert argv("score")[2:4] == ["--tracks", "tr"]
+    assert argv("score", calibration="c.yaml")[2:4] == ["--calibration", "c.yaml"]
