@@ -136,3 +136,17 @@ def test_missing_file_is_exit_2(tmp_path):
     r = subprocess.run([sys.executable, "-m", "rimproc.cli", "info", str(tmp_path / "nope.h5")],
                        capture_output=True, text=True)
     assert r.returncode == 2 and "no such file" in r.stderr
+
+
+def test_atomic_outputs_follow_the_umask(tmp_path):
+    import os
+    import stat
+
+    from rimproc.io import atomic_output
+    old = os.umask(0o022)
+    try:
+        with atomic_output(tmp_path / "x.txt") as tmp:
+            tmp.write_text("x")
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE((tmp_path / "x.txt").stat().st_mode) == 0o644
