@@ -3,7 +3,7 @@
 The format (``format="rim-recording"``, ``format_version=1``) is documented in
 the README. Nothing else in the project opens recording files directly.
 
-Writer: frames are appended (chunked one frame a chunk, lzf-compressed) to a
+Writer: frames are appended (chunked one frame a chunk, gzip-compressed) to a
 temporary file beside the target, which is renamed over the target only when
 the writer is committed, so an interrupted run leaves no half-written file.
 
@@ -82,7 +82,9 @@ class RecordingWriter:
         Sensor attributes; its intrinsics and distortion (nominal) go to ``/camera``.
     attrs : mapping, optional
         Extra root attributes (``source``, ``scene``, ``seed``, ...).
-    compression : {"lzf", "gzip"}
+    compression : {"gzip", "lzf"}
+        gzip (level 1) is the default because its bytes are reproducible: liblzf
+        may compress identical data to different bytes from run to run.
 
     Examples
     --------
@@ -94,7 +96,7 @@ class RecordingWriter:
     temporary file on an exception.
     """
 
-    def __init__(self, path, sensor: SensorInfo, attrs: Mapping | None = None, compression: str = "lzf"):
+    def __init__(self, path, sensor: SensorInfo, attrs: Mapping | None = None, compression: str = "gzip"):
         self.path = Path(path)
         self.sensor = sensor
         self.compression = compression
@@ -130,6 +132,11 @@ class RecordingWriter:
         self._time = self._h5.create_dataset("time_s", shape=(0,), maxshape=(None,), dtype="f8",
                                              chunks=(1024,))
 
+    def _compression_kw(self) -> dict:
+        if self.compression == "gzip":
+            return {"compression": "gzip", "compression_opts": 1}
+        return {"compression": self.compression}
+
     # -- frames -------------------------------------------------------------
     def append(self, time_s, frames: Mapping[str, np.ndarray]) -> None:
         """Append ``n`` frames.
@@ -156,7 +163,7 @@ class RecordingWriter:
                     raise ValueError(f"{name}: dataset started after frame 0")
                 self._h5.create_dataset(name, shape=(0,) + arr.shape[1:], maxshape=(None,) + arr.shape[1:],
                                         dtype=arr.dtype, chunks=(1,) + arr.shape[1:],
-                                        compression=self.compression)
+                                        **self._compression_kw())
                 self._h5[name].attrs["per_frame"] = True
             ds = self._h5[name]
             ds.resize(self._frames + n, axis=0)
@@ -169,7 +176,7 @@ class RecordingWriter:
     def write(self, name: str, array: np.ndarray, attrs: Mapping | None = None) -> None:
         """Write a static dataset (e.g. ``"truth/sensor/fpn_m"``), compressed."""
         array = np.asarray(array)
-        kw = {"compression": self.compression} if array.ndim and array.size > 16 else {}
+        kw = self._compression_kw() if array.ndim and array.size > 16 else {}
         ds = self._h5.create_dataset(name, data=array, **kw)
         for k, v in (attrs or {}).items():
             ds.attrs[k] = v
