@@ -8,7 +8,9 @@ otherwise the analytic wall renderer of the tests (``renderer`` in the JSON
 says which). Each run includes starting its worker processes (imports and JIT
 compilation, a few seconds a process). The machine's load average before and
 after is reported: on a shared machine other processes take the cores the
-second worker would use. Last line: JSON {throughput_1, throughput_2, ratio, ...}.
+second worker would use, and ``cpu_control_ratio`` (a pure-Python loop on 2
+processes over 1, measured in the same run) says how much a second process
+can gain at all. Last line: JSON {throughput_1, throughput_2, ratio, ...}.
 """
 
 from __future__ import annotations
@@ -46,6 +48,28 @@ def _suite(tmp: Path, scenes: int, frames: int) -> tuple[Path, str]:
     return path, renderer or "simbench render"
 
 
+def _spin(n: int) -> int:
+    x = 0
+    for i in range(n):
+        x += i
+    return x
+
+
+def cpu_control_ratio(jobs: int = 4, n: int = 6_000_000) -> float:
+    """Throughput of a pure-Python CPU loop on 2 processes over 1, measured now: what the machine offers."""
+    import concurrent.futures as cf
+    import multiprocessing
+
+    seconds = {}
+    for workers in (1, 2):
+        with cf.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+            list(pool.map(_spin, [1000] * workers))  # start the workers first
+            t0 = time.perf_counter()
+            list(pool.map(_spin, [n] * jobs))
+            seconds[workers] = time.perf_counter() - t0
+    return seconds[1] / seconds[2]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenes", type=int, default=8)
@@ -71,6 +95,7 @@ def main() -> None:
             out[f"throughput_{n}"] = args.scenes / wall
     out["ratio"] = out["throughput_2"] / out["throughput_1"]
     out["load_avg_1min_after"] = round(os.getloadavg()[0], 2)  # other processes on the machine compete
+    out["cpu_control_ratio"] = cpu_control_ratio()
     out.update({"scenes": args.scenes, "frames": args.frames, "renderer": renderer})
     print(json.dumps(out))
 
