@@ -67,6 +67,9 @@ class TrackerParams:
         entering the image, sitting down, standing up), the track's target
         histogram and box size are initialised anew from the cluster; the
         identity is kept.
+    overlap_iou : float
+        Tracks and clusters the 3D assignment left over are paired when their
+        boxes overlap by at least this IoU (second, image-space stage).
     median_px : int
         Size of the median filter applied to every range image before
         anything else (1: none); time-of-flight range noise is heavy-tailed.
@@ -90,6 +93,7 @@ class TrackerParams:
     reinit_ratio: float = 1.3
     reinit_iou: float = 0.5
     median_px: int = 3
+    overlap_iou: float = 0.3
 
 
 @dataclass(frozen=True)
@@ -126,6 +130,7 @@ class _Track:
     box_px: np.ndarray
     last_seen_s: float
     born_s: float
+    previous_box_px: np.ndarray | None = None
 
     def predicted(self, t_s: float) -> np.ndarray:
         return self.position_m + self.velocity_m_s * (t_s - self.last_seen_s)
@@ -226,7 +231,8 @@ class MultiTracker:
         d = np.asarray(distance_m, dtype=np.float64)
         dt = 0.0 if self._last_t is None else float(t_s - self._last_t)
         fg = clean_mask(foreground_mask(d, self.background, p.background), p.clusters)
-        clusters, labels = find_clusters(d, fg, self.rays_cam, self.intr.fy, p.clusters, self.background.sigma_m)
+        clusters, labels = find_clusters(d, fg, self.rays_cam, self.intr.fy, p.clusters, self.background.sigma_m,
+                                         self.intr.fx)
         meas = [self._measure(d, c.pixels, T_world_cam) for c in clusters]
         # association of clusters to tracks by predicted 3D body centre
         cost = np.full((len(self.tracks), len(clusters)), np.inf)
@@ -236,8 +242,18 @@ class MultiTracker:
                 if m is not None:
                     cost[i, j] = np.linalg.norm(m[1] - pred)
         pairs = dict(assign(cost, p.gate_m))
+        # second stage: tracks and clusters left over that overlap in the image (a person half out of the
+        # picture or a noisy 3D centre moves the body centre by more than the gate)
+        free_t = [i for i in range(len(self.tracks)) if i not in pairs]
+        free_c = [j for j in range(len(clusters)) if j not in pairs.values() and meas[j] is not None]
+        if free_t and free_c:
+            c2 = np.array([[1.0 - _iou(self.tracks[i].box_px, clusters[j].box_px) for j in free_c] for i in free_t])
+            for a, b in assign(c2, 1.0 - p.overlap_iou):
+                pairs[free_t[a]] = free_c[b]
         claimed = {j: i for i, j in pairs.items()}
         outputs: list[TrackOutput] = []
+        for tr in self.tracks:
+            tr.previous_box_px = tr.box_px.copy()
         for i, tr in enumerate(self.tracks):
             j = pairs.get(i)
             if p.method == "threshold":
@@ -292,7 +308,9 @@ class MultiTracker:
             if j in claimed or meas[j] is None:
                 continue
             cu, cv = 0.5 * (cl.box_px[0] + cl.box_px[2]), 0.5 * (cl.box_px[1] + cl.box_px[3])
-            if any(_inside(tr.box_px, cu, cv) for tr in self.tracks):
+            # a part of a tracked person (split off by a range jump) is no new person
+            if any(_inside(b, cu, cv) for tr in self.tracks for b in (tr.box_px, tr.previous_box_px)
+                   if b is not None):
                 continue
             box, pos = meas[j]
             filt = None

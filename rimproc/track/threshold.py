@@ -41,6 +41,8 @@ class ClusterParams:
         boxes touch (within ``merge_gap_px``) are one person (an arm in front
         of the body is a range jump, not a second person); 0 disables.
     merge_gap_px : int
+    max_person_width_m : float
+        Parts are joined only while the joined box is at most this wide [m].
     """
 
     opening_iterations: int = 1
@@ -51,6 +53,7 @@ class ClusterParams:
     min_part_pixels: int = 8
     merge_distance_m: float = 0.5
     merge_gap_px: int = 4
+    max_person_width_m: float = 0.85
 
 
 @dataclass(frozen=True)
@@ -91,7 +94,7 @@ def clean_mask(foreground: np.ndarray, params: ClusterParams = ClusterParams()) 
 
 def find_clusters(distance_m: np.ndarray, foreground: np.ndarray, rays_cam: np.ndarray, fy: float,
                   params: ClusterParams = ClusterParams(),
-                  sigma_m: np.ndarray | None = None) -> tuple[list[Cluster], np.ndarray]:
+                  sigma_m: np.ndarray | None = None, fx: float | None = None) -> tuple[list[Cluster], np.ndarray]:
     """Connected components of foreground pixels whose neighbours are continuous in range.
 
     Parameters
@@ -104,6 +107,8 @@ def find_clusters(distance_m: np.ndarray, foreground: np.ndarray, rays_cam: np.n
         Unit ray of every pixel in the camera frame.
     fy : float
         Focal length [px] (cluster heights in metres).
+    fx : float, optional
+        Horizontal focal length [px] (joined widths in metres; default fy).
     params : ClusterParams
     sigma_m : (H, W) float, optional
         Per-pixel range noise [m] (the background's); the continuity test
@@ -124,6 +129,7 @@ def find_clusters(distance_m: np.ndarray, foreground: np.ndarray, rays_cam: np.n
     from scipy.sparse.csgraph import connected_components
 
     h, w = distance_m.shape
+    fx = fy if fx is None else fx
     fg = foreground & np.isfinite(distance_m)
     idx = np.arange(h * w).reshape(h, w)
     rows, cols = [], []
@@ -160,7 +166,7 @@ def find_clusters(distance_m: np.ndarray, foreground: np.ndarray, rays_cam: np.n
         clusters.append(Cluster(np.array([uu.min(), vv.min(), uu.max(), vv.max()], float),
                                 np.column_stack([vv, uu]), med, pts.mean(axis=0)))
     if params.merge_distance_m > 0 and len(clusters) > 1:
-        clusters = _merge_parts(clusters, distance_m, params)
+        clusters = _merge_parts(clusters, distance_m, params, fx)
     clusters = [cl for cl in clusters if cl.size >= params.min_pixels
                 and (cl.box_px[3] - cl.box_px[1] + 1) * cl.median_range_m / fy >= params.min_height_m]
     clusters.sort(key=lambda cl: -cl.size)
@@ -169,11 +175,13 @@ def find_clusters(distance_m: np.ndarray, foreground: np.ndarray, rays_cam: np.n
     return clusters, labels
 
 
-def _merge_parts(clusters: list[Cluster], distance_m: np.ndarray, params: ClusterParams) -> list[Cluster]:
+def _merge_parts(clusters: list[Cluster], distance_m: np.ndarray, params: ClusterParams,
+                 fx: float) -> list[Cluster]:
     """Join clusters of one person split by range jumps (limbs in front of the body, noise).
 
     Two clusters join when their median ranges differ by less than
-    ``merge_distance_m`` and their boxes are within ``merge_gap_px`` of each other.
+    ``merge_distance_m``, their boxes are within ``merge_gap_px`` of each other
+    and the joined box is at most ``max_person_width_m`` wide.
     """
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
@@ -185,7 +193,11 @@ def _merge_parts(clusters: list[Cluster], distance_m: np.ndarray, params: Cluste
     near = np.abs(rng[:, None] - rng[None]) < params.merge_distance_m
     touch = ((box[:, None, 0] <= box[None, :, 2] + g) & (box[None, :, 0] <= box[:, None, 2] + g)
              & (box[:, None, 1] <= box[None, :, 3] + g) & (box[None, :, 1] <= box[:, None, 3] + g))
-    i, j = np.nonzero(near & touch)
+    # the joined box must still be one person wide
+    u_lo = np.minimum(box[:, None, 0], box[None, :, 0])
+    u_hi = np.maximum(box[:, None, 2], box[None, :, 2])
+    width_m = (u_hi - u_lo + 1) * np.minimum(rng[:, None], rng[None]) / fx
+    i, j = np.nonzero(near & touch & (width_m <= params.max_person_width_m))
     k, comp = connected_components(coo_matrix((np.ones(i.size), (i, j)), shape=(n, n)), directed=False)
     if k == n:
         return clusters
