@@ -214,3 +214,21 @@ def test_track_a_raw_recording_without_truth_with_a_calibration_file(tmp_path):
     truth_cam = (np.linalg.inv(camera_pose(room)) @ np.column_stack([centre[n_empty:], np.ones(n_walk)]).T).T[:, :3]
     err = np.linalg.norm(p - truth_cam[frames], axis=1)
     assert np.all(err < 0.3), err  # the box centre is not the body centre: a coarser estimate than with a pose
+
+
+def test_rts_smoother_keeps_a_straight_walk_and_reduces_white_noise():
+    from rimproc.track.trajectory import smooth_trajectory
+
+    t = np.arange(60) / 5.0
+    truth = np.column_stack([1.0 + 1.2 * t, 2.0 - 0.3 * t, np.full_like(t, 0.95)])
+    np.testing.assert_allclose(smooth_trajectory(t, truth), truth, atol=1e-9)  # constant velocity: unchanged
+    rng = np.random.default_rng(0)
+    noisy = truth + 0.06 * rng.standard_normal(truth.shape)
+    sm = smooth_trajectory(t, noisy, accel_sigma_m_s2=0.5, meas_sigma_m=0.06)
+    rms_in = np.sqrt(np.mean((noisy - truth) ** 2))
+    rms_out = np.sqrt(np.mean((sm - truth) ** 2))
+    assert rms_out < 0.6 * rms_in  # a smoother over many frames of a straight line averages the noise down
+    # gaps in time are handled: drop a block of frames
+    keep = np.r_[0:20, 30:60]
+    sm2 = smooth_trajectory(t[keep], noisy[keep], 0.5, 0.06)
+    assert np.sqrt(np.mean((sm2 - truth[keep]) ** 2)) < 0.6 * rms_in

@@ -70,6 +70,12 @@ class TrackerParams:
     overlap_iou : float
         Tracks and clusters the 3D assignment left over are paired when their
         boxes overlap by at least this IoU (second, image-space stage).
+    smooth_accel_m_s2 : float or None
+        The runner smooths each track's 3D positions offline (Rauch-Tung-
+        Striebel, constant velocity with this white acceleration [m/s^2]);
+        None keeps the per-frame positions.
+    smooth_meas_sigma_m : float
+        Per-frame position noise assumed by the smoother [m].
     median_px : int
         Size of the median filter applied to every range image before
         anything else (1: none); time-of-flight range noise is heavy-tailed.
@@ -94,6 +100,8 @@ class TrackerParams:
     reinit_iou: float = 0.5
     median_px: int = 3
     overlap_iou: float = 0.3
+    smooth_accel_m_s2: float | None = 2.0
+    smooth_meas_sigma_m: float = 0.06
 
 
 @dataclass(frozen=True)

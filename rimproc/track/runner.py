@@ -137,7 +137,31 @@ def track_recording(rec: Recording, params: TrackerParams, rng: np.random.Genera
         for out in tracker.step(t, frame, pose):
             rows.append(TrackRow(i, t, out.id, tuple(float(b) for b in out.box_px), out.confidence,
                                  tuple(float(c) for c in out.position_m), out.frame_name))
+    if params.smooth_accel_m_s2 is not None:
+        rows = smooth_rows(rows, params.smooth_accel_m_s2, params.smooth_meas_sigma_m)
     return rows, background
+
+
+def smooth_rows(rows: list[TrackRow], accel_sigma_m_s2: float, meas_sigma_m: float) -> list[TrackRow]:
+    """Rows with each track's 3D positions replaced by their RTS-smoothed values (boxes unchanged)."""
+    from dataclasses import replace
+
+    from rimproc.track.trajectory import smooth_trajectory
+
+    out = list(rows)
+    by_id: dict[int, list[int]] = {}
+    for k, r in enumerate(rows):
+        by_id.setdefault(r.id, []).append(k)
+    for idx in by_id.values():
+        t = np.array([rows[k].time_s for k in idx])
+        p = np.array([rows[k].position_m for k in idx])
+        ok = np.all(np.isfinite(p), axis=1)
+        if ok.sum() < 3:
+            continue
+        sm = smooth_trajectory(t[ok], p[ok], accel_sigma_m_s2, meas_sigma_m)
+        for k, s in zip(np.asarray(idx)[ok], sm):
+            out[k] = replace(rows[k], position_m=tuple(float(c) for c in s))
+    return out
 
 
 def write_tracks(rows: list[TrackRow], tracks_dir: Path, params: TrackerParams | None = None) -> dict[str, Path]:

@@ -12,7 +12,7 @@ import numpy as np
 from rimproc.camera import pixel_to_normalized
 from rimproc.model import Distortion, Intrinsics
 
-__all__ = ["pixel_to_camera", "camera_to_world", "box_position_cam", "body_centre_world"]
+__all__ = ["pixel_to_camera", "camera_to_world", "box_position_cam", "body_centre_world", "smooth_trajectory"]
 
 
 def pixel_to_camera(uv_px: np.ndarray, distance_m: np.ndarray, intr: Intrinsics,
@@ -131,3 +131,63 @@ def body_centre_world(points_cam: np.ndarray, T_world_cam: np.ndarray, body_dept
     else:
         z = 0.5 * (z_lo + z_hi)
     return np.array([xy[0], xy[1], z])
+
+
+def smooth_trajectory(time_s: np.ndarray, positions_m: np.ndarray, accel_sigma_m_s2: float = 2.0,
+                      meas_sigma_m: float = 0.06) -> np.ndarray:
+    """Fixed-interval (Rauch-Tung-Striebel) smoothing of one track's 3D positions, each axis apart.
+
+    Parameters
+    ----------
+    time_s : (n,) float
+        Strictly increasing times of the positions [s] (gaps allowed).
+    positions_m : (n, 3) float
+        Measured body centres [m].
+    accel_sigma_m_s2 : float
+        Standard deviation of the white acceleration of the constant-velocity model [m/s^2].
+    meas_sigma_m : float
+        Standard deviation of a measured position [m].
+
+    Returns
+    -------
+    (n, 3) float
+        Smoothed positions.
+
+    Notes
+    -----
+    State ``(p, v)``; ``F = [[1, dt], [0, 1]]``, ``Q = a^2 [[dt^4/4, dt^3/2], [dt^3/2, dt^2]]``,
+    ``H = [1, 0]``, ``R = meas_sigma^2``; Kalman filter forward, RTS pass back.
+    Offline processing may use the frames after a frame, so the estimate has no lag.
+    """
+    t = np.asarray(time_s, float)
+    z = np.asarray(positions_m, float)
+    n = len(t)
+    if n < 3:
+        return z.copy()
+    out = np.empty_like(z)
+    q2, r2 = accel_sigma_m_s2 ** 2, meas_sigma_m ** 2
+    for ax in range(z.shape[1]):
+        xf = np.zeros((n, 2)); pf = np.zeros((n, 2, 2))
+        xp = np.zeros((n, 2)); pp = np.zeros((n, 2, 2))
+        x = np.array([z[0, ax], 0.0]); p = np.diag([r2, 4.0])
+        fs = []
+        for k in range(n):
+            if k:
+                dt = t[k] - t[k - 1]
+                f = np.array([[1.0, dt], [0.0, 1.0]])
+                q = q2 * np.array([[dt ** 4 / 4, dt ** 3 / 2], [dt ** 3 / 2, dt ** 2]])
+                x, p = f @ x, f @ p @ f.T + q
+                fs.append(f)
+            xp[k], pp[k] = x, p
+            gain = p[:, 0] / (p[0, 0] + r2)
+            x = x + gain * (z[k, ax] - x[0])
+            p = p - np.outer(gain, p[0, :])
+            xf[k], pf[k] = x, p
+        xs = xf[-1].copy(); ps = pf[-1]
+        out[-1, ax] = xs[0]
+        for k in range(n - 2, -1, -1):
+            c = pf[k] @ fs[k].T @ np.linalg.inv(pp[k + 1])
+            xs = xf[k] + c @ (xs - xp[k + 1])
+            ps = pf[k] + c @ (ps - pp[k + 1]) @ c.T
+            out[k, ax] = xs[0]
+    return out
