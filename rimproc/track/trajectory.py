@@ -167,9 +167,11 @@ def smooth_trajectory(time_s: np.ndarray, positions_m: np.ndarray, accel_sigma_m
     out = np.empty_like(z)
     q2, r2 = accel_sigma_m_s2 ** 2, meas_sigma_m ** 2
     for ax in range(z.shape[1]):
-        xf = np.zeros((n, 2)); pf = np.zeros((n, 2, 2))
-        xp = np.zeros((n, 2)); pp = np.zeros((n, 2, 2))
-        x = np.array([z[0, ax], 0.0]); p = np.diag([r2, 4.0])
+        xf, xp = np.zeros((n, 2)), np.zeros((n, 2))
+        pf, pp = np.zeros((n, 2, 2)), np.zeros((n, 2, 2))
+        dt0 = t[1] - t[0]  # start from the first two positions (velocity by their difference)
+        x = np.array([z[0, ax], (z[1, ax] - z[0, ax]) / dt0])
+        p = np.array([[r2, r2 / dt0], [r2 / dt0, 2.0 * r2 / dt0 ** 2]])
         fs = []
         for k in range(n):
             if k:
@@ -183,7 +185,7 @@ def smooth_trajectory(time_s: np.ndarray, positions_m: np.ndarray, accel_sigma_m
             x = x + gain * (z[k, ax] - x[0])
             p = p - np.outer(gain, p[0, :])
             xf[k], pf[k] = x, p
-        xs = xf[-1].copy(); ps = pf[-1]
+        xs, ps = xf[-1].copy(), pf[-1]
         out[-1, ax] = xs[0]
         for k in range(n - 2, -1, -1):
             c = pf[k] @ fs[k].T @ np.linalg.inv(pp[k + 1])
