@@ -8,6 +8,7 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -32,9 +33,16 @@ def _import_pipe(tmp_path) -> Path:
 
 
 def _bags(folder: Path, n: int, frames: int = 5) -> list[Path]:
+    """``n`` bags of the simulated scene, each with its own no-return pixels and start time."""
     folder.mkdir(exist_ok=True)
-    return [write_bag(folder / f"rec{k}.bag", make_scene(frames=frames, rng=np.random.default_rng(k),
-                                                        t0_s=1000.0 + 10 * k)) for k in range(n)]
+    base = make_scene(frames=frames)
+    bags = []
+    for k in range(n):
+        sc = replace(base, time_s=base.time_s + 10.0 * k)
+        holes = np.random.default_rng(k).random(sc.zdepth_m.shape) < 0.02
+        sc = replace(sc, zdepth_m=np.where(holes, np.nan, sc.zdepth_m))
+        bags.append(write_bag(folder / f"rec{k}.bag", sc))
+    return bags
 
 
 def _summary(out: Path) -> dict:
