@@ -17,6 +17,11 @@ warmed-up track line that ``g`` is fitted on has ``w = 0``). Subtracting
 ``w`` from ``D`` before the look-up instead would misplace ``g`` by ``g' w``
 (up to 5 mm for 5 cm of drift).
 
+Readings are taken in the calibrated window: when the calibration's
+cyclic-model domain reaches past the unambiguous range ``U`` (pixels whose
+offsets carry them over it, e.g. the SR-2's 26 cm edge FPN), a reading below
+``domain_end - U`` is a wrapped one and ``U`` is added before step 1.
+
 ``g`` is sampled once on a 1 mm grid and interpolated linearly (the
 interpolation error of a curve with the cyclic error's curvature is below
 1e-7 m). :func:`correct_distance` is the fused, batched kernel (numba,
@@ -57,6 +62,9 @@ class CorrectionTables:
         ``ln A_ref``.
     refl_coefs_m : (K,) float64
         Reflectivity polynomial (empty when absent).
+    unwrap_below_m : float
+        Readings below this [m] get ``unambiguous_m`` added (-inf: none).
+    unambiguous_m : float
     """
 
     distance: DistanceCalibration | None
@@ -67,18 +75,26 @@ class CorrectionTables:
     fpn_m: np.ndarray | None
     refl_ref: float
     refl_coefs_m: np.ndarray
+    unwrap_below_m: float = -np.inf
+    unambiguous_m: float = 0.0
 
     @classmethod
     def build(cls, distance: DistanceCalibration | None, warmup: WarmupModel | None) -> "CorrectionTables":
         """Sample the models into tables."""
+        unwrap, u = -np.inf, 0.0
         if distance is not None:
+            from rimproc.calib.distance import unambiguous_range_m
+            u = unambiguous_range_m(distance.modulation_hz)
+            if distance.cyclic.domain_m[1] > u:
+                unwrap = distance.cyclic.domain_m[1] - u
             x0, step, tab = distance.cyclic.dense_table()
             fpn = np.asarray(distance.fpn_m, dtype=np.float32)
             refl = distance.reflectivity
             ref, coefs = (refl.log_amplitude_ref, np.asarray(refl.coefficients_m)) if refl else (0.0, np.zeros(0))
         else:
             x0, step, tab, fpn, ref, coefs = 0.0, 1.0, np.zeros(1), None, 0.0, np.zeros(0)
-        return cls(distance, warmup, x0, step, tab, fpn, float(ref), np.asarray(coefs, dtype=np.float64))
+        return cls(distance, warmup, x0, step, tab, fpn, float(ref), np.asarray(coefs, dtype=np.float64),
+                   float(unwrap), float(u))
 
 
 def load_correction(calibration_path, shape: tuple[int, int] | None = None) -> CorrectionTables:
@@ -150,6 +166,7 @@ def correct_distance_reference(distance_m: np.ndarray, amplitude: np.ndarray | N
     (T, H, W) float32
     """
     d = _check(distance_m, amplitude, time_s).astype(np.float64)
+    d = np.where(d < tables.unwrap_below_m, d + tables.unambiguous_m, d)
     g = tables.distance.cyclic(d) if tables.distance is not None else 0.0
     if tables.warmup is not None and time_s is not None:
         d = d - tables.warmup.distance.transient(time_s)[:, None, None]     # steps 1-2: D - g(D) - w(t)
@@ -170,7 +187,8 @@ def _kernel():
         import numba
 
         @numba.njit(parallel=True, cache=True)
-        def kernel(dist, amp, has_amp, warm, x0, step, table, fpn, has_dist, refl_ref, coefs, out):
+        def kernel(dist, amp, has_amp, warm, x0, step, table, fpn, has_dist, refl_ref, coefs, unwrap_below,
+                   unambiguous, out):
             n, npx = dist.shape
             nt = table.shape[0]
             for j in numba.prange(n * npx):
@@ -180,6 +198,8 @@ def _kernel():
                 if d != d:
                     out[f, p] = np.float32(np.nan)
                     continue
+                if d < unwrap_below:
+                    d += unambiguous
                 if has_dist:
                     s = (d - x0) / step
                     if s <= 0.0:
@@ -244,7 +264,8 @@ def correct_distance(distance_m: np.ndarray, amplitude: np.ndarray | None, time_
     _kernel()(flat, amp, has_amp, np.ascontiguousarray(warm, dtype=np.float64), float(tables.table_x0_m),
               float(tables.table_step_m), np.ascontiguousarray(tables.table_m, dtype=np.float64),
               np.ascontiguousarray(fpn, dtype=np.float32), has_dist, float(tables.refl_ref),
-              np.ascontiguousarray(tables.refl_coefs_m, dtype=np.float64), out)
+              np.ascontiguousarray(tables.refl_coefs_m, dtype=np.float64), float(tables.unwrap_below_m),
+              float(tables.unambiguous_m), out)
     return out.reshape(n, h, w)
 
 

@@ -115,3 +115,17 @@ def test_correct_bad_inputs(walls, tmp_path, capsys):
     assert _cli(["correct", str(wall), "--calibration", str(empty), "-o", str(tmp_path / "o.h5")]) == 2
     assert "neither a distance nor a warmup" in capsys.readouterr().err
     assert not (tmp_path / "o.h5").exists()
+
+
+def test_wrapped_readings_are_unwrapped_inside_the_calibrated_window():
+    from rimproc.calib.distance import unambiguous_range_m
+    u = unambiguous_range_m(F_MOD)
+    x = np.linspace(0.5, u + 0.2, 4000)             # a domain reaching past the unambiguous range
+    g = fit_cyclic("lut", x, 0.02 * np.sin(2 * np.pi * x / 1.87), np.ones_like(x), F_MOD)
+    cal = DistanceCalibration(g, np.zeros((1, 2)), None, F_MOD, {})
+    tables = CorrectionTables.build(cal, None)
+    assert tables.unwrap_below_m == pytest.approx(g.domain_m[1] - u)
+    d = np.array([[[0.05, 3.0]]], np.float32)       # 0.05 m is a wrapped reading of u + 0.05
+    for fn in (correct_distance, correct_distance_reference):
+        out = fn(d, None, None, tables)
+        np.testing.assert_allclose(out[0, 0], [u + 0.05 - g(u + 0.05), 3.0 - g(3.0)], atol=2e-6)
