@@ -80,7 +80,7 @@ def test_sr3000_reduced_wall_fpn_and_no_added_noise(sr3000_small, tmp_path):
     s, d, fit, held, wall, cal, cal_wall = sr3000_small
     sc = score_distance(held, cal_wall)
     se, pix_se = noise_floor(held)
-    assert read_calibration(cal_wall).section("distance")["fpn"]["source"] == "wall"
+    assert read_calibration(cal_wall).section("distance")["fpn"]["source"] == "trackline+wall"
     assert sc["rms_corrected_m"] <= 0.002 + 2 * np.sqrt(2) * np.sqrt(np.mean(se ** 2))
     assert sc["fpn_residual_rms_m"] <= np.hypot(0.002, 1.2 * np.sqrt(2) * pix_se)
     # a held-out wall (another seed) corrected by the command: its single-frame precision equals the raw one

@@ -40,7 +40,7 @@ from rimproc.model import SPEED_OF_LIGHT_M_S
 
 __all__ = ["CyclicModel", "ReflectivityModel", "DistanceCalibration", "StepData", "fit_cyclic",
            "fit_joint", "fit_from_steps", "choose_median_size", "unambiguous_range_m", "wrap_residual_m",
-           "CYCLIC_KINDS", "CYCLIC_VARIANTS"]
+           "CYCLIC_KINDS", "CYCLIC_VARIANTS", "wall_as_step"]
 
 #: Cyclic-error model kinds.
 CYCLIC_KINDS = ("lut", "bspline", "harmonic")
@@ -566,8 +566,30 @@ def held_out_rms(cal: DistanceCalibration, data: StepData) -> float:
     return float(np.sqrt(np.mean(means ** 2)))
 
 
+def wall_as_step(wall: WallData, step: int, reference_m: float) -> StepData:
+    """The wall's per-pixel means as one more step of track-line data (step number ``step``)."""
+    h, w = wall.error_m.shape
+    ok = np.isfinite(wall.error_m) & (wall.weight > 0)
+    if wall.log_amplitude is not None:
+        ok &= np.isfinite(wall.log_amplitude)
+    pix = np.flatnonzero(ok.ravel())
+    la = wall.log_amplitude.ravel()[pix] if wall.log_amplitude is not None else None
+    return StepData(np.full(pix.size, step), pix, wall.distance_m.ravel()[pix], wall.error_m.ravel()[pix],
+                    wall.weight.ravel()[pix], la, np.array([reference_m]), (h, w))
+
+
+def _concat(a: StepData, b: StepData) -> StepData:
+    la = (np.concatenate([a.log_amplitude, b.log_amplitude])
+          if a.log_amplitude is not None and b.log_amplitude is not None else None)
+    return StepData(np.concatenate([a.step, b.step]), np.concatenate([a.pixel, b.pixel]),
+                    np.concatenate([a.distance_m, b.distance_m]), np.concatenate([a.error_m, b.error_m]),
+                    np.concatenate([a.weight, b.weight]), la, np.concatenate([a.reference_m, b.reference_m]),
+                    a.shape)
+
+
 def fit_from_steps(data: StepData, modulation_hz: float, wall: WallData | None = None,
-                   reflectivity: bool = True, kinds=tuple(CYCLIC_VARIANTS)) -> DistanceCalibration:
+                   reflectivity: bool = True, kinds=tuple(CYCLIC_VARIANTS), wall_mode: str = "joint",
+                   wall_distance_m: float = float("nan")) -> DistanceCalibration:
     """Fit every model variant on even steps, score on odd steps, refit the best on all steps.
 
     Parameters
@@ -575,6 +597,15 @@ def fit_from_steps(data: StepData, modulation_hz: float, wall: WallData | None =
     data : StepData
     modulation_hz : float
     wall : WallData, optional
+        A wall at a known distance (one reflectance). ``wall_mode="joint"``:
+        its per-pixel means join the fit as one more step, always on the
+        fitting side; a pixel then sees two reflectances, which separates its
+        FPN from the reflectivity term, and the FPN rests on the wall and the
+        track line together. ``wall_mode="fpn"``: the seed's procedure, the FPN
+        map is the wall's residual alone.
+    wall_mode : {"joint", "fpn"}
+    wall_distance_m : float
+        The wall's perpendicular distance (recorded in the diagnostics).
     reflectivity : bool
         Try reflectivity terms of degree 1 and 2 in ``ln A`` (when amplitudes exist).
     kinds : sequence of str
@@ -601,6 +632,14 @@ def fit_from_steps(data: StepData, modulation_hz: float, wall: WallData | None =
     if len(np.unique(data.step)) < 4:
         train_mask = np.ones_like(train_mask)  # too few steps to hold any out: select in-sample
     train, test = data.subset(train_mask), data.subset(~train_mask if (~train_mask).any() else train_mask)
+    full = data
+    if wall is not None and wall_mode == "joint":
+        extra = wall_as_step(wall, int(data.step.max()) + 1 if data.step.size else 0, wall_distance_m)
+        train, full = _concat(train, extra), _concat(data, extra)
+        wall = None
+    elif wall is not None and wall_mode != "fpn":
+        raise ValueError(f"wall_mode must be 'joint' or 'fpn', got {wall_mode!r}")
+    fpn_source = "trackline+wall" if full is not data else ("wall" if wall is not None else "trackline")
     degrees = [0]
     if reflectivity and data.log_amplitude is not None:
         degrees += [1, 2]
@@ -626,16 +665,17 @@ def fit_from_steps(data: StepData, modulation_hz: float, wall: WallData | None =
     med = 1
     if wall is None and (~train_mask).any():
         ck, co = CYCLIC_VARIANTS[kind]
+        # the two halves: even steps (with the wall, when it joins) against odd steps
         cal_a = fit_joint(train, ck, modulation_hz, deg, None, iterations=SELECTION_ITERATIONS, cyclic_options=co)
         cal_b = fit_joint(test, ck, modulation_hz, deg, None, iterations=SELECTION_ITERATIONS, cyclic_options=co)
         seen_a = np.bincount(train.pixel, minlength=cal_a.fpn_m.size).reshape(cal_a.fpn_m.shape) > 0
         seen_b = np.bincount(test.pixel, minlength=cal_b.fpn_m.size).reshape(cal_b.fpn_m.shape) > 0
         med, sizes_scores = choose_median_size(np.where(seen_a, cal_a.fpn_m, np.nan),
                                                np.where(seen_b, cal_b.fpn_m, np.nan))
-    cal = fit_joint(data, CYCLIC_VARIANTS[kind][0], modulation_hz, deg, wall, median_size=med,
+    cal = fit_joint(full, CYCLIC_VARIANTS[kind][0], modulation_hz, deg, wall, median_size=med,
                     cyclic_options=CYCLIC_VARIANTS[kind][1])
     info = dict(cal.info)
-    info["fpn"] = dict(info["fpn"], median_cv_rms_m={str(k): v for k, v in sizes_scores.items()})
+    info["fpn"] = dict(info["fpn"], source=fpn_source, median_cv_rms_m={str(k): v for k, v in sizes_scores.items()})
     info.update({"selected": best, "selection_held_out_rms_m": selection,
                  "steps": int(len(np.unique(data.step))), "points": int(data.step.size)})
     return DistanceCalibration(cal.cyclic, cal.fpn_m, cal.reflectivity, modulation_hz, info)
