@@ -51,11 +51,11 @@ def test_wall_gives_the_fpn(recs, tmp_path):
     c = tmp_path / "c.yaml"
     assert _cli(["calibrate", "distance", str(sim), "--wall", str(wall), "-o", str(c), "--quiet"] + MODELS) == 0
     sec = read_calibration(c).section("distance")
-    assert sec["fpn"]["source"] == "trackline+wall" and sec["wall_distance_m"] == pytest.approx(2.463)
+    assert sec["fpn"]["source"] == "wall" and sec["wall_distance_m"] == pytest.approx(2.463)
     c2 = tmp_path / "c2.yaml"
-    assert _cli(["calibrate", "distance", str(sim), "--wall", str(wall), "--wall-mode", "fpn", "-o", str(c2),
+    assert _cli(["calibrate", "distance", str(sim), "--wall", str(wall), "--wall-mode", "joint", "-o", str(c2),
                  "--quiet"] + MODELS) == 0
-    assert read_calibration(c2).section("distance")["fpn"]["source"] == "wall"
+    assert read_calibration(c2).section("distance")["fpn"]["source"] == "trackline+wall"
 
 
 def _one_line_exit_2(capsys, argv, *needles):

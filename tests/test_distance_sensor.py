@@ -80,7 +80,7 @@ def test_sr3000_reduced_wall_fpn_and_no_added_noise(sr3000_small, tmp_path):
     s, d, fit, held, wall, cal, cal_wall = sr3000_small
     sc = score_distance(held, cal_wall)
     se, pix_se = noise_floor(held)
-    assert read_calibration(cal_wall).section("distance")["fpn"]["source"] == "trackline+wall"
+    assert read_calibration(cal_wall).section("distance")["fpn"]["source"] == "wall"
     assert sc["rms_corrected_m"] <= 0.002 + 2 * np.sqrt(2) * np.sqrt(np.mean(se ** 2))
     assert sc["fpn_residual_rms_m"] <= np.hypot(0.002, 1.2 * np.sqrt(2) * pix_se)
     # a held-out wall (another seed) corrected by the command: its single-frame precision equals the raw one
@@ -89,6 +89,8 @@ def test_sr3000_reduced_wall_fpn_and_no_added_noise(sr3000_small, tmp_path):
     out = tmp_path / "wall2_corr.h5"
     assert _cli(["correct", str(wall2), "--calibration", str(cal_wall), "-o", str(out), "--quiet"]) == 0
     sw = score_distance(wall2, cal_wall)
+    _, wall_se = noise_floor(wall2, 2.4, 2.5)
+    assert sw["fpn_residual_rms_m"] <= np.hypot(0.002, 1.2 * np.sqrt(2) * wall_se)   # one reflectance: FPN holds
     assert sw["precision_m"] == pytest.approx(sw["precision_raw_m"] * sw["precision_ratio_expected"], rel=0.05)
     with open_recording(out) as rec:
         corr = rec.read("distance")

@@ -588,7 +588,7 @@ def _concat(a: StepData, b: StepData) -> StepData:
 
 
 def fit_from_steps(data: StepData, modulation_hz: float, wall: WallData | None = None,
-                   reflectivity: bool = True, kinds=tuple(CYCLIC_VARIANTS), wall_mode: str = "joint",
+                   reflectivity: bool = True, kinds=tuple(CYCLIC_VARIANTS), wall_mode: str = "fpn",
                    wall_distance_m: float = float("nan")) -> DistanceCalibration:
     """Fit every model variant on even steps, score on odd steps, refit the best on all steps.
 
@@ -597,12 +597,14 @@ def fit_from_steps(data: StepData, modulation_hz: float, wall: WallData | None =
     data : StepData
     modulation_hz : float
     wall : WallData, optional
-        A wall at a known distance (one reflectance). ``wall_mode="joint"``:
+        A wall at a known distance (one reflectance). ``wall_mode="fpn"``
+        (default): the seed's procedure, the FPN map is the wall's residual
+        ``e_wall - g - h``. ``wall_mode="joint"``:
         its per-pixel means join the fit as one more step, always on the
         fitting side; a pixel then sees two reflectances, which separates its
         FPN from the reflectivity term, and the FPN rests on the wall and the
-        track line together. ``wall_mode="fpn"``: the seed's procedure, the FPN
-        map is the wall's residual alone.
+        track line together (lower noise, but a single step pins the
+        reflectivity term, so on a held-out wall the "fpn" mode does better).
     wall_mode : {"joint", "fpn"}
     wall_distance_m : float
         The wall's perpendicular distance (recorded in the diagnostics).

@@ -20,9 +20,11 @@ recordings, /truth/range_m (the truth stands in for calibrated rays); else
 error of nominal rays grows with distance towards the image edges).
 
 With ``--wall`` (a wall at a known perpendicular distance: its
-/truth/reference_distance_m or ``--wall-distance-m``) the wall joins the fit
-as one more step (``--wall-mode joint``, default), or the FPN map is the
-wall's residual alone as in the seed paper (``--wall-mode fpn``). Without a wall, a pixel that always
+/truth/reference_distance_m or ``--wall-distance-m``) the FPN map is the
+wall's residual as in the seed paper (``--wall-mode fpn``, default), or the
+wall joins the track-line fit as one more step (``--wall-mode joint``: a lower
+FPN noise on the track line, but the reflectivity term is then pinned by one
+step only). Without a wall, a pixel that always
 sees the same reflectance (each half of a two-tone plate) cannot tell its own
 offset from its reflectance's: the FPN map then carries the plate's
 reflectivity offsets, which is exact for the track line's geometry but not
@@ -39,8 +41,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``rimproc calibrate distance``."""
     parser.add_argument("trackline", help="track-line recording (/raw or /distance)")
     parser.add_argument("--wall", help="wall recording for the FPN map (same sensor and size)")
-    parser.add_argument("--wall-mode", choices=("joint", "fpn"), default="joint",
-                        help="joint: the wall is one more step of the fit (default); fpn: FPN from the wall alone")
+    parser.add_argument("--wall-mode", choices=("fpn", "joint"), default="fpn",
+                        help="fpn: FPN map from the wall (default); joint: the wall is one more step of the fit")
     parser.add_argument("--wall-distance-m", type=float,
                         help="perpendicular wall distance [m] (default: the wall's truth)")
     parser.add_argument("--reference", help="CSV frame,reference_distance_m (frames 0-based, every frame once)")
