@@ -89,6 +89,8 @@ def test_sr3000_reduced_wall_fpn_and_no_added_noise(sr3000_small, tmp_path):
     out = tmp_path / "wall2_corr.h5"
     assert _cli(["correct", str(wall2), "--calibration", str(cal_wall), "-o", str(out), "--quiet"]) == 0
     sw = score_distance(wall2, cal_wall)
+    _, wall_se = noise_floor(wall2, 2.4, 2.5)
+    assert sw["fpn_residual_rms_m"] <= np.hypot(0.002, 1.2 * np.sqrt(2) * wall_se)   # one reflectance: FPN holds
     assert sw["precision_m"] == pytest.approx(sw["precision_raw_m"] * sw["precision_ratio_expected"], rel=0.05)
     with open_recording(out) as rec:
         corr = rec.read("distance")
