@@ -30,7 +30,7 @@ def test_scene_facts_of_the_design():
     w = load_scene(SCENES / "warmup_sr2.yaml")
     assert w.time_since_power_on_s == 0 and w.num_frames() == 181  # 30 min, a frame every 10 s
     lf = load_scene(SCENES / "ledfield_sr2.yaml")
-    assert lf.ledfield.stations.count == 35 and len(lf.ledfield.layout.ids) == 26  # 25 + cue
+    assert lf.ledfield.stations.count == 35 and lf.ledfield.layout == "default"
     one = load_scene(SCENES / "walk_one.yaml")
     assert one.sensor.preset == "SR3000" and one.frame_rate_hz == 5.0 and len(one.people) == 1
     assert load_scene(SCENES / "walk_one_25hz.yaml").frame_rate_hz == 25.0
@@ -130,3 +130,13 @@ def test_cli_render_bad_scene_exit_2(tmp_path, capsys):
 def test_cli_missing_scene_exit_2(tmp_path, capsys):
     rc = simbench_main(["render", str(tmp_path / "nope.yaml"), "-o", str(tmp_path / "out.h5")])
     assert rc == 2 and "nope.yaml" in capsys.readouterr().err
+
+
+def test_cli_render_unknown_clip_exit_2(tmp_path, capsys):
+    d = _base()
+    d["people"][0]["clip"] = "moonwalk"
+    p = tmp_path / "clip.yaml"
+    p.write_text(yaml.safe_dump(d))
+    rc = simbench_main(["render", str(p), "-o", str(tmp_path / "out.h5"), "--frames", "1"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and len(err.splitlines()) == 1 and "people[0]" in err and str(p) in err

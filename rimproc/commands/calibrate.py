@@ -2,6 +2,8 @@
 
 rimproc calibrate geometry LEDFIELD.h5 -o CAL.yaml     photogrammetric calibration (bundle adjustment)
 rimproc calibrate geometry --points POINTS.json -o CAL.yaml
+rimproc calibrate distance TRACKLINE.h5 [--wall WALL.h5] [--reference CSV] -o CAL.yaml [--plots DIR]
+rimproc calibrate warmup WARMUP.h5 -o CAL.yaml [--plots DIR]
 Each stage adds its sections to CAL.yaml (created when missing).
 """
 
@@ -14,6 +16,10 @@ import importlib
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "geometry": ("rimproc.commands.calibrate_geometry",
                  "self-calibrating bundle adjustment on LED targets or 2D-3D points (GTSAM)"),
+    "distance": ("rimproc.commands.calibrate_distance",
+                 "cyclic-error model, FPN map and reflectivity term from a track line (and a wall)"),
+    "warmup": ("rimproc.commands.calibrate_warmup",
+               "warm-up drift model (offset + exponential) from a static recording from power-on"),
 }
 
 
