@@ -6,13 +6,13 @@ people at 25 Hz.
 Prints a table and, as its last line, one JSON object
 ``{scene: {method: tracking section}}``.
 
-Usage: python benchmarks/track_scores.py [REC.h5 ...]
+Usage: python benchmarks/track_scores.py [REC.h5 ...] [--calibration CAL.yaml]
+(rendered scenes: ``simbench render scenes/walk_one.yaml -o walk_one.h5`` first)
 """
 
 from __future__ import annotations
 
 import json
-import sys
 import tempfile
 from pathlib import Path
 
@@ -38,11 +38,11 @@ def scenes():
     return out
 
 
-def evaluate(path: Path, work: Path) -> dict:
+def evaluate(path: Path, work: Path, intr=None, dist=None) -> dict:
     res = {}
     for method in ("threshold", "condensation"):
         with open_recording(path) as rec:
-            rows, _ = track_recording(rec, TrackerParams(method=method), np.random.default_rng(0))
+            rows, _ = track_recording(rec, TrackerParams(method=method), np.random.default_rng(0), intr, dist)
             out = work / f"{path.stem}_{method}"
             write_tracks(rows, out)
             res[method] = score_tracking(rec, out)
@@ -50,17 +50,31 @@ def evaluate(path: Path, work: Path) -> dict:
 
 
 def main() -> None:
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("recordings", nargs="*", metavar="REC.h5")
+    ap.add_argument("--calibration", metavar="CAL.yaml", help="intrinsics and distortion to track with")
+    args = ap.parse_args()
+    intr = dist = None
+    if args.calibration:
+        from rimproc.calibfile import read_calibration
+        from rimproc.model import Distortion, Intrinsics
+
+        cal = read_calibration(args.calibration)
+        intr = Intrinsics.from_mapping(cal.data["intrinsics"])
+        dist = Distortion.from_mapping(cal.data.get("distortion") or {})
     results = {}
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
-        paths = [Path(p) for p in sys.argv[1:]]
+        paths = [Path(p) for p in args.recordings]
         if not paths:
             for name, (rate, people) in scenes().items():
                 p = work / f"{name}.h5"
                 write_recording(p, SyntheticRoom(), people, rate, np.random.default_rng(7))
                 paths.append(p)
         for p in paths:
-            results[p.stem] = evaluate(p, work)
+            results[p.stem] = evaluate(p, work, intr, dist)
     keys = ("mota", "idf1", "hota", "id_switches", "trajectory_rmse_m")
     print(f"{'scene':18s} {'method':13s} " + " ".join(f"{k:>17s}" for k in keys))
     for scene, r in results.items():
