@@ -496,7 +496,7 @@ def write_report(out_dir, results: dict, run_info: Mapping, baseline: dict | Non
             v = flat.get(name)
             bad = any(str(r).startswith(name + ":") for r in regs)
             rows.append([html.escape(name), _fmt(v, ".6g"), _fmt(m["value"], ".6g"), _fmt(m["tolerance"], ".3g"),
-                         m["better"], _status_cell("failed" if bad else "ok")])
+                         m["better"], '<span class="failed">regression</span>' if bad else _status_cell("ok")])
         parts.append("<h2>Against the baseline</h2>")
         parts.append(_table(["metric", "value", "baseline", "tolerance", "better", "verdict"], rows))
     overview = [f for f in (_tracking_bars(results), _timing_bars(results)) if f]

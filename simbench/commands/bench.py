@@ -112,6 +112,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"REGRESSION {r}")
     if failures or run_.regressions:
         print(f"verdict: FAIL ({len(run_.regressions)} regression(s), {len(failures)} failed stage(s))")
+        if run_.regressions and not failures:
+            print(f"(to accept these results as the new baseline: simbench bench {suite} -o DIR "
+                  f"--baseline {baseline} --update-baseline)")
         return 1
     print("verdict: PASS" + ("" if baseline else " (no baseline)"))
     return 0
