@@ -20,7 +20,8 @@ import numpy as np
 
 from rimproc.errors import input_error
 
-__all__ = ["LedBoard", "TargetParams", "Blobs", "detect_blobs", "identify_board", "extract_station",
+__all__ = ["LedBoard", "TargetParams", "Blobs", "detect_blobs", "background_subtracted", "identify_board",
+           "extract_station",
            "station_of_frames", "observations_from_recording"]
 
 
@@ -120,7 +121,11 @@ class TargetParams:
 
     Attributes
     ----------
-    threshold : {"global", "adaptive"}
+    threshold : {"tophat", "global", "adaptive"}
+        "tophat" (default): the threshold on the image minus its grey-scale
+        opening by a ``tophat_px`` square (white top-hat), which removes every
+        structure wider than the square -- the lit scene, the board plate's
+        edges, illumination fall-off -- and keeps the small LED spots;
         "global": one threshold for the image, ``median + k * sigma``;
         "adaptive": the same on the image minus its local median background
         (``background_px`` wide), for uneven illumination.
@@ -128,10 +133,21 @@ class TargetParams:
         Threshold in robust noise sigmas (1.4826 * MAD of the background).
     background_px : int
         Window of the local median background (adaptive mode) [px].
+    tophat_px : int
+        Side of the opening's square (tophat mode) [px]: wider than an LED
+        spot, narrower than the gaps between the board's spots.
     min_area_px, max_area_px : int
         Accepted blob sizes (pixels above threshold).
     max_elongation : float
-        Largest ratio of the blob's principal standard deviations (round LEDs).
+        Largest ratio of the blob's principal standard deviations (round LEDs),
+        each with the pixel's own 1/12 px^2 added (a spot of two or three
+        pixels is an LED, not a streak).
+    max_spread : float
+        Largest ratio of the blob's light-weighted spread ellipse area
+        ``4 pi sqrt(det C)`` (C its second moments, plus 1/12 px^2) to its
+        effective area flux / peak (1 for a flat disc, 2 for a Gaussian spot):
+        a spot's light is concentrated, a scene edge's thin residual of the
+        background subtraction (an L along a board side) is not.
     border_px : int
         Blobs touching this margin of the image are dropped (cut centroids).
     grid_tolerance : float
@@ -140,17 +156,27 @@ class TargetParams:
         Refine the centroids by a Gaussian-windowed centroid with neighbouring
         spots subtracted (see :func:`detect_blobs`); False: the plain
         intensity-weighted centroid over the thresholded spot grown by one pixel.
+    refine_min_sigma_px : float
+        The refinement is applied only when the board's spots are at least this
+        wide (median ``sqrt(flux / (2 pi peak))``, pixel integration included)
+        [px]. Spots of about a pixel (a small LED seen without blur) carry
+        too few pixels for a Gaussian window: its centroid locks to the pixel
+        grid (0.15 px RMS on rendered 0.5-0.7 px spots against 0.05 px for
+        the plain centroid).
     """
 
-    threshold: str = "global"
+    threshold: str = "tophat"
     k_sigma: float = 8.0
     background_px: int = 15
+    tophat_px: int = 7
     min_area_px: int = 1
     max_area_px: int = 400
     max_elongation: float = 3.0
+    max_spread: float = 4.0
     border_px: int = 1
     grid_tolerance: float = 0.3
     refine: bool = True
+    refine_min_sigma_px: float = 0.8
 
 
 @dataclass(frozen=True)
@@ -165,11 +191,14 @@ class Blobs:
         Pixels above threshold.
     flux : (M,) float
         Sum of background-subtracted intensity over the centroid window.
+    peak : (M,) float
+        Largest background-subtracted pixel of each blob.
     """
 
     centroid_px: np.ndarray
     area_px: np.ndarray
     flux: np.ndarray
+    peak: np.ndarray | None = None
 
 
 def detect_blobs(image: np.ndarray, params: TargetParams = TargetParams()) -> Blobs:
@@ -187,8 +216,10 @@ def detect_blobs(image: np.ndarray, params: TargetParams = TargetParams()) -> Bl
 
     Notes
     -----
-    Background b (global median or local median filter), noise
-    ``sigma = 1.4826 * median(|I - b - median(I - b)|)``; pixels with
+    Background b (grey opening of I by a square, plus the local median of ``I`` minus
+    that opening, which sits about 1.4 sigma above it on pure noise: the white
+    top-hat; or the global median, or a local median filter), noise sigma (top-hat: a local map, :func:`_local_noise`; else
+    ``sigma = 1.4826 * median(|I - b - median(I - b)|)``); pixels with
     ``I - b > k * sigma`` form 8-connected components. Each accepted component,
     grown by one pixel, gives the centroid
     ``u_c = sum(w u) / sum(w)``, ``w = max(I - b, 0)`` (centroid operator of
@@ -197,26 +228,14 @@ def detect_blobs(image: np.ndarray, params: TargetParams = TargetParams()) -> Bl
     """
     from scipy import ndimage
 
-    img = np.asarray(image, dtype=float)
-    if img.ndim != 2:
-        raise ValueError(f"image must be (H, W), got {img.shape}")
-    finite = np.isfinite(img)
-    img = np.where(finite, img, np.nanmedian(img) if finite.any() else 0.0)
-    if params.threshold == "adaptive":
-        bg = ndimage.median_filter(img, size=params.background_px, mode="nearest")
-    elif params.threshold == "global":
-        bg = np.full_like(img, np.median(img))
-    else:
-        raise ValueError(f"unknown threshold method {params.threshold!r}")
-    diff = img - bg
-    mad = np.median(np.abs(diff - np.median(diff)))
-    sigma = 1.4826 * mad if mad > 0 else max(np.std(diff), 1e-12)
+    diff, sigma = background_subtracted(image, params)
+    img = diff
     mask = diff > params.k_sigma * sigma
     labels, n = ndimage.label(mask, structure=np.ones((3, 3)))
     labels, n = _split_merged(labels, n, diff, params.k_sigma * sigma)
-    h, w = img.shape
+    h, w = diff.shape
     vv, uu = np.mgrid[0:h, 0:w]
-    cents, areas, fluxes = [], [], []
+    cents, areas, fluxes, peaks = [], [], [], []
     if n:
         grown = ndimage.grey_dilation(labels, size=(3, 3))
         slices = ndimage.find_objects(labels)
@@ -244,17 +263,92 @@ def detect_blobs(image: np.ndarray, params: TargetParams = TargetParams()) -> Bl
                 du, dv = uu[r0:r1, c0:c1] - u, vv[r0:r1, c0:c1] - v
                 cov = np.array([[(wgt * du * du).sum(), (wgt * du * dv).sum()],
                                 [(wgt * du * dv).sum(), (wgt * dv * dv).sum()]]) / total
-                ev = np.linalg.eigvalsh(cov)
+                # Sheppard's 1/12 px^2 of the pixel box: a spot of 2-3 pixels is round, not a streak
+                ev = np.linalg.eigvalsh(cov + np.eye(2) / 12.0)
                 if ev[0] <= 0 or np.sqrt(ev[1] / ev[0]) > params.max_elongation:
+                    continue
+                # compact: the light's spread ellipse (4 pi sqrt(det)) against its flux / peak
+                # (2 for a Gaussian spot, 1 for a flat disc)
+                if 4.0 * np.pi * np.sqrt(ev[0] * ev[1]) > params.max_spread * total / wgt.max():
                     continue
             cents.append((u, v))
             areas.append(area)
             fluxes.append(float(total))
+            peaks.append(float(diff[sl][comp].max()))
     cents = np.array(cents, dtype=float).reshape(-1, 2)
     fluxes = np.array(fluxes, dtype=float)
     if params.refine and len(cents):
         cents, fluxes = _refine_centroids(diff, cents, fluxes)
-    return Blobs(cents, np.array(areas, dtype=int), fluxes)
+    return Blobs(cents, np.array(areas, dtype=int), fluxes, np.array(peaks, dtype=float))
+
+
+def background_subtracted(image: np.ndarray, params: TargetParams = TargetParams()):
+    """The image minus its background, and the noise sigma the threshold is counted in.
+
+    Parameters
+    ----------
+    image : (H, W) float
+        Intensity image (non-finite pixels are replaced by the median).
+    params : TargetParams
+        ``threshold``, ``tophat_px``, ``background_px``.
+
+    Returns
+    -------
+    diff : (H, W) float
+        ``I - b`` (see :func:`detect_blobs`).
+    sigma : float or (H, W) float
+        Noise sigma (a map in top-hat mode).
+    """
+    from scipy import ndimage
+
+    img = np.asarray(image, dtype=float)
+    if img.ndim != 2:
+        raise ValueError(f"image must be (H, W), got {img.shape}")
+    finite = np.isfinite(img)
+    img = np.where(finite, img, np.nanmedian(img) if finite.any() else 0.0)
+    if params.threshold == "tophat":
+        bg = ndimage.grey_opening(img, size=(params.tophat_px, params.tophat_px), mode="nearest")
+    elif params.threshold == "adaptive":
+        bg = ndimage.median_filter(img, size=params.background_px, mode="nearest")
+    elif params.threshold == "global":
+        bg = np.full_like(img, np.median(img))
+    else:
+        raise ValueError(f"unknown threshold method {params.threshold!r}")
+    diff = img - bg
+    if params.threshold == "tophat":
+        # the opening of noise sits ~1.4 sigma low: remove that bias by the top-hat's local median
+        diff -= ndimage.median_filter(diff, size=params.background_px, mode="nearest")
+        sigma = _local_noise(img, params.background_px)
+        if not np.median(sigma) > 0:  # a noise-free image: count in the spread of the top-hat itself
+            sigma = np.maximum(sigma, max(1.4826 * np.median(np.abs(diff)), np.std(diff), 1e-12))
+    else:
+        mad = np.median(np.abs(diff - np.median(diff)))
+        sigma = 1.4826 * mad if mad > 0 else max(np.std(diff), 1e-12)
+    return diff, sigma
+
+
+#: median |x - median3x3(x)| of white Gaussian noise, in units of its sigma
+_MED3_MAD_PER_SIGMA = 0.8621 / 1.4826
+
+
+def _local_noise(img: np.ndarray, window_px: int) -> np.ndarray:
+    """Map of the local noise sigma: robust spread of the image minus its 3 x 3 median.
+
+    Notes
+    -----
+    ``sigma = median_w(|I - med3(I)|) / 0.5815`` over a ``window_px`` square
+    (0.5815 sigma is that median for white Gaussian noise). It follows
+    signal-dependent noise -- shot noise and the photo-response
+    non-uniformity, both growing with the light -- so a brightly lit wall's
+    pixel-to-pixel texture does not pass for LEDs while faint LEDs on the
+    dark board still do. Small spots hardly move the median of the window.
+    Zero where the image is noise-free.
+    """
+    from scipy import ndimage
+
+    resid = np.abs(img - ndimage.median_filter(img, size=3, mode="nearest"))
+    sig = ndimage.median_filter(resid, size=window_px, mode="nearest") / _MED3_MAD_PER_SIGMA
+    return sig
 
 
 def _spot_model(shape_hw, window, centre, flux, sigma_px):
@@ -266,6 +360,17 @@ def _spot_model(shape_hw, window, centre, flux, sigma_px):
     cu = 0.5 * np.diff(erf((np.arange(c0, c1 + 1) - 0.5 - centre[0]) / s))
     cv = 0.5 * np.diff(erf((np.arange(r0, r1 + 1) - 0.5 - centre[1]) / s))
     return flux * np.outer(cv, cu)
+
+
+def _spot_sigma(diff: np.ndarray, cents: np.ndarray, fluxes: np.ndarray) -> float:
+    """Median over spots of ``sqrt(flux / (2 pi peak))`` (a Gaussian's sigma from its flux and peak) [px]."""
+    h, w = diff.shape
+    peaks = []
+    for (u, v) in cents:
+        iu, iv = int(round(u)), int(round(v))
+        peaks.append(diff[min(max(iv, 0), h - 1), min(max(iu, 0), w - 1)])
+    peaks = np.maximum(np.array(peaks), 1e-12)
+    return float(np.median(np.sqrt(np.asarray(fluxes) / (2.0 * np.pi * peaks))))
 
 
 def _refine_centroids(diff: np.ndarray, cents: np.ndarray, fluxes: np.ndarray, iterations: int = 6):
@@ -283,13 +388,7 @@ def _refine_centroids(diff: np.ndarray, cents: np.ndarray, fluxes: np.ndarray, i
     the tails of close LEDs at far stations and by the threshold's truncation.
     """
     h, w = diff.shape
-    peaks = []
-    for (u, v) in cents:
-        iu, iv = int(round(u)), int(round(v))
-        peaks.append(diff[min(max(iv, 0), h - 1), min(max(iu, 0), w - 1)])
-    peaks = np.maximum(np.array(peaks), 1e-12)
-    sigma = float(np.median(np.sqrt(fluxes / (2.0 * np.pi * peaks))))
-    sigma = min(max(sigma, 0.4), 5.0)
+    sigma = min(max(_spot_sigma(diff, cents, fluxes), 0.4), 5.0)
     half = int(np.ceil(4.0 * sigma))
     cents = cents.copy()
     fluxes = fluxes.copy()
@@ -466,17 +565,60 @@ def extract_station(images: np.ndarray, board: LedBoard | None = None,
     -------
     dict id -> (2,) float or None
     """
+    import dataclasses
+
     imgs = np.asarray(images, dtype=float)
     mean = imgs if imgs.ndim == 2 else np.nanmean(imgs, axis=0)
     board = board or LedBoard.default()
-    blobs = detect_blobs(mean, params)
+    blobs = detect_blobs(mean, dataclasses.replace(params, refine=False))
     found = identify_board(blobs.centroid_px, board, params)
+    keep = np.arange(len(blobs.flux))
     n_leds = board.rows * board.cols + 1
     if found is None and len(blobs.flux) > n_leds:
-        # stray light (reflections, a lamp) is fainter than the LEDs: retry with the brightest spots
-        keep = np.argsort(blobs.flux)[::-1][:n_leds]
+        # stray light (reflections, a lamp, residuals along the scene's edges) is fainter
+        # than the LEDs: retry with the brightest spots (by peak: extended residuals add up)
+        keep = np.argsort(blobs.peak)[::-1][:n_leds]
         found = identify_board(blobs.centroid_px[keep], board, params)
-    return found
+    if found is None or not params.refine:
+        return found
+    # refine the board's LEDs only: their own spot width, their own neighbours deblended
+    ids = list(found)
+    cents = np.array([found[i] for i in ids])
+    flux_of = {tuple(c): f for c, f in zip(blobs.centroid_px[keep], blobs.flux[keep])}
+    fluxes = np.array([flux_of[tuple(c)] for c in cents])
+    diff, noise = background_subtracted(mean, params)
+    spot_sigma = _spot_sigma(diff, cents, fluxes)
+    if spot_sigma < params.refine_min_sigma_px:
+        return found  # spots of about a pixel: the windowed centroid locks to pixels, the plain one less
+    if params.threshold == "tophat":
+        # the opening bulges between close wide spots: the windowed centroid gets a smooth
+        # background interpolated from the pixels away from every spot instead
+        diff = mean - _masked_background(mean, diff > params.k_sigma * noise, spot_sigma, params.background_px)
+    cents, _ = _refine_centroids(diff, cents, fluxes)
+    return dict(zip(ids, cents))
+
+
+def _masked_background(img: np.ndarray, spots: np.ndarray, spot_sigma_px: float, window_px: int) -> np.ndarray:
+    """Smooth background of ``img`` from the pixels farther than 3 spot sigmas from any spot.
+
+    Notes
+    -----
+    Normalised convolution: ``b = G * (m I) / G * m`` with ``m`` the indicator
+    of the pixels outside the spots grown by ``ceil(3 sigma)`` and ``G`` a
+    Gaussian of ``window_px / 3``; where no such pixel is near, the median of
+    all of them.
+    """
+    from scipy import ndimage
+
+    grow = int(np.ceil(3.0 * spot_sigma_px))
+    m = ~ndimage.binary_dilation(spots, structure=np.ones((3, 3)), iterations=max(grow, 1))
+    if not m.any():
+        return np.full_like(img, np.median(img))
+    g = window_px / 3.0
+    num = ndimage.gaussian_filter(np.where(m, img, 0.0), g, mode="nearest")
+    den = ndimage.gaussian_filter(m.astype(float), g, mode="nearest")
+    fill = float(np.median(img[m]))
+    return np.where(den > 1e-3, num / np.maximum(den, 1e-12), fill)
 
 
 def station_of_frames(rec) -> np.ndarray:

@@ -28,8 +28,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--plots", metavar="DIR", help="write residual, distortion and network plots here")
     parser.add_argument("--fix-insignificant", action="store_true",
                         help="re-solve with the insignificant additional parameters held at zero and adopt that")
-    parser.add_argument("--threshold", choices=("global", "adaptive"), default="global",
-                        help="LED threshold: one for the image, or above a local median background")
+    parser.add_argument("--threshold", choices=("tophat", "global", "adaptive"), default="tophat",
+                        help="LED threshold: above the image's white top-hat (default: lit scenes, board "
+                             "edges), one for the image, or above a local median background")
     parser.add_argument("--centroid-sigma", type=float, default=None, metavar="PX",
                         help="a-priori centroid precision [px] (default: estimated from the residuals)")
     parser.add_argument("--point-prior", type=float, default=0.01, metavar="M",
