@@ -1,7 +1,12 @@
 # LED test field (seed sec. 3.2): a planar board with 25 NIR LEDs (5 x 5, 0.10 m
 # pitch) and an orientation-cue LED, seen from 35 stations spread in depth
-# (0.9 - 2.6 m), viewing angle (up to 0.55 rad off the board normal), roll (0,
+# (0.8 - 2.2 m), viewing angle (up to 1.0 rad off the board normal), roll (0,
 # +-90, 180 deg) and image position. The LEDs are bright unmodulated emitters.
+# LED discs of 10 mm radius (a diffused LED): the simulated lens has no blur, so
+# 5 mm discs image onto 1-3 pixels and their centroids lock to the pixel grid
+# (0.055 px RMS against 0.025 px). Closer, more oblique stations than a shallow
+# 0.9 - 2.6 m / 0.55 rad network halve the focal length's standard deviation
+# (0.23 -> 0.12 px at that centroid noise), which the 0.1 % goal needs.
 name: ledfield_sr2
 kind: ledfield
 seed: 41
@@ -29,14 +34,14 @@ ledfield:
                [0.3, 0.15, 0.0]]
   plate_size_m: [0.8, 0.6]
   plate_reflectance: 0.1
-  led_radius_m: 0.005
+  led_radius_m: 0.010
   led_intensity_w_sr: 3.0e-6
   led_cos_power: 4.0
   stations:
     count: 35
-    distance_min_m: 0.9
-    distance_max_m: 2.6
-    max_view_angle_rad: 0.55
+    distance_min_m: 0.8
+    distance_max_m: 2.2
+    max_view_angle_rad: 1.0
     rolls_rad: [0.0, 1.5707963267948966, -1.5707963267948966, 3.141592653589793]
     frames_per_station: 2
     station_interval_s: 10.0

@@ -152,6 +152,13 @@ class TargetParams:
         Blobs touching this margin of the image are dropped (cut centroids).
     grid_tolerance : float
         Largest distance of an LED from its grid node after the homography, in pitches.
+    ring_px : int
+        Top-hat mode: the plain centroid is taken above a plane fitted to the
+        free pixels of a ring this wide around the spot's window [px]
+        (symmetric on a sloping background, unlike the opening).
+    front_only : bool
+        Accept only labellings that show the board's front unmirrored (the
+        LEDs emit to the front; a mirrored fit is a misidentification).
     refine : bool
         Refine the centroids by a Gaussian-windowed centroid with neighbouring
         spots subtracted (see :func:`detect_blobs`); False: the plain
@@ -163,6 +170,12 @@ class TargetParams:
         too few pixels for a Gaussian window: its centroid locks to the pixel
         grid (0.15 px RMS on rendered 0.5-0.7 px spots against 0.05 px for
         the plain centroid).
+    refine_max_flatness : float
+        ... and only when they are Gaussian-like: median ``flux / (2 pi peak
+        sqrt(det C))`` (see :attr:`Blobs.spread_px2`) at most this; 1 for a
+        Gaussian spot, 2 for a flat disc (1.1-1.7 once pixelised). A sharply
+        imaged LED disc is no Gaussian, and the windowed centroid with
+        Gaussian deblending is then biased.
     """
 
     threshold: str = "tophat"
@@ -177,6 +190,9 @@ class TargetParams:
     grid_tolerance: float = 0.3
     refine: bool = True
     refine_min_sigma_px: float = 0.8
+    refine_max_flatness: float = 1.3
+    ring_px: int = 3
+    front_only: bool = True
 
 
 @dataclass(frozen=True)
@@ -193,12 +209,17 @@ class Blobs:
         Sum of background-subtracted intensity over the centroid window.
     peak : (M,) float
         Largest background-subtracted pixel of each blob.
+    spread_px2 : (M,) float
+        ``sqrt(det C)`` of the light-weighted second moments C over the centroid
+        window, plus 1/12 px^2 a coordinate (the pixel box) [px^2]; sigma^2 for
+        a round Gaussian spot, R^2 / 4 for a flat disc of radius R.
     """
 
     centroid_px: np.ndarray
     area_px: np.ndarray
     flux: np.ndarray
     peak: np.ndarray | None = None
+    spread_px2: np.ndarray | None = None
 
 
 def detect_blobs(image: np.ndarray, params: TargetParams = TargetParams()) -> Blobs:
@@ -229,13 +250,17 @@ def detect_blobs(image: np.ndarray, params: TargetParams = TargetParams()) -> Bl
     from scipy import ndimage
 
     diff, sigma = background_subtracted(image, params)
-    img = diff
     mask = diff > params.k_sigma * sigma
     labels, n = ndimage.label(mask, structure=np.ones((3, 3)))
     labels, n = _split_merged(labels, n, diff, params.k_sigma * sigma)
     h, w = diff.shape
     vv, uu = np.mgrid[0:h, 0:w]
-    cents, areas, fluxes, peaks = [], [], [], []
+    cents, areas, fluxes, peaks, spreads = [], [], [], [], []
+    raw = None
+    if params.threshold == "tophat":
+        raw = np.asarray(image, dtype=float)
+        raw = np.where(np.isfinite(raw), raw, np.nanmedian(raw) if np.isfinite(raw).any() else 0.0)
+        busy = ndimage.binary_dilation(labels > 0, structure=np.ones((3, 3)), iterations=2)
     if n:
         grown = ndimage.grey_dilation(labels, size=(3, 3))
         slices = ndimage.find_objects(labels)
@@ -253,33 +278,66 @@ def detect_blobs(image: np.ndarray, params: TargetParams = TargetParams()) -> Bl
             r0, r1 = max(sl[0].start - 1, 0), min(sl[0].stop + 1, h)
             c0, c1 = max(sl[1].start - 1, 0), min(sl[1].stop + 1, w)
             win = (grown[r0:r1, c0:c1] == lab) & ((labels[r0:r1, c0:c1] == 0) | (labels[r0:r1, c0:c1] == lab))
-            wgt = np.where(win, np.clip(diff[r0:r1, c0:c1], 0.0, None), 0.0)
-            total = wgt.sum()
+            wd = np.where(win, np.clip(diff[r0:r1, c0:c1], 0.0, None), 0.0)
+            total = wd.sum()
             if total <= 0:
                 continue
-            u = float((wgt * uu[r0:r1, c0:c1]).sum() / total)
-            v = float((wgt * vv[r0:r1, c0:c1]).sum() / total)
+            ud = float((wd * uu[r0:r1, c0:c1]).sum() / total)
+            vd = float((wd * vv[r0:r1, c0:c1]).sum() / total)
+            du, dv = uu[r0:r1, c0:c1] - ud, vv[r0:r1, c0:c1] - vd
+            cov = np.array([[(wd * du * du).sum(), (wd * du * dv).sum()],
+                            [(wd * du * dv).sum(), (wd * dv * dv).sum()]]) / total
+            # Sheppard's 1/12 px^2 of the pixel box: a spot of 2-3 pixels is round, not a streak
+            ev = np.linalg.eigvalsh(cov + np.eye(2) / 12.0)
             if area >= 3:
-                du, dv = uu[r0:r1, c0:c1] - u, vv[r0:r1, c0:c1] - v
-                cov = np.array([[(wgt * du * du).sum(), (wgt * du * dv).sum()],
-                                [(wgt * du * dv).sum(), (wgt * dv * dv).sum()]]) / total
-                # Sheppard's 1/12 px^2 of the pixel box: a spot of 2-3 pixels is round, not a streak
-                ev = np.linalg.eigvalsh(cov + np.eye(2) / 12.0)
                 if ev[0] <= 0 or np.sqrt(ev[1] / ev[0]) > params.max_elongation:
                     continue
                 # compact: the light's spread ellipse (4 pi sqrt(det)) against its flux / peak
                 # (2 for a Gaussian spot, 1 for a flat disc)
-                if 4.0 * np.pi * np.sqrt(ev[0] * ev[1]) > params.max_spread * total / wgt.max():
+                if 4.0 * np.pi * np.sqrt(ev[0] * ev[1]) > params.max_spread * total / wd.max():
                     continue
-            cents.append((u, v))
+            if raw is not None:
+                # centroid above a plane fitted to the free pixels around the spot: the opening
+                # under a spot on a sloping background (the lit board) sits high on the down-slope
+                # side and would push every centroid up-slope, towards the image centre
+                plane = _ring_plane(raw, busy, (r0, r1, c0, c1), params.ring_px)
+                if plane is not None:
+                    wm = np.where(win, np.clip(raw[r0:r1, c0:c1] - plane, 0.0, None), 0.0)
+                    if wm.sum() > 0:
+                        ud = float((wm * uu[r0:r1, c0:c1]).sum() / wm.sum())
+                        vd = float((wm * vv[r0:r1, c0:c1]).sum() / wm.sum())
+            cents.append((ud, vd))
             areas.append(area)
             fluxes.append(float(total))
             peaks.append(float(diff[sl][comp].max()))
+            spreads.append(float(np.sqrt(max(ev[0], 0.0) * ev[1])))
     cents = np.array(cents, dtype=float).reshape(-1, 2)
     fluxes = np.array(fluxes, dtype=float)
     if params.refine and len(cents):
         cents, fluxes = _refine_centroids(diff, cents, fluxes)
-    return Blobs(cents, np.array(areas, dtype=int), fluxes, np.array(peaks, dtype=float))
+    return Blobs(cents, np.array(areas, dtype=int), fluxes, np.array(peaks, dtype=float),
+                 np.array(spreads, dtype=float))
+
+
+def _ring_plane(img: np.ndarray, busy: np.ndarray, window, ring_px: int) -> np.ndarray | None:
+    """Background plane over ``window`` = (r0, r1, c0, c1), fitted to the free pixels of a ring around it.
+
+    The ring is the window grown by ``ring_px``, minus every pixel near a
+    blob (``busy``); least squares ``b = a0 + a1 u + a2 v``. None when fewer
+    than 8 free pixels remain.
+    """
+    h, w = img.shape
+    r0, r1, c0, c1 = window
+    R0, R1, C0, C1 = max(r0 - ring_px, 0), min(r1 + ring_px, h), max(c0 - ring_px, 0), min(c1 + ring_px, w)
+    vv, uu = np.mgrid[R0:R1, C0:C1]
+    free = ~busy[R0:R1, C0:C1]
+    free &= ~((vv >= r0) & (vv < r1) & (uu >= c0) & (uu < c1))
+    if free.sum() < 8:
+        return None
+    A = np.column_stack([np.ones(free.sum()), uu[free] - c0, vv[free] - r0])
+    coef, *_ = np.linalg.lstsq(A, img[R0:R1, C0:C1][free], rcond=None)
+    wv, wu = np.mgrid[r0:r1, c0:c1]
+    return coef[0] + coef[1] * (wu - c0) + coef[2] * (wv - r0)
 
 
 def background_subtracted(image: np.ndarray, params: TargetParams = TargetParams()):
@@ -540,6 +598,15 @@ def identify_board(centroid_px: np.ndarray, board: LedBoard | None = None,
                 g2 = cv2.perspectiveTransform(pts[[ci]].reshape(-1, 1, 2), H2).reshape(2)
                 if np.linalg.norm(g2 - cue_g) > 2 * tol:
                     continue
+                if params.front_only:
+                    # the LEDs shine to the front only, so the image is never the board's mirror:
+                    # grid (col right, row down) and image (u right, v down) keep their orientation
+                    at = {int(o): k for k, o in enumerate(order)}
+                    o0 = rest[at[node_index[(0, 0)]]]
+                    oc = rest[at[node_index[(board.cols - 1, 0)]]] - o0
+                    orow = rest[at[node_index[(0, board.rows - 1)]]] - o0
+                    if oc[0] * orow[1] - oc[1] * orow[0] <= 0:
+                        continue
                 found.append((ci, rest_idx, order))
     if len({(c, tuple(o)) for c, _, o in found}) != 1:
         return None
@@ -584,41 +651,52 @@ def extract_station(images: np.ndarray, board: LedBoard | None = None,
     # refine the board's LEDs only: their own spot width, their own neighbours deblended
     ids = list(found)
     cents = np.array([found[i] for i in ids])
-    flux_of = {tuple(c): f for c, f in zip(blobs.centroid_px[keep], blobs.flux[keep])}
-    fluxes = np.array([flux_of[tuple(c)] for c in cents])
+    row_of = {tuple(c): k for k, c in zip(keep, blobs.centroid_px[keep])}
+    rows = np.array([row_of[tuple(c)] for c in cents])
+    fluxes = blobs.flux[rows]
+    flatness = float(np.median(blobs.flux[rows] / (blobs.peak[rows] * 2.0 * np.pi * blobs.spread_px2[rows])))
     diff, noise = background_subtracted(mean, params)
     spot_sigma = _spot_sigma(diff, cents, fluxes)
-    if spot_sigma < params.refine_min_sigma_px:
-        return found  # spots of about a pixel: the windowed centroid locks to pixels, the plain one less
+    if spot_sigma < params.refine_min_sigma_px or flatness > params.refine_max_flatness:
+        # spots of about a pixel, or flat discs (an LED imaged sharply): a Gaussian window
+        # locks them to the pixel grid, the plain centroid far less
+        return found
     if params.threshold == "tophat":
         # the opening bulges between close wide spots: the windowed centroid gets a smooth
         # background interpolated from the pixels away from every spot instead
-        diff = mean - _masked_background(mean, diff > params.k_sigma * noise, spot_sigma, params.background_px)
+        diff = mean - _masked_background(mean, diff > params.k_sigma * noise, int(np.ceil(3.0 * spot_sigma)),
+                                         params.background_px / 3.0)
     cents, _ = _refine_centroids(diff, cents, fluxes)
     return dict(zip(ids, cents))
 
 
-def _masked_background(img: np.ndarray, spots: np.ndarray, spot_sigma_px: float, window_px: int) -> np.ndarray:
-    """Smooth background of ``img`` from the pixels farther than 3 spot sigmas from any spot.
+def _masked_background(img: np.ndarray, spots: np.ndarray, grow_px: int, smooth_px: float) -> np.ndarray:
+    """Smooth background of ``img`` interpolated from the pixels away from every spot.
 
     Notes
     -----
     Normalised convolution: ``b = G * (m I) / G * m`` with ``m`` the indicator
-    of the pixels outside the spots grown by ``ceil(3 sigma)`` and ``G`` a
-    Gaussian of ``window_px / 3``; where no such pixel is near, the median of
-    all of them.
+    of the pixels outside the spots grown by ``grow_px`` and ``G`` a Gaussian
+    of ``smooth_px`` (3 and 9 times wider where the spots leave less than 5 %
+    of that neighbourhood; the median of all free pixels beyond).
+    Unlike the opening, it does not rise between close spots (far, tilted
+    views put them 5 px apart), which would pull the outer LEDs' centroids
+    inwards and shrink the imaged board (a focal-length bias).
     """
     from scipy import ndimage
 
-    grow = int(np.ceil(3.0 * spot_sigma_px))
-    m = ~ndimage.binary_dilation(spots, structure=np.ones((3, 3)), iterations=max(grow, 1))
+    m = ~ndimage.binary_dilation(spots, structure=np.ones((3, 3)), iterations=max(int(grow_px), 1))
     if not m.any():
         return np.full_like(img, np.median(img))
-    g = window_px / 3.0
-    num = ndimage.gaussian_filter(np.where(m, img, 0.0), g, mode="nearest")
-    den = ndimage.gaussian_filter(m.astype(float), g, mode="nearest")
-    fill = float(np.median(img[m]))
-    return np.where(den > 1e-3, num / np.maximum(den, 1e-12), fill)
+    out = np.full_like(img, float(np.median(img[m])))
+    todo = np.ones(img.shape, dtype=bool)
+    for g in (float(smooth_px), 3.0 * float(smooth_px), 9.0 * float(smooth_px)):
+        num = ndimage.gaussian_filter(np.where(m, img, 0.0), g, mode="nearest")
+        den = ndimage.gaussian_filter(m.astype(float), g, mode="nearest")
+        ok = todo & (den > 0.05)
+        out[ok] = num[ok] / den[ok]
+        todo &= ~ok
+    return out
 
 
 def station_of_frames(rec) -> np.ndarray:
