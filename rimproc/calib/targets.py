@@ -20,7 +20,8 @@ import numpy as np
 
 from rimproc.errors import input_error
 
-__all__ = ["LedBoard", "TargetParams", "Blobs", "detect_blobs", "identify_board", "extract_station",
+__all__ = ["LedBoard", "TargetParams", "Blobs", "detect_blobs", "background_subtracted", "identify_board",
+           "extract_station",
            "station_of_frames", "observations_from_recording"]
 
 
@@ -120,7 +121,11 @@ class TargetParams:
 
     Attributes
     ----------
-    threshold : {"global", "adaptive"}
+    threshold : {"tophat", "global", "adaptive"}
+        "tophat" (default): the threshold on the image minus its grey-scale
+        opening by a ``tophat_px`` square (white top-hat), which removes every
+        structure wider than the square -- the lit scene, the board plate's
+        edges, illumination fall-off -- and keeps the small LED spots;
         "global": one threshold for the image, ``median + k * sigma``;
         "adaptive": the same on the image minus its local median background
         (``background_px`` wide), for uneven illumination.
@@ -128,29 +133,66 @@ class TargetParams:
         Threshold in robust noise sigmas (1.4826 * MAD of the background).
     background_px : int
         Window of the local median background (adaptive mode) [px].
+    tophat_px : int
+        Side of the opening's square (tophat mode) [px]: wider than an LED
+        spot, narrower than the gaps between the board's spots.
     min_area_px, max_area_px : int
         Accepted blob sizes (pixels above threshold).
     max_elongation : float
-        Largest ratio of the blob's principal standard deviations (round LEDs).
+        Largest ratio of the blob's principal standard deviations (round LEDs),
+        each with the pixel's own 1/12 px^2 added (a spot of two or three
+        pixels is an LED, not a streak).
+    max_spread : float
+        Largest ratio of the blob's light-weighted spread ellipse area
+        ``4 pi sqrt(det C)`` (C its second moments, plus 1/12 px^2) to its
+        effective area flux / peak (1 for a flat disc, 2 for a Gaussian spot):
+        a spot's light is concentrated, a scene edge's thin residual of the
+        background subtraction (an L along a board side) is not.
     border_px : int
         Blobs touching this margin of the image are dropped (cut centroids).
     grid_tolerance : float
         Largest distance of an LED from its grid node after the homography, in pitches.
+    ring_px : int
+        Top-hat mode: the plain centroid is taken above a plane fitted to the
+        free pixels of a ring this wide around the spot's window [px]
+        (symmetric on a sloping background, unlike the opening).
+    front_only : bool
+        Accept only labellings that show the board's front unmirrored (the
+        LEDs emit to the front; a mirrored fit is a misidentification).
     refine : bool
         Refine the centroids by a Gaussian-windowed centroid with neighbouring
         spots subtracted (see :func:`detect_blobs`); False: the plain
         intensity-weighted centroid over the thresholded spot grown by one pixel.
+    refine_min_sigma_px : float
+        The refinement is applied only when the board's spots are at least this
+        wide (median ``sqrt(flux / (2 pi peak))``, pixel integration included)
+        [px]. Spots of about a pixel (a small LED seen without blur) carry
+        too few pixels for a Gaussian window: its centroid locks to the pixel
+        grid (0.15 px RMS on rendered 0.5-0.7 px spots against 0.05 px for
+        the plain centroid).
+    refine_max_flatness : float
+        ... and only when they are Gaussian-like: median ``flux / (2 pi peak
+        sqrt(det C))`` (see :attr:`Blobs.spread_px2`) at most this; 1 for a
+        Gaussian spot, 2 for a flat disc (1.1-1.7 once pixelised). A sharply
+        imaged LED disc is no Gaussian, and the windowed centroid with
+        Gaussian deblending is then biased.
     """
 
-    threshold: str = "global"
+    threshold: str = "tophat"
     k_sigma: float = 8.0
     background_px: int = 15
+    tophat_px: int = 7
     min_area_px: int = 1
     max_area_px: int = 400
     max_elongation: float = 3.0
+    max_spread: float = 4.0
     border_px: int = 1
     grid_tolerance: float = 0.3
     refine: bool = True
+    refine_min_sigma_px: float = 0.8
+    refine_max_flatness: float = 1.3
+    ring_px: int = 3
+    front_only: bool = True
 
 
 @dataclass(frozen=True)
@@ -165,11 +207,19 @@ class Blobs:
         Pixels above threshold.
     flux : (M,) float
         Sum of background-subtracted intensity over the centroid window.
+    peak : (M,) float
+        Largest background-subtracted pixel of each blob.
+    spread_px2 : (M,) float
+        ``sqrt(det C)`` of the light-weighted second moments C over the centroid
+        window, plus 1/12 px^2 a coordinate (the pixel box) [px^2]; sigma^2 for
+        a round Gaussian spot, R^2 / 4 for a flat disc of radius R.
     """
 
     centroid_px: np.ndarray
     area_px: np.ndarray
     flux: np.ndarray
+    peak: np.ndarray | None = None
+    spread_px2: np.ndarray | None = None
 
 
 def detect_blobs(image: np.ndarray, params: TargetParams = TargetParams()) -> Blobs:
@@ -187,8 +237,10 @@ def detect_blobs(image: np.ndarray, params: TargetParams = TargetParams()) -> Bl
 
     Notes
     -----
-    Background b (global median or local median filter), noise
-    ``sigma = 1.4826 * median(|I - b - median(I - b)|)``; pixels with
+    Background b (grey opening of I by a square, plus the local median of ``I`` minus
+    that opening, which sits about 1.4 sigma above it on pure noise: the white
+    top-hat; or the global median, or a local median filter), noise sigma (top-hat: a local map, :func:`_local_noise`; else
+    ``sigma = 1.4826 * median(|I - b - median(I - b)|)``); pixels with
     ``I - b > k * sigma`` form 8-connected components. Each accepted component,
     grown by one pixel, gives the centroid
     ``u_c = sum(w u) / sum(w)``, ``w = max(I - b, 0)`` (centroid operator of
@@ -197,26 +249,18 @@ def detect_blobs(image: np.ndarray, params: TargetParams = TargetParams()) -> Bl
     """
     from scipy import ndimage
 
-    img = np.asarray(image, dtype=float)
-    if img.ndim != 2:
-        raise ValueError(f"image must be (H, W), got {img.shape}")
-    finite = np.isfinite(img)
-    img = np.where(finite, img, np.nanmedian(img) if finite.any() else 0.0)
-    if params.threshold == "adaptive":
-        bg = ndimage.median_filter(img, size=params.background_px, mode="nearest")
-    elif params.threshold == "global":
-        bg = np.full_like(img, np.median(img))
-    else:
-        raise ValueError(f"unknown threshold method {params.threshold!r}")
-    diff = img - bg
-    mad = np.median(np.abs(diff - np.median(diff)))
-    sigma = 1.4826 * mad if mad > 0 else max(np.std(diff), 1e-12)
+    diff, sigma = background_subtracted(image, params)
     mask = diff > params.k_sigma * sigma
     labels, n = ndimage.label(mask, structure=np.ones((3, 3)))
     labels, n = _split_merged(labels, n, diff, params.k_sigma * sigma)
-    h, w = img.shape
+    h, w = diff.shape
     vv, uu = np.mgrid[0:h, 0:w]
-    cents, areas, fluxes = [], [], []
+    cents, areas, fluxes, peaks, spreads = [], [], [], [], []
+    raw = None
+    if params.threshold == "tophat":
+        raw = np.asarray(image, dtype=float)
+        raw = np.where(np.isfinite(raw), raw, np.nanmedian(raw) if np.isfinite(raw).any() else 0.0)
+        busy = ndimage.binary_dilation(labels > 0, structure=np.ones((3, 3)), iterations=2)
     if n:
         grown = ndimage.grey_dilation(labels, size=(3, 3))
         slices = ndimage.find_objects(labels)
@@ -234,27 +278,135 @@ def detect_blobs(image: np.ndarray, params: TargetParams = TargetParams()) -> Bl
             r0, r1 = max(sl[0].start - 1, 0), min(sl[0].stop + 1, h)
             c0, c1 = max(sl[1].start - 1, 0), min(sl[1].stop + 1, w)
             win = (grown[r0:r1, c0:c1] == lab) & ((labels[r0:r1, c0:c1] == 0) | (labels[r0:r1, c0:c1] == lab))
-            wgt = np.where(win, np.clip(diff[r0:r1, c0:c1], 0.0, None), 0.0)
-            total = wgt.sum()
+            wd = np.where(win, np.clip(diff[r0:r1, c0:c1], 0.0, None), 0.0)
+            total = wd.sum()
             if total <= 0:
                 continue
-            u = float((wgt * uu[r0:r1, c0:c1]).sum() / total)
-            v = float((wgt * vv[r0:r1, c0:c1]).sum() / total)
+            ud = float((wd * uu[r0:r1, c0:c1]).sum() / total)
+            vd = float((wd * vv[r0:r1, c0:c1]).sum() / total)
+            du, dv = uu[r0:r1, c0:c1] - ud, vv[r0:r1, c0:c1] - vd
+            cov = np.array([[(wd * du * du).sum(), (wd * du * dv).sum()],
+                            [(wd * du * dv).sum(), (wd * dv * dv).sum()]]) / total
+            # Sheppard's 1/12 px^2 of the pixel box: a spot of 2-3 pixels is round, not a streak
+            ev = np.linalg.eigvalsh(cov + np.eye(2) / 12.0)
             if area >= 3:
-                du, dv = uu[r0:r1, c0:c1] - u, vv[r0:r1, c0:c1] - v
-                cov = np.array([[(wgt * du * du).sum(), (wgt * du * dv).sum()],
-                                [(wgt * du * dv).sum(), (wgt * dv * dv).sum()]]) / total
-                ev = np.linalg.eigvalsh(cov)
                 if ev[0] <= 0 or np.sqrt(ev[1] / ev[0]) > params.max_elongation:
                     continue
-            cents.append((u, v))
+                # compact: the light's spread ellipse (4 pi sqrt(det)) against its flux / peak
+                # (2 for a Gaussian spot, 1 for a flat disc)
+                if 4.0 * np.pi * np.sqrt(ev[0] * ev[1]) > params.max_spread * total / wd.max():
+                    continue
+            if raw is not None:
+                # centroid above a plane fitted to the free pixels around the spot: the opening
+                # under a spot on a sloping background (the lit board) sits high on the down-slope
+                # side and would push every centroid up-slope, towards the image centre
+                plane = _ring_plane(raw, busy, (r0, r1, c0, c1), params.ring_px)
+                if plane is not None:
+                    wm = np.where(win, np.clip(raw[r0:r1, c0:c1] - plane, 0.0, None), 0.0)
+                    if wm.sum() > 0:
+                        ud = float((wm * uu[r0:r1, c0:c1]).sum() / wm.sum())
+                        vd = float((wm * vv[r0:r1, c0:c1]).sum() / wm.sum())
+            cents.append((ud, vd))
             areas.append(area)
             fluxes.append(float(total))
+            peaks.append(float(diff[sl][comp].max()))
+            spreads.append(float(np.sqrt(max(ev[0], 0.0) * ev[1])))
     cents = np.array(cents, dtype=float).reshape(-1, 2)
     fluxes = np.array(fluxes, dtype=float)
     if params.refine and len(cents):
         cents, fluxes = _refine_centroids(diff, cents, fluxes)
-    return Blobs(cents, np.array(areas, dtype=int), fluxes)
+    return Blobs(cents, np.array(areas, dtype=int), fluxes, np.array(peaks, dtype=float),
+                 np.array(spreads, dtype=float))
+
+
+def _ring_plane(img: np.ndarray, busy: np.ndarray, window, ring_px: int) -> np.ndarray | None:
+    """Background plane over ``window`` = (r0, r1, c0, c1), fitted to the free pixels of a ring around it.
+
+    The ring is the window grown by ``ring_px``, minus every pixel near a
+    blob (``busy``); least squares ``b = a0 + a1 u + a2 v``. None when fewer
+    than 8 free pixels remain.
+    """
+    h, w = img.shape
+    r0, r1, c0, c1 = window
+    R0, R1, C0, C1 = max(r0 - ring_px, 0), min(r1 + ring_px, h), max(c0 - ring_px, 0), min(c1 + ring_px, w)
+    vv, uu = np.mgrid[R0:R1, C0:C1]
+    free = ~busy[R0:R1, C0:C1]
+    free &= ~((vv >= r0) & (vv < r1) & (uu >= c0) & (uu < c1))
+    if free.sum() < 8:
+        return None
+    A = np.column_stack([np.ones(free.sum()), uu[free] - c0, vv[free] - r0])
+    coef, *_ = np.linalg.lstsq(A, img[R0:R1, C0:C1][free], rcond=None)
+    wv, wu = np.mgrid[r0:r1, c0:c1]
+    return coef[0] + coef[1] * (wu - c0) + coef[2] * (wv - r0)
+
+
+def background_subtracted(image: np.ndarray, params: TargetParams = TargetParams()):
+    """The image minus its background, and the noise sigma the threshold is counted in.
+
+    Parameters
+    ----------
+    image : (H, W) float
+        Intensity image (non-finite pixels are replaced by the median).
+    params : TargetParams
+        ``threshold``, ``tophat_px``, ``background_px``.
+
+    Returns
+    -------
+    diff : (H, W) float
+        ``I - b`` (see :func:`detect_blobs`).
+    sigma : float or (H, W) float
+        Noise sigma (a map in top-hat mode).
+    """
+    from scipy import ndimage
+
+    img = np.asarray(image, dtype=float)
+    if img.ndim != 2:
+        raise ValueError(f"image must be (H, W), got {img.shape}")
+    finite = np.isfinite(img)
+    img = np.where(finite, img, np.nanmedian(img) if finite.any() else 0.0)
+    if params.threshold == "tophat":
+        bg = ndimage.grey_opening(img, size=(params.tophat_px, params.tophat_px), mode="nearest")
+    elif params.threshold == "adaptive":
+        bg = ndimage.median_filter(img, size=params.background_px, mode="nearest")
+    elif params.threshold == "global":
+        bg = np.full_like(img, np.median(img))
+    else:
+        raise ValueError(f"unknown threshold method {params.threshold!r}")
+    diff = img - bg
+    if params.threshold == "tophat":
+        # the opening of noise sits ~1.4 sigma low: remove that bias by the top-hat's local median
+        diff -= ndimage.median_filter(diff, size=params.background_px, mode="nearest")
+        sigma = _local_noise(img, params.background_px)
+        if not np.median(sigma) > 0:  # a noise-free image: count in the spread of the top-hat itself
+            sigma = np.maximum(sigma, max(1.4826 * np.median(np.abs(diff)), np.std(diff), 1e-12))
+    else:
+        mad = np.median(np.abs(diff - np.median(diff)))
+        sigma = 1.4826 * mad if mad > 0 else max(np.std(diff), 1e-12)
+    return diff, sigma
+
+
+#: median |x - median3x3(x)| of white Gaussian noise, in units of its sigma
+_MED3_MAD_PER_SIGMA = 0.8621 / 1.4826
+
+
+def _local_noise(img: np.ndarray, window_px: int) -> np.ndarray:
+    """Map of the local noise sigma: robust spread of the image minus its 3 x 3 median.
+
+    Notes
+    -----
+    ``sigma = median_w(|I - med3(I)|) / 0.5815`` over a ``window_px`` square
+    (0.5815 sigma is that median for white Gaussian noise). It follows
+    signal-dependent noise -- shot noise and the photo-response
+    non-uniformity, both growing with the light -- so a brightly lit wall's
+    pixel-to-pixel texture does not pass for LEDs while faint LEDs on the
+    dark board still do. Small spots hardly move the median of the window.
+    Zero where the image is noise-free.
+    """
+    from scipy import ndimage
+
+    resid = np.abs(img - ndimage.median_filter(img, size=3, mode="nearest"))
+    sig = ndimage.median_filter(resid, size=window_px, mode="nearest") / _MED3_MAD_PER_SIGMA
+    return sig
 
 
 def _spot_model(shape_hw, window, centre, flux, sigma_px):
@@ -266,6 +418,17 @@ def _spot_model(shape_hw, window, centre, flux, sigma_px):
     cu = 0.5 * np.diff(erf((np.arange(c0, c1 + 1) - 0.5 - centre[0]) / s))
     cv = 0.5 * np.diff(erf((np.arange(r0, r1 + 1) - 0.5 - centre[1]) / s))
     return flux * np.outer(cv, cu)
+
+
+def _spot_sigma(diff: np.ndarray, cents: np.ndarray, fluxes: np.ndarray) -> float:
+    """Median over spots of ``sqrt(flux / (2 pi peak))`` (a Gaussian's sigma from its flux and peak) [px]."""
+    h, w = diff.shape
+    peaks = []
+    for (u, v) in cents:
+        iu, iv = int(round(u)), int(round(v))
+        peaks.append(diff[min(max(iv, 0), h - 1), min(max(iu, 0), w - 1)])
+    peaks = np.maximum(np.array(peaks), 1e-12)
+    return float(np.median(np.sqrt(np.asarray(fluxes) / (2.0 * np.pi * peaks))))
 
 
 def _refine_centroids(diff: np.ndarray, cents: np.ndarray, fluxes: np.ndarray, iterations: int = 6):
@@ -283,13 +446,7 @@ def _refine_centroids(diff: np.ndarray, cents: np.ndarray, fluxes: np.ndarray, i
     the tails of close LEDs at far stations and by the threshold's truncation.
     """
     h, w = diff.shape
-    peaks = []
-    for (u, v) in cents:
-        iu, iv = int(round(u)), int(round(v))
-        peaks.append(diff[min(max(iv, 0), h - 1), min(max(iu, 0), w - 1)])
-    peaks = np.maximum(np.array(peaks), 1e-12)
-    sigma = float(np.median(np.sqrt(fluxes / (2.0 * np.pi * peaks))))
-    sigma = min(max(sigma, 0.4), 5.0)
+    sigma = min(max(_spot_sigma(diff, cents, fluxes), 0.4), 5.0)
     half = int(np.ceil(4.0 * sigma))
     cents = cents.copy()
     fluxes = fluxes.copy()
@@ -441,6 +598,15 @@ def identify_board(centroid_px: np.ndarray, board: LedBoard | None = None,
                 g2 = cv2.perspectiveTransform(pts[[ci]].reshape(-1, 1, 2), H2).reshape(2)
                 if np.linalg.norm(g2 - cue_g) > 2 * tol:
                     continue
+                if params.front_only:
+                    # the LEDs shine to the front only, so the image is never the board's mirror:
+                    # grid (col right, row down) and image (u right, v down) keep their orientation
+                    at = {int(o): k for k, o in enumerate(order)}
+                    o0 = rest[at[node_index[(0, 0)]]]
+                    oc = rest[at[node_index[(board.cols - 1, 0)]]] - o0
+                    orow = rest[at[node_index[(0, board.rows - 1)]]] - o0
+                    if oc[0] * orow[1] - oc[1] * orow[0] <= 0:
+                        continue
                 found.append((ci, rest_idx, order))
     if len({(c, tuple(o)) for c, _, o in found}) != 1:
         return None
@@ -466,17 +632,71 @@ def extract_station(images: np.ndarray, board: LedBoard | None = None,
     -------
     dict id -> (2,) float or None
     """
+    import dataclasses
+
     imgs = np.asarray(images, dtype=float)
     mean = imgs if imgs.ndim == 2 else np.nanmean(imgs, axis=0)
     board = board or LedBoard.default()
-    blobs = detect_blobs(mean, params)
+    blobs = detect_blobs(mean, dataclasses.replace(params, refine=False))
     found = identify_board(blobs.centroid_px, board, params)
+    keep = np.arange(len(blobs.flux))
     n_leds = board.rows * board.cols + 1
     if found is None and len(blobs.flux) > n_leds:
-        # stray light (reflections, a lamp) is fainter than the LEDs: retry with the brightest spots
-        keep = np.argsort(blobs.flux)[::-1][:n_leds]
+        # stray light (reflections, a lamp, residuals along the scene's edges) is fainter
+        # than the LEDs: retry with the brightest spots (by peak: extended residuals add up)
+        keep = np.argsort(blobs.peak)[::-1][:n_leds]
         found = identify_board(blobs.centroid_px[keep], board, params)
-    return found
+    if found is None or not params.refine:
+        return found
+    # refine the board's LEDs only: their own spot width, their own neighbours deblended
+    ids = list(found)
+    cents = np.array([found[i] for i in ids])
+    row_of = {tuple(c): k for k, c in zip(keep, blobs.centroid_px[keep])}
+    rows = np.array([row_of[tuple(c)] for c in cents])
+    fluxes = blobs.flux[rows]
+    flatness = float(np.median(blobs.flux[rows] / (blobs.peak[rows] * 2.0 * np.pi * blobs.spread_px2[rows])))
+    diff, noise = background_subtracted(mean, params)
+    spot_sigma = _spot_sigma(diff, cents, fluxes)
+    if spot_sigma < params.refine_min_sigma_px or flatness > params.refine_max_flatness:
+        # spots of about a pixel, or flat discs (an LED imaged sharply): a Gaussian window
+        # locks them to the pixel grid, the plain centroid far less
+        return found
+    if params.threshold == "tophat":
+        # the opening bulges between close wide spots: the windowed centroid gets a smooth
+        # background interpolated from the pixels away from every spot instead
+        diff = mean - _masked_background(mean, diff > params.k_sigma * noise, int(np.ceil(3.0 * spot_sigma)),
+                                         params.background_px / 3.0)
+    cents, _ = _refine_centroids(diff, cents, fluxes)
+    return dict(zip(ids, cents))
+
+
+def _masked_background(img: np.ndarray, spots: np.ndarray, grow_px: int, smooth_px: float) -> np.ndarray:
+    """Smooth background of ``img`` interpolated from the pixels away from every spot.
+
+    Notes
+    -----
+    Normalised convolution: ``b = G * (m I) / G * m`` with ``m`` the indicator
+    of the pixels outside the spots grown by ``grow_px`` and ``G`` a Gaussian
+    of ``smooth_px`` (3 and 9 times wider where the spots leave less than 5 %
+    of that neighbourhood; the median of all free pixels beyond).
+    Unlike the opening, it does not rise between close spots (far, tilted
+    views put them 5 px apart), which would pull the outer LEDs' centroids
+    inwards and shrink the imaged board (a focal-length bias).
+    """
+    from scipy import ndimage
+
+    m = ~ndimage.binary_dilation(spots, structure=np.ones((3, 3)), iterations=max(int(grow_px), 1))
+    if not m.any():
+        return np.full_like(img, np.median(img))
+    out = np.full_like(img, float(np.median(img[m])))
+    todo = np.ones(img.shape, dtype=bool)
+    for g in (float(smooth_px), 3.0 * float(smooth_px), 9.0 * float(smooth_px)):
+        num = ndimage.gaussian_filter(np.where(m, img, 0.0), g, mode="nearest")
+        den = ndimage.gaussian_filter(m.astype(float), g, mode="nearest")
+        ok = todo & (den > 0.05)
+        out[ok] = num[ok] / den[ok]
+        todo &= ~ok
+    return out
 
 
 def station_of_frames(rec) -> np.ndarray:
