@@ -415,15 +415,11 @@ class Renderer:
         self.ray_xy = self.rays_cam[:, :2] / self.rays_cam[:, 2:3]  # normalised (x/z, y/z) of every ray
         self.humans = []
         if scene.people:
-            from simbench.humans import Humanoid, PersonSpec
+            from simbench.humans import Humanoid
 
             for j, p in enumerate(scene.people):
                 try:
-                    spec = PersonSpec(id=p.id, waypoints_m=p.waypoints_m, speed_m_s=p.speed_m_s, clip=p.clip,
-                                      height_m=p.height_m, start_s=p.start_s, sit_at_end=p.sit_at_end,
-                                      sit_duration_s=p.sit_duration_s, seat_height_m=p.seat_height_m,
-                                      final_heading_rad=p.final_heading_rad, reflectance=p.reflectance)
-                    self.humans.append((p, Humanoid(spec)))
+                    self.humans.append((p, Humanoid(p)))
                 except (ValueError, OSError) as exc:  # a bad person of the scene file: say which
                     self.close()
                     raise input_error(scene.path or None, f"people[{j}]: {exc}") from None

@@ -7,7 +7,8 @@ wrong type raises :class:`~rimproc.errors.InputError` naming the file and the ke
 
 The loader is generic: each dataclass below *is* its part of the schema (field
 names, types and defaults); a union of dataclasses with a ``kind`` field is chosen
-by the value of ``kind``.
+by the value of ``kind``. People are :class:`simbench.humans.PersonSpec` itself, so
+the schema and the body model cannot drift; its own checks are reported under the key.
 """
 
 from __future__ import annotations
@@ -20,9 +21,10 @@ from pathlib import Path
 from typing import Any, Literal, Union
 
 from rimproc.errors import InputError, input_error
+from simbench.humans import PersonSpec
 
 __all__ = ["Scene", "SensorSpec", "CameraSpec", "CameraKey", "RoomSpec", "BoxSpec", "SphereSpec",
-           "PlaneSpec", "ChairSpec", "MeshSpec", "PersonEntry", "TracklineSpec", "WallSpec",
+           "PlaneSpec", "ChairSpec", "MeshSpec", "TracklineSpec", "WallSpec",
            "LedFieldSpec", "LedLayoutSpec", "StationsSpec", "SCENE_KINDS", "load_scene", "parse_scene"]
 
 SCENE_KINDS = ("trackline", "wall", "warmup", "ledfield", "people")
@@ -144,23 +146,6 @@ ObjectSpec = Union[BoxSpec, SphereSpec, PlaneSpec, ChairSpec, MeshSpec]
 
 
 @dataclass(frozen=True)
-class PersonEntry:
-    """A person (fields of :class:`simbench.humans.PersonSpec`)."""
-
-    id: int
-    waypoints_m: tuple[Vec2, ...]
-    speed_m_s: float = 1.2
-    clip: str = "walk"
-    height_m: float = 1.75
-    start_s: float = 0.0
-    sit_at_end: bool = False
-    sit_duration_s: float = 1.5
-    seat_height_m: float = 0.45
-    final_heading_rad: float | None = None
-    reflectance: float = 0.45
-
-
-@dataclass(frozen=True)
 class TracklineSpec:
     """A plate perpendicular to the optical axis, stepped along it (seed sec. 2, the track line).
 
@@ -251,7 +236,7 @@ class Scene:
     ambient_w_m2: float = 0.0
     room: RoomSpec | None = None
     objects: tuple[ObjectSpec, ...] = ()
-    people: tuple[PersonEntry, ...] = ()
+    people: tuple[PersonSpec, ...] = ()
     trackline: TracklineSpec | None = None
     wall: WallSpec | None = None
     ledfield: LedFieldSpec | None = None
@@ -350,7 +335,10 @@ def _build(cls, data: Any, path, key: str):
                 raise _fail(path, sub, "missing field")
             continue
         kwargs[f.name] = _convert(hints[f.name], data[f.name], path, sub)
-    return cls(**kwargs)
+    try:
+        return cls(**kwargs)
+    except ValueError as exc:  # the dataclass's own checks (PersonSpec's)
+        raise _fail(path, key, str(exc)) from None
 
 
 def _show(value: Any) -> str:
@@ -453,12 +441,10 @@ def _check_scene(s: Scene, path) -> None:
         if isinstance(lay, LedLayoutSpec) and len(lay.ids) != len(lay.points_m):
             raise _fail(path, "ledfield.layout", "ids and points_m differ in length")
     seen = set()
-    for i, p in enumerate(s.people):
-        if p.id < 1 or p.id in seen:
+    for i, p in enumerate(s.people):  # PersonSpec itself checks ids >= 1, waypoints, speed, height
+        if p.id in seen:
             raise _fail(path, f"people[{i}].id", "must be a unique integer >= 1")
         seen.add(p.id)
-        if len(p.waypoints_m) < 1 or p.speed_m_s <= 0 or p.height_m <= 0:
-            raise _fail(path, f"people[{i}]", "needs waypoints_m, speed_m_s > 0 and height_m > 0")
     for i, o in enumerate(s.objects):
         if o.id < 1 or o.id in seen:
             raise _fail(path, f"objects[{i}].id", "must be a unique integer >= 1 (not a person's id)")
