@@ -346,6 +346,11 @@ def _show(value: Any) -> str:
     return text if len(text) <= 40 else text[:37] + "..."
 
 
+#: Scalar schema types: the YAML values each accepts (a bool is never a number) and how the error names it.
+_SCALARS = {bool: ((bool,), "true or false"), int: ((int,), "an integer"),
+            float: ((int, float), "a number"), str: ((str,), "a string")}
+
+
 def _convert(tp, value: Any, path, key: str):
     origin = typing.get_origin(tp)
     args = typing.get_args(tp)
@@ -389,22 +394,11 @@ def _convert(tp, value: Any, path, key: str):
         if not isinstance(value, dict):
             raise _fail(path, key, f"expected a mapping, got {_show(value)}")
         return {str(k): v for k, v in value.items()}
-    if tp is bool:
-        if not isinstance(value, bool):
-            raise _fail(path, key, f"expected true or false, got {_show(value)}")
-        return value
-    if tp is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise _fail(path, key, f"expected an integer, got {_show(value)}")
-        return value
-    if tp is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise _fail(path, key, f"expected a number, got {_show(value)}")
-        return float(value)
-    if tp is str:
-        if not isinstance(value, str):
-            raise _fail(path, key, f"expected a string, got {_show(value)}")
-        return value
+    if tp in _SCALARS:
+        accepted, expected = _SCALARS[tp]
+        if not isinstance(value, accepted) or (isinstance(value, bool) and tp is not bool):
+            raise _fail(path, key, f"expected {expected}, got {_show(value)}")
+        return float(value) if tp is float else value
     raise TypeError(f"schema type {tp!r} not handled")
 
 
@@ -418,16 +412,13 @@ def _check_scene(s: Scene, path) -> None:
     if s.kind in ("people", "warmup", "wall"):
         if (s.frames is None) == (s.duration_s is None):
             raise _fail(path, "frames", "give exactly one of 'frames' and 'duration_s'")
-    if s.frame_rate_hz <= 0:
-        raise _fail(path, "frame_rate_hz", "must be positive")
-    if s.frames is not None and s.frames < 1:
-        raise _fail(path, "frames", "must be at least 1")
-    if s.duration_s is not None and s.duration_s < 0:
-        raise _fail(path, "duration_s", "must not be negative")
-    if s.sensor.subsamples < 1:
-        raise _fail(path, "sensor.subsamples", "must be at least 1")
-    if s.time_since_power_on_s < 0:
-        raise _fail(path, "time_since_power_on_s", "must not be negative")
+    for bad, key, problem in ((s.frame_rate_hz <= 0, "frame_rate_hz", "must be positive"),
+                              (s.frames is not None and s.frames < 1, "frames", "must be at least 1"),
+                              (s.duration_s is not None and s.duration_s < 0, "duration_s", "must not be negative"),
+                              (s.sensor.subsamples < 1, "sensor.subsamples", "must be at least 1"),
+                              (s.time_since_power_on_s < 0, "time_since_power_on_s", "must not be negative")):
+        if bad:
+            raise _fail(path, key, problem)
     if s.trackline is not None:
         tl = s.trackline
         if not (0 < tl.start_m < tl.stop_m) or tl.step_m <= 0 or tl.frames_per_step < 1:
