@@ -44,13 +44,22 @@ def build_parser(commands: dict[str, tuple[str, str]] = COMMANDS, prog: str = "r
     parser.add_argument("--version", action="version", version=_version(prog))
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
+    add_command_parsers(sub, commands, "_run")
+    return parser
+
+
+def add_command_parsers(sub, commands: dict[str, tuple[str, str]], run_attr: str) -> None:
+    """Add one parser per registry entry to the sub-parsers ``sub``.
+
+    Each module's docstring is its description; its ``add_arguments`` fills the
+    parser and its ``run`` is stored in the parsed namespace as ``run_attr``.
+    """
     for name, (module_name, help_text) in commands.items():
         module = importlib.import_module(module_name)
         p = sub.add_parser(name, help=help_text, description=module.__doc__,
                            formatter_class=argparse.RawDescriptionHelpFormatter)
         module.add_arguments(p)
-        p.set_defaults(_run=module.run)
-    return parser
+        p.set_defaults(**{run_attr: module.run})
 
 
 def _version(prog: str) -> str:

@@ -10,7 +10,8 @@ Each stage adds its sections to CAL.yaml (created when missing).
 from __future__ import annotations
 
 import argparse
-import importlib
+
+from rimproc.cli import add_command_parsers
 
 #: sub-command -> (module with add_arguments/run, one-line help).
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
@@ -27,12 +28,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add one sub-parser per stage of SUBCOMMANDS."""
     sub = parser.add_subparsers(dest="stage", metavar="STAGE", parser_class=type(parser))
     sub.required = True
-    for name, (module_name, help_text) in SUBCOMMANDS.items():
-        module = importlib.import_module(module_name)
-        p = sub.add_parser(name, help=help_text, description=module.__doc__,
-                           formatter_class=argparse.RawDescriptionHelpFormatter)
-        module.add_arguments(p)
-        p.set_defaults(_stage_run=module.run)
+    add_command_parsers(sub, SUBCOMMANDS, "_stage_run")
 
 
 def run(args: argparse.Namespace) -> int:
