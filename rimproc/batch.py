@@ -20,7 +20,6 @@ import io
 import json
 import os
 import shutil
-import sys
 import time
 import uuid
 from dataclasses import dataclass, replace
@@ -29,6 +28,7 @@ from pathlib import Path
 
 from rimproc.batch_pipeline import Pipeline, check_input, cli_parser, file_digest, load_pipeline, stage_argv
 from rimproc.errors import InputError, input_error
+from rimproc.progress import progress_bar
 
 __all__ = ["Job", "check_job", "run_job", "run_batch", "input_digest", "output_names", "STAMP", "SUMMARY"]
 
@@ -263,14 +263,6 @@ def _summary(pipeline: Pipeline, out_dir: Path, results: dict[int, dict], n: int
     }
 
 
-def _bar(total: int, quiet: bool):
-    if quiet or not sys.stderr.isatty():
-        return None
-    from tqdm import tqdm
-
-    return tqdm(total=total, desc="batch", unit="input")
-
-
 def run_batch(inputs: list[str], pipeline_path, out_dir, workers: int | None = None, scheduler: str | None = None,
               quiet: bool = False) -> dict:
     """Run a pipeline over inputs; returns the summary (also written to ``OUT_DIR/summary.json``).
@@ -331,14 +323,13 @@ def _run_batch_locked(inputs, pipeline: Pipeline, out_dir: Path, workers, schedu
     started = datetime.now(timezone.utc).isoformat(timespec="seconds")
     nworkers = workers or max(1, min(len(jobs), os.cpu_count() or 1))
     results: dict[int, dict] = {}
-    bar = _bar(len(jobs), quiet)
+    bar = progress_bar(total=len(jobs), desc="batch", unit="input", quiet=quiet)
 
     def record(i: int, res: dict) -> None:
         results[i] = res
         _write_atomic(out_dir / SUMMARY, json.dumps(_summary(pipeline, out_dir, results, len(jobs), started,
                                                              scheduler, nworkers), indent=2))
-        if bar is not None:
-            bar.update(1)
+        bar.update(1)
 
     def crashed(i: int, exc: BaseException) -> dict:
         return {"input": jobs[i].input, "output": str(out_dir / jobs[i].name), "status": "error", "exit_code": 1,
@@ -361,8 +352,7 @@ def _run_batch_locked(inputs, pipeline: Pipeline, out_dir: Path, workers, schedu
             _run_local([jobs[i] for i in todo], min(nworkers, len(todo)), lambda k, r: record(todo[k], r),
                        lambda k, e: crashed(todo[k], e))
     finally:
-        if bar is not None:
-            bar.close()
+        bar.close()
     summary = _summary(pipeline, out_dir, results, len(jobs), started, scheduler, nworkers)
     _write_atomic(out_dir / SUMMARY, json.dumps(summary, indent=2))
     return summary

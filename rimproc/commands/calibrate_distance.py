@@ -129,16 +129,14 @@ def range_model(rec, calibration_path, choice: str):
 
 def run(args: argparse.Namespace) -> int:
     """Fit and write the distance calibration."""
-    import sys
-
     import numpy as np
-    from tqdm import tqdm
 
     from rimproc.calib.distance import fit_from_steps
     from rimproc.calib.trackline import aggregate_trackline, aggregate_wall
     from rimproc.calibfile import read_calibration, write_calibration_sections
     from rimproc.errors import input_error
     from rimproc.io import open_recording
+    from rimproc.progress import progress_bar
 
     from rimproc.calib.distance import CYCLIC_VARIANTS
     kinds = tuple(CYCLIC_VARIANTS)
@@ -176,8 +174,7 @@ def run(args: argparse.Namespace) -> int:
                     raise input_error(args.wall, "has no /truth/reference_distance_m: give --wall-distance-m")
                 z_wall, wall_source = range_model(wrec, args.output, args.ranges)
                 wall = aggregate_wall(wrec, d_wall, z_wall)
-        bar = tqdm(total=rec.num_frames, desc="track line", unit="frame",
-                   disable=args.quiet or not sys.stderr.isatty())
+        bar = progress_bar(total=rec.num_frames, desc="track line", quiet=args.quiet)
         data = aggregate_trackline(rec, ref, z_map, progress=bar.update)
         bar.close()
         if len(np.unique(data.step)) < 2:

@@ -29,13 +29,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Correct the recording block by block."""
-    import sys
-
     from rimproc.calib.trackline import frames_from_blocks
     from rimproc.correct import correct_distance, correct_intensity, load_correction, time_since_power_on_s
-    from rimproc.io import derive_recording, open_recording
-
     from rimproc.errors import input_error
+    from rimproc.io import derive_recording, open_recording
+    from rimproc.progress import progress_wanted
+
     with open_recording(args.recording) as rec:
         if "corrected_with" in rec.attrs:
             raise input_error(args.recording, f"is already corrected (with {rec.attrs['corrected_with']}); "
@@ -56,5 +55,5 @@ def run(args: argparse.Namespace) -> int:
 
         derive_recording(rec, args.output, block, keep=("raw",) if args.keep_raw else (), batch=args.batch,
                          attrs={"corrected_with": str(args.calibration)},
-                         progress=not args.quiet and sys.stderr.isatty(), desc="correct")
+                         progress=progress_wanted(args.quiet), desc="correct")
     return 0

@@ -21,17 +21,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
-def _tty() -> bool:
-    import sys
-    return sys.stderr.isatty()
-
-
 def run(args: argparse.Namespace) -> int:
     """Decode the recording frame block by frame block."""
     from rimproc.decode import DecodeParams, decode
     from rimproc.errors import input_error
-    from rimproc.io import open_recording
-    from rimproc.io import derive_recording
+    from rimproc.io import derive_recording, open_recording
+    from rimproc.progress import progress_wanted
 
     with open_recording(args.recording) as rec:
         if rec.raw is None:
@@ -42,5 +37,5 @@ def run(args: argparse.Namespace) -> int:
             return {"distance": out.distance_m, "amplitude": out.amplitude, "intensity": out.offset}
 
         derive_recording(rec, args.output, decode_block, keep=() if args.no_raw else ("raw",),
-                         batch=args.batch, progress=not args.quiet and _tty(), desc="decode")
+                         batch=args.batch, progress=progress_wanted(args.quiet), desc="decode")
     return 0

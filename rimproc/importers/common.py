@@ -10,7 +10,6 @@ atomically through :class:`rimproc.io.RecordingWriter`.
 from __future__ import annotations
 
 import math
-import sys
 from dataclasses import dataclass
 from fractions import Fraction
 from typing import Iterable, Iterator
@@ -120,15 +119,6 @@ def parse_floats(text: str, option: str, counts: tuple[int, ...]) -> list[float]
     if len(values) not in counts:
         raise InputError(f"{option}: {len(values)} numbers given, expected {' or '.join(map(str, counts))}")
     return values
-
-
-def progress(iterable, total: int | None, desc: str, quiet: bool):
-    """A tqdm bar on a TTY (unless ``quiet``), otherwise the iterable itself."""
-    if quiet or not sys.stderr.isatty():
-        return iterable
-    from tqdm import tqdm
-
-    return tqdm(iterable, total=total, desc=desc, unit="frame", leave=False)
 
 
 def pair_by_key(items: Iterable[tuple[bool, int, object]], max_pending: int = 64) -> Iterator[tuple[object, object]]:

@@ -17,8 +17,9 @@ from pathlib import Path
 import numpy as np
 
 from rimproc.errors import input_error
-from rimproc.importers.common import DepthFrame, ImportMeta, progress, write_depth_recording
+from rimproc.importers.common import DepthFrame, ImportMeta, write_depth_recording
 from rimproc.model import Distortion, Intrinsics
+from rimproc.progress import progress_bar
 
 __all__ = ["ImagesOptions", "import_images", "read_timestamps", "natural_key"]
 
@@ -154,7 +155,7 @@ def import_images(folder, out, options: ImagesOptions, quiet: bool = True) -> di
         raise input_error(folder, "--z-depth needs the intrinsics (--intrinsics or --calibration)")
 
     def frames():
-        for i, f in enumerate(progress(files, len(files), "import", quiet)):
+        for i, f in enumerate(progress_bar(files, total=len(files), desc="import", quiet=quiet, leave=False)):
             img = _read_image(f)
             scale = options.scale_m if options.scale_m is not None else (1e-3 if img.dtype.kind in "ui" else 1.0)
             amp = _read_image(amp_files[i], depth=False).astype(np.float32) if amp_files else None

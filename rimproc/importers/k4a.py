@@ -20,8 +20,9 @@ from pathlib import Path
 import numpy as np
 
 from rimproc.errors import input_error
-from rimproc.importers.common import DepthFrame, ImportMeta, pair_by_key, progress, write_depth_recording
+from rimproc.importers.common import DepthFrame, ImportMeta, pair_by_key, write_depth_recording
 from rimproc.model import Distortion, Intrinsics
+from rimproc.progress import progress_bar
 
 __all__ = ["DEPTH_MODES", "depth_camera_from_calibration", "import_k4a"]
 
@@ -236,4 +237,5 @@ def _import_open(container, path: Path, out, quiet: bool, sensor: str, check=lam
     meta = ImportMeta(kind="k4a", sensor=sensor, intrinsics=intr, distortion=dist, z_depth=True,
                       attrs=tuple(attrs.items()),
                       modulation_hz=float("nan") if modulation_hz is None else float(modulation_hz))
-    return write_depth_recording(out, path, progress(frames(), total, "import", quiet), meta)
+    bar = progress_bar(frames(), total=total, desc="import", quiet=quiet, leave=False)
+    return write_depth_recording(out, path, bar, meta)

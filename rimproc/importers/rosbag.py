@@ -19,8 +19,9 @@ from pathlib import Path
 import numpy as np
 
 from rimproc.errors import input_error
-from rimproc.importers.common import DepthFrame, ImportMeta, pair_by_key, progress, write_depth_recording
+from rimproc.importers.common import DepthFrame, ImportMeta, pair_by_key, write_depth_recording
 from rimproc.model import Distortion, Intrinsics
+from rimproc.progress import progress_bar
 
 __all__ = ["RosbagOptions", "import_rosbag", "image_to_array", "compressed_depth_to_array", "camera_from_info",
            "ENCODINGS"]
@@ -307,7 +308,7 @@ def _import_open(reader, path: Path, out, opt: RosbagOptions, quiet: bool) -> di
                 yield False, key, image_to_array(msg, path, opt.amplitude_topic, i, scale=False).astype(np.float32)
 
     def frames():
-        for (i, msg, key_ns), amp in progress(pair_by_key(items()), total, "import", quiet):
+        for (i, msg, key_ns), amp in progress_bar(pair_by_key(items()), total=total, desc="import", quiet=quiet, leave=False):
             if not frame_ids:
                 frame_ids.append(str(msg.header.frame_id))
             if hasattr(msg, "format"):          # sensor_msgs/CompressedImage

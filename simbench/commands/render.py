@@ -34,10 +34,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Load, validate and render the scene."""
     import os
-    import sys
     from datetime import datetime, timezone
 
     from rimproc.errors import input_error
+    from rimproc.progress import progress_wanted
     from simbench.render import render_scene
     from simbench.scene import load_scene
 
@@ -53,5 +53,5 @@ def run(args: argparse.Namespace) -> int:
         created = datetime.fromtimestamp(epoch, timezone.utc).isoformat(timespec="seconds")
     scene = load_scene(args.scene)
     render_scene(scene, args.output, frames=args.frames, seed=args.seed, created=created,
-                 progress=not args.quiet and sys.stderr.isatty())
+                 progress=progress_wanted(args.quiet))
     return 0
