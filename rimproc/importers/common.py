@@ -20,7 +20,7 @@ from rimproc.errors import InputError, input_error
 from rimproc.model import Distortion, Intrinsics, SensorInfo
 
 __all__ = ["DepthFrame", "ImportMeta", "write_depth_recording", "radial_per_depth",
-           "parse_scale", "parse_floats", "progress", "pair_by_key"]
+           "parse_scale", "parse_floats", "pair_by_key", "rate_from_times"]
 
 #: Frames buffered before each append to the recording (one HDF5 write per batch).
 _BATCH_FRAMES = 16
@@ -63,8 +63,8 @@ class ImportMeta:
         Nominal camera model for ``/camera`` (needed to convert z-depth).
     z_depth : bool
         Whether the frames hold z-depth (converted to radial distance) rather than radial distance.
-    modulation_hz, integration_time_s : float
-        NaN when the source does not say.
+    modulation_hz, integration_time_s : float or None
+        None (or NaN) when the source does not say; stored as NaN.
     frame_rate_hz : float or None
         None: estimated from the median frame interval.
     attrs : dict
@@ -76,8 +76,8 @@ class ImportMeta:
     intrinsics: Intrinsics | None = None
     distortion: Distortion = Distortion()
     z_depth: bool = False
-    modulation_hz: float = math.nan
-    integration_time_s: float = math.nan
+    modulation_hz: float | None = None
+    integration_time_s: float | None = None
     frame_rate_hz: float | None = None
     attrs: tuple = ()
 
@@ -244,9 +244,9 @@ def write_depth_recording(out_path, source_path, frames: Iterable[DepthFrame], m
         if writer is None:
             rate = meta.frame_rate_hz
             if rate is None:
-                rate = _rate_from_times(times)
-            sensor = SensorInfo(meta.sensor, int(w), int(h), float(meta.modulation_hz),
-                                float(meta.integration_time_s), float(rate), meta.intrinsics, meta.distortion)
+                rate = rate_from_times(times)
+            sensor = SensorInfo(meta.sensor, int(w), int(h), _float_or_nan(meta.modulation_hz),
+                                _float_or_nan(meta.integration_time_s), float(rate), meta.intrinsics, meta.distortion)
             attrs = {"source": f"import:{meta.kind}", "source_file": str(source_path),
                      "distance_kind": "radial (converted from z-depth)" if meta.z_depth else "radial"}
             attrs.update(dict(meta.attrs))
@@ -290,8 +290,12 @@ def write_depth_recording(out_path, source_path, frames: Iterable[DepthFrame], m
     return {"frames": n, "width": int(w), "height": int(h), "valid_fraction": n_valid / float(n * h * w)}
 
 
-def _rate_from_times(times: list[float]) -> float:
-    """Frame rate [Hz] from the median interval of the given times (NaN for a single frame)."""
+def _float_or_nan(value: float | None) -> float:
+    return math.nan if value is None else float(value)
+
+
+def rate_from_times(times) -> float:
+    """Frame rate [Hz] from the median interval of the given times [s] (NaN for a single frame)."""
     if len(times) < 2:
         return math.nan
     return float(1.0 / np.median(np.diff(times)))

@@ -167,7 +167,7 @@ def import_images(folder, out, options: ImagesOptions, quiet: bool = True) -> di
     meta = ImportMeta(kind="images", sensor=options.sensor, intrinsics=options.intrinsics,
                       distortion=options.distortion, z_depth=options.z_depth,
                       frame_rate_hz=None if options.timestamps else options.frame_rate_hz,
-                      modulation_hz=float("nan") if options.modulation_hz is None else float(options.modulation_hz),
+                      modulation_hz=options.modulation_hz,
                       attrs=(("images_glob", options.distance_glob),))
     return write_depth_recording(out, folder, frames(), meta)
 

@@ -235,7 +235,6 @@ def _import_open(container, path: Path, out, quiet: bool, sensor: str, check=lam
     if serial:
         attrs["k4a_device_serial_number"] = serial
     meta = ImportMeta(kind="k4a", sensor=sensor, intrinsics=intr, distortion=dist, z_depth=True,
-                      attrs=tuple(attrs.items()),
-                      modulation_hz=float("nan") if modulation_hz is None else float(modulation_hz))
+                      attrs=tuple(attrs.items()), modulation_hz=modulation_hz)
     bar = progress_bar(frames(), total=total, desc="import", quiet=quiet, leave=False)
     return write_depth_recording(out, path, bar, meta)

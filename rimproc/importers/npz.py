@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from rimproc.errors import input_error
-from rimproc.importers.common import DepthFrame, ImportMeta, write_depth_recording
+from rimproc.importers.common import DepthFrame, ImportMeta, rate_from_times, write_depth_recording
 from rimproc.model import Distortion, Intrinsics, SensorInfo
 
 __all__ = ["NpzOptions", "import_npz"]
@@ -168,7 +168,7 @@ def import_npz(npz, out, options: NpzOptions = NpzOptions(), quiet: bool = True)
             raise input_error(path, "no frames to import")
         t, rate = _times(arrays, n, rate, path)
         if rate is None:
-            rate = float(1.0 / np.median(np.diff(t))) if n > 1 else math.nan
+            rate = rate_from_times(t)
         from rimproc.io import RecordingWriter
 
         info = SensorInfo(sensor, w, h, float(mod), float(integ if integ is not None else math.nan), float(rate),
@@ -195,8 +195,7 @@ def import_npz(npz, out, options: NpzOptions = NpzOptions(), quiet: bool = True)
     frames = (DepthFrame(float(t[i]), distance[i] * scale, None if amp is None else amp[i], label=f"frame {i}")
               for i in range(n))
     meta = ImportMeta(kind="npz", sensor=sensor, intrinsics=intr, distortion=dist, z_depth=options.z_depth,
-                      modulation_hz=mod if mod is not None else math.nan,
-                      integration_time_s=integ if integ is not None else math.nan, frame_rate_hz=rate)
+                      modulation_hz=mod, integration_time_s=integ, frame_rate_hz=rate)
     summary = write_depth_recording(out, path, frames, meta)
     summary["kind"] = "distance"
     return summary

@@ -12,7 +12,6 @@ distance (``radial=True``). Frame times are the images' header stamps.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -337,7 +336,7 @@ def _import_open(reader, path: Path, out, opt: RosbagOptions, quiet: bool) -> di
         attrs["ros_camera_model"] = "P (rectified)" if opt.rectified else "K, D"
     meta = ImportMeta(kind="rosbag", sensor=opt.sensor or (frame_ids[0] if frame_ids and frame_ids[0] else "ros"),
                       intrinsics=intr, distortion=dist, z_depth=not opt.radial, attrs=tuple(attrs.items()),
-                      modulation_hz=math.nan if opt.modulation_hz is None else float(opt.modulation_hz))
+                      modulation_hz=opt.modulation_hz)
 
     def chained():
         yield first
