@@ -336,21 +336,21 @@ def _run_batch_locked(inputs, pipeline: Pipeline, out_dir: Path, workers, schedu
                 "error": f"worker failed: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"}
 
     # inputs that are bad or already done are settled here, without starting any worker
-    todo: list[int] = []
+    pending: list[int] = []
     for i, job in enumerate(jobs):
         early, digest = check_job(job)
         if early is None:
             jobs[i] = replace(job, input_sha256=digest)
-            todo.append(i)
+            pending.append(i)
         else:
             record(i, early)
     try:
-        if todo and scheduler:
-            _run_dask([jobs[i] for i in todo], scheduler, lambda k, r: record(todo[k], r),
-                      lambda k, e: crashed(todo[k], e))
-        elif todo:
-            _run_local([jobs[i] for i in todo], min(nworkers, len(todo)), lambda k, r: record(todo[k], r),
-                       lambda k, e: crashed(todo[k], e))
+        if pending and scheduler:
+            _run_dask([jobs[i] for i in pending], scheduler, lambda k, r: record(pending[k], r),
+                      lambda k, e: crashed(pending[k], e))
+        elif pending:
+            _run_local([jobs[i] for i in pending], min(nworkers, len(pending)), lambda k, r: record(pending[k], r),
+                       lambda k, e: crashed(pending[k], e))
     finally:
         bar.close()
     summary = _summary(pipeline, out_dir, results, len(jobs), started, scheduler, nworkers)

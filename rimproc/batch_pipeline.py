@@ -222,7 +222,7 @@ def _resolve(value, base: Path):
 
 
 def _check_argv(stage: Stage, ctx: dict, path: Path, index: int) -> None:
-    """Parse the stage's command line with placeholder paths; refuse unknown options in one line."""
+    """Parse the stage's command line with stand-in paths; refuse unknown options in one line."""
     argv = stage_argv(stage, ctx, Path("OUT"), quiet=True)
     err = io.StringIO()
     with contextlib.redirect_stderr(err):

@@ -307,7 +307,8 @@ def _import_open(reader, path: Path, out, opt: RosbagOptions, quiet: bool) -> di
                 yield False, key, image_to_array(msg, path, opt.amplitude_topic, i, scale=False).astype(np.float32)
 
     def frames():
-        for (i, msg, key_ns), amp in progress_bar(pair_by_key(items()), total=total, desc="import", quiet=quiet, leave=False):
+        pairs = progress_bar(pair_by_key(items()), total=total, desc="import", quiet=quiet, leave=False)
+        for (i, msg, key_ns), amp in pairs:
             if not frame_ids:
                 frame_ids.append(str(msg.header.frame_id))
             if hasattr(msg, "format"):          # sensor_msgs/CompressedImage
