@@ -33,6 +33,7 @@ skipped.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -152,18 +153,7 @@ def correct_distance_reference(distance_m: np.ndarray, amplitude: np.ndarray | N
                                tables: CorrectionTables) -> np.ndarray:
     """Plain numpy correction evaluating each model directly (reference for :func:`correct_distance`).
 
-    Parameters
-    ----------
-    distance_m : (T, H, W) float
-        Measured radial distance [m], NaN where invalid.
-    amplitude : (T, H, W) float or None
-    time_s : (T,) float or None
-        Time since power-on [s] (None: no warm-up correction).
-    tables : CorrectionTables
-
-    Returns
-    -------
-    (T, H, W) float32
+    Parameters and result are those of :func:`correct_distance`.
     """
     d = _check(distance_m, amplitude, time_s).astype(np.float64)
     d = np.where(d < tables.unwrap_below_m, d + tables.unambiguous_m, d)
@@ -178,50 +168,46 @@ def correct_distance_reference(distance_m: np.ndarray, amplitude: np.ndarray | N
     return d.astype(np.float32)
 
 
-_KERNEL = None
-
-
+@functools.lru_cache(maxsize=1)
 def _kernel():
-    global _KERNEL  # a compiled-function cache, not configuration state
-    if _KERNEL is None:
-        import numba
+    """Compile (once per process, cached on disk) the fused numba correction kernel."""
+    import numba
 
-        @numba.njit(parallel=True, cache=True)
-        def kernel(dist, amp, has_amp, warm, x0, step, table, fpn, has_dist, refl_ref, coefs, unwrap_below,
-                   unambiguous, out):
-            n, npx = dist.shape
-            nt = table.shape[0]
-            for j in numba.prange(n * npx):
-                f = j // npx
-                p = j - f * npx
-                d = np.float64(dist[f, p])
-                if d != d:
-                    out[f, p] = np.float32(np.nan)
-                    continue
-                if d < unwrap_below:
-                    d += unambiguous
-                if has_dist:
-                    s = (d - x0) / step
-                    if s <= 0.0:
-                        g = table[0]
-                    elif s >= nt - 1:
-                        g = table[nt - 1]
-                    else:
-                        i = int(s)
-                        fr = s - i
-                        g = table[i] * (1.0 - fr) + table[i + 1] * fr
-                    d = d - g - fpn[p]
-                    if has_amp and coefs.shape[0] > 0:
-                        u = np.log(max(np.float64(amp[f, p]), 1e-6)) - refl_ref
-                        h = 0.0
-                        uk = 1.0
-                        for k in range(coefs.shape[0]):
-                            uk *= u
-                            h += coefs[k] * uk
-                        d = d - h
-                out[f, p] = np.float32(d - warm[f])
-        _KERNEL = kernel
-    return _KERNEL
+    @numba.njit(parallel=True, cache=True)
+    def kernel(dist, amp, has_amp, warm, x0, step, table, fpn, has_dist, refl_ref, coefs, unwrap_below,
+               unambiguous, out):
+        n, npx = dist.shape
+        nt = table.shape[0]
+        for j in numba.prange(n * npx):
+            f = j // npx
+            p = j - f * npx
+            d = np.float64(dist[f, p])
+            if d != d:
+                out[f, p] = np.float32(np.nan)
+                continue
+            if d < unwrap_below:
+                d += unambiguous
+            if has_dist:
+                s = (d - x0) / step
+                if s <= 0.0:
+                    g = table[0]
+                elif s >= nt - 1:
+                    g = table[nt - 1]
+                else:
+                    i = int(s)
+                    fr = s - i
+                    g = table[i] * (1.0 - fr) + table[i + 1] * fr
+                d = d - g - fpn[p]
+                if has_amp and coefs.shape[0] > 0:
+                    u = np.log(max(np.float64(amp[f, p]), 1e-6)) - refl_ref
+                    h = 0.0
+                    uk = 1.0
+                    for k in range(coefs.shape[0]):
+                        uk *= u
+                        h += coefs[k] * uk
+                    d = d - h
+            out[f, p] = np.float32(d - warm[f])
+    return kernel
 
 
 def correct_distance(distance_m: np.ndarray, amplitude: np.ndarray | None, time_s: np.ndarray | None,

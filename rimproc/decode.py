@@ -12,6 +12,7 @@ is tested and benchmarked against.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -73,15 +74,7 @@ def _check_taps(taps: np.ndarray) -> np.ndarray:
 def decode_reference(taps: np.ndarray, params: DecodeParams = DecodeParams()) -> Decoded:
     """Plain numpy decoder (one expression per output), the reference for :func:`decode`.
 
-    Parameters
-    ----------
-    taps : uint16 [4, H, W] or [T, 4, H, W]
-        Tap samples c(tau_0..tau_3) [DN].
-    params : DecodeParams
-
-    Returns
-    -------
-    Decoded
+    Parameters, result and validity rule are those of :func:`decode`.
     """
     taps = _check_taps(taps)
     c = taps.astype(np.float32)
@@ -98,9 +91,6 @@ def decode_reference(taps: np.ndarray, params: DecodeParams = DecodeParams()) ->
     return Decoded(phase, amplitude, offset, distance, valid, saturated)
 
 
-_KERNEL = None
-
-
 def atan_coefficients(terms: int = 8) -> np.ndarray:
     """Odd-polynomial coefficients of atan(t) on [0, 1] (least squares on Chebyshev nodes).
 
@@ -112,63 +102,61 @@ def atan_coefficients(terms: int = 8) -> np.ndarray:
     return np.linalg.lstsq(a, np.arctan(t), rcond=None)[0].astype(np.float32)
 
 
+@functools.lru_cache(maxsize=1)
 def _kernel():
     """Compile (once per process, cached on disk) the fused numba decoder.
 
     The arctangent is an octant-reduced odd polynomial (:func:`atan_coefficients`)
     so the loop vectorises; its error is tested against ``numpy.arctan2``.
     """
-    global _KERNEL  # a compiled-function cache, not configuration state
-    if _KERNEL is None:
-        import numba
+    import numba
 
-        @numba.njit(parallel=True, fastmath=True, cache=True)
-        def kernel(taps, k, coef, min_amp, adc_max, phase, amp, off, dist, valid, sat):
-            n, _, npx = taps.shape
-            two_pi = np.float32(2.0 * np.pi)
-            half_pi = np.float32(0.5 * np.pi)
-            pi = np.float32(np.pi)
-            nan = np.float32(np.nan)
-            for f in numba.prange(n):
-                for p in range(npx):
-                    t0 = taps[f, 0, p]
-                    t1 = taps[f, 1, p]
-                    t2 = taps[f, 2, p]
-                    t3 = taps[f, 3, p]
-                    a0 = np.float32(t0)
-                    a1 = np.float32(t1)
-                    a2 = np.float32(t2)
-                    a3 = np.float32(t3)
-                    x = a0 - a2
-                    y = a3 - a1
-                    ax = abs(x)
-                    ay = abs(y)
-                    hi = max(ax, ay)
-                    lo = min(ax, ay)
-                    t = lo / hi if hi > 0 else np.float32(0.0)
-                    tt = t * t
-                    r = t * (coef[0] + tt * (coef[1] + tt * (coef[2] + tt * (coef[3] + tt * (
-                        coef[4] + tt * (coef[5] + tt * (coef[6] + tt * coef[7])))))))
-                    if ay > ax:
-                        r = half_pi - r
-                    if x < 0:
-                        r = pi - r
-                    if y < 0:
-                        r = two_pi - r
-                    if r >= two_pi:
-                        r = np.float32(0.0)
-                    am = np.float32(0.5) * np.sqrt(x * x + y * y)
-                    top = max(max(t0, t1), max(t2, t3))  # branch-free so the loop vectorises
-                    s = top >= adc_max
-                    ok = (top < adc_max) & (am >= min_amp)
-                    phase[f, p] = r
-                    amp[f, p] = am
-                    off[f, p] = np.float32(0.25) * (a0 + a1 + a2 + a3)
-                    dist[f, p] = r * k if ok else nan
-                    valid[f, p] = ok
-                    sat[f, p] = s
-        _KERNEL = (kernel, atan_coefficients())
-    return _KERNEL
+    @numba.njit(parallel=True, fastmath=True, cache=True)
+    def kernel(taps, k, coef, min_amp, adc_max, phase, amp, off, dist, valid, sat):
+        n, _, npx = taps.shape
+        two_pi = np.float32(2.0 * np.pi)
+        half_pi = np.float32(0.5 * np.pi)
+        pi = np.float32(np.pi)
+        nan = np.float32(np.nan)
+        for f in numba.prange(n):
+            for p in range(npx):
+                t0 = taps[f, 0, p]
+                t1 = taps[f, 1, p]
+                t2 = taps[f, 2, p]
+                t3 = taps[f, 3, p]
+                a0 = np.float32(t0)
+                a1 = np.float32(t1)
+                a2 = np.float32(t2)
+                a3 = np.float32(t3)
+                x = a0 - a2
+                y = a3 - a1
+                ax = abs(x)
+                ay = abs(y)
+                hi = max(ax, ay)
+                lo = min(ax, ay)
+                t = lo / hi if hi > 0 else np.float32(0.0)
+                tt = t * t
+                r = t * (coef[0] + tt * (coef[1] + tt * (coef[2] + tt * (coef[3] + tt * (
+                    coef[4] + tt * (coef[5] + tt * (coef[6] + tt * coef[7])))))))
+                if ay > ax:
+                    r = half_pi - r
+                if x < 0:
+                    r = pi - r
+                if y < 0:
+                    r = two_pi - r
+                if r >= two_pi:
+                    r = np.float32(0.0)
+                am = np.float32(0.5) * np.sqrt(x * x + y * y)
+                top = max(max(t0, t1), max(t2, t3))  # branch-free so the loop vectorises
+                s = top >= adc_max
+                ok = (top < adc_max) & (am >= min_amp)
+                phase[f, p] = r
+                amp[f, p] = am
+                off[f, p] = np.float32(0.25) * (a0 + a1 + a2 + a3)
+                dist[f, p] = r * k if ok else nan
+                valid[f, p] = ok
+                sat[f, p] = s
+    return kernel, atan_coefficients()
 
 
 def decode(taps: np.ndarray, params: DecodeParams = DecodeParams()) -> Decoded:
