@@ -74,10 +74,6 @@ __all__ = ["SensorModel", "SR2", "SR3000", "PRESETS", "PixelSamples", "simulate_
 
 PLANCK_J_S = 6.62607015e-34
 
-#: The effect switches of :class:`SensorModel` (all True in the presets).
-EFFECTS = ("cyclic", "fpn", "prnu", "amplitude_offset", "warmup", "shot_noise", "read_noise", "dark",
-           "ambient", "saturation", "vignetting", "quantisation")
-
 #: Tap means below this many electrons get exact Poisson draws; above it the
 #: shot noise is drawn as a Gaussian of variance = mean (see simulate_taps, Notes).
 GAUSSIAN_MIN_ELECTRONS = 50.0
@@ -301,6 +297,10 @@ class SensorModel:
                           float(self.integration_time_s),
                           float(frame_rate_hz if frame_rate_hz is not None else self.frame_rate_max_hz),
                           self.nominal_intrinsics, Distortion())
+
+
+#: The effect switches of :class:`SensorModel`: its bool fields, in order (all True in the presets).
+EFFECTS = tuple(f.name for f in dataclasses.fields(SensorModel) if f.type in (bool, "bool"))
 
 
 #: SwissRanger SR-2 (seed paper section 2 and 3): 160 x 124 pixels (~20,000),
