@@ -68,3 +68,15 @@ def test_decode_of_depth_only_recording_is_exit_2(tmp_path, capsys):
 def test_usage_error_is_exit_2():
     r = subprocess.run([sys.executable, "-m", "rimproc.cli", "decode"], capture_output=True, text=True)
     assert r.returncode == 2 and "required" in r.stderr
+
+
+def test_zero_batch_is_exit_2_not_an_internal_error(tmp_path, capsys):
+    src = tmp_path / "in.h5"
+    _rec(src)
+    assert main(["decode", str(src), "-o", str(tmp_path / "o.h5"), "--batch", "0"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--batch must be at least 1" in err[0]
+    assert main(["correct", str(src), "--calibration", str(tmp_path / "c.yaml"), "-o", str(tmp_path / "o.h5"),
+                 "--batch", "0"]) == 2
+    assert "--batch must be at least 1" in capsys.readouterr().err
+    assert not (tmp_path / "o.h5").exists()

@@ -35,6 +35,8 @@ def run(args: argparse.Namespace) -> int:
     from rimproc.io import derive_recording, open_recording
     from rimproc.progress import progress_wanted
 
+    if args.batch < 1:
+        raise input_error(None, f"--batch must be at least 1, got {args.batch}")
     with open_recording(args.recording) as rec:
         if "corrected_with" in rec.attrs:
             raise input_error(args.recording, f"is already corrected (with {rec.attrs['corrected_with']}); "

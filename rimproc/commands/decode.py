@@ -28,6 +28,8 @@ def run(args: argparse.Namespace) -> int:
     from rimproc.io import derive_recording, open_recording
     from rimproc.progress import progress_wanted
 
+    if args.batch < 1:
+        raise input_error(None, f"--batch must be at least 1, got {args.batch}")
     with open_recording(args.recording) as rec:
         if rec.raw is None:
             raise input_error(args.recording, "has no /raw taps to decode (depth-only recording)")
