@@ -42,8 +42,8 @@ from rimproc.calib.distance import DistanceCalibration
 from rimproc.calib.warmup import WarmupModel
 from rimproc.errors import input_error
 
-__all__ = ["CorrectionTables", "load_correction", "correct_distance", "correct_distance_reference",
-           "correct_intensity", "time_since_power_on_s"]
+__all__ = ["CorrectionTables", "load_correction", "correction_from_calibration", "correct_distance",
+           "correct_distance_reference", "correct_intensity", "time_since_power_on_s"]
 
 
 @dataclass(frozen=True)
@@ -108,7 +108,12 @@ def load_correction(calibration_path, shape: tuple[int, int] | None = None) -> C
         whose shape differs from ``shape`` (H, W).
     """
     from rimproc.calibfile import read_calibration
-    cal = read_calibration(calibration_path)
+    return correction_from_calibration(read_calibration(calibration_path), shape)
+
+
+def correction_from_calibration(cal, shape: tuple[int, int] | None = None) -> CorrectionTables:
+    """:func:`load_correction` of an already read :class:`~rimproc.calibfile.CalibrationFile`."""
+    calibration_path = cal.path
     dsec, wsec = cal.section("distance"), cal.section("warmup")
     if dsec is None and wsec is None:
         raise input_error(calibration_path, "has neither a distance nor a warmup section")

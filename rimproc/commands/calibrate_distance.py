@@ -94,15 +94,11 @@ def read_reference_csv(path, num_frames: int):
     return ref
 
 
-def camera_for(rec, calibration_path):
-    """Intrinsics and distortion: from the calibration file when it has them for this size, else /camera."""
-    from pathlib import Path
-
-    from rimproc.calibfile import read_calibration
+def camera_for(rec, cal):
+    """Intrinsics and distortion: from ``cal`` (CalibrationFile or None) if it has them for this size, else /camera."""
     from rimproc.errors import input_error
     from rimproc.model import Distortion, Intrinsics
-    if Path(calibration_path).exists():
-        cal = read_calibration(calibration_path)
+    if cal is not None:
         intr, dist, size = cal.section("intrinsics"), cal.section("distortion"), cal.data.get("image_size")
         if intr is not None and (size is None or list(size) == [rec.width, rec.height]):
             return Intrinsics.from_mapping(intr), Distortion.from_mapping(dist or {}), "calibration intrinsics"
@@ -112,8 +108,11 @@ def camera_for(rec, calibration_path):
     return rec.sensor.intrinsics, rec.sensor.distortion, "recording /camera intrinsics"
 
 
-def range_model(rec, calibration_path, choice: str):
-    """``(z_map or None, description)``: how per-pixel reference ranges are formed (see the module help)."""
+def range_model(rec, cal, choice: str):
+    """``(z_map or None, description)``: how per-pixel reference ranges are formed (see the module help).
+
+    ``cal`` is the existing calibration file (CalibrationFile) or None.
+    """
     from rimproc.calib.trackline import ray_z
     from rimproc.errors import input_error
     has_truth = rec.has_truth and "range_m" in rec.truth
@@ -121,7 +120,7 @@ def range_model(rec, calibration_path, choice: str):
         raise input_error(rec.path, "has no /truth/range_m for --ranges truth")
     if choice == "truth":
         return None, "truth/range_m"
-    intr, dist, source = camera_for(rec, calibration_path)
+    intr, dist, source = camera_for(rec, cal)
     if choice == "auto" and has_truth and source != "calibration intrinsics":
         return None, "truth/range_m"
     return ray_z(rec.width, rec.height, intr, dist), f"plane d/z, {source}"
@@ -129,6 +128,8 @@ def range_model(rec, calibration_path, choice: str):
 
 def run(args: argparse.Namespace) -> int:
     """Fit and write the distance calibration."""
+    from pathlib import Path
+
     import numpy as np
 
     from rimproc.calib.distance import fit_from_steps
@@ -156,7 +157,8 @@ def run(args: argparse.Namespace) -> int:
         else:
             raise input_error(args.trackline, "has no /truth/reference_distance_m: give the reference "
                                               "distances with --reference CSV")
-        z_map, cam_source = range_model(rec, args.output, args.ranges)
+        existing = read_calibration(args.output) if Path(args.output).exists() else None  # read once
+        z_map, cam_source = range_model(rec, existing, args.ranges)
         wall = None
         if args.wall:
             with open_recording(args.wall) as wrec:
@@ -172,7 +174,7 @@ def run(args: argparse.Namespace) -> int:
                     d_wall = float(np.median(wrec.read("truth/reference_distance_m")))
                 else:
                     raise input_error(args.wall, "has no /truth/reference_distance_m: give --wall-distance-m")
-                z_wall, wall_source = range_model(wrec, args.output, args.ranges)
+                z_wall, wall_source = range_model(wrec, existing, args.ranges)
                 wall = aggregate_wall(wrec, d_wall, z_wall)
         bar = progress_bar(total=rec.num_frames, desc="track line", quiet=args.quiet)
         data = aggregate_trackline(rec, ref, z_map, progress=bar.update)
@@ -193,8 +195,7 @@ def run(args: argparse.Namespace) -> int:
     if levels is not None:
         section["reflectance_levels_in_truth"] = levels
     sections = {"distance": section}
-    from pathlib import Path
-    old = read_calibration(args.output).data if Path(args.output).exists() else {}
+    old = existing.data if existing is not None else {}
     if "sensor" not in old:
         sections["sensor"] = sensor
     if "image_size" not in old:

@@ -33,14 +33,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Fit and write the warm-up model."""
+    from pathlib import Path
+
     import numpy as np
 
     from rimproc.calib.trackline import read_frames
     from rimproc.calib.warmup import drift_series, fit_warmup
-    from pathlib import Path
-
     from rimproc.calibfile import read_calibration, write_calibration_sections
-    from rimproc.correct import CorrectionTables, correct_distance, load_correction
+    from rimproc.correct import CorrectionTables, correct_distance, correction_from_calibration
     from rimproc.errors import input_error
     from rimproc.io import open_recording
 
@@ -55,8 +55,9 @@ def run(args: argparse.Namespace) -> int:
             t_source = "truth/time_since_power_on_s"
         dist, amp, inten = read_frames(rec, 0, rec.num_frames)
         linearised = False
-        if Path(args.output).exists() and read_calibration(args.output).section("distance") is not None:
-            tables = load_correction(args.output, (rec.height, rec.width))
+        existing = read_calibration(args.output) if Path(args.output).exists() else None
+        if existing is not None and existing.section("distance") is not None:
+            tables = correction_from_calibration(existing, (rec.height, rec.width))
             dist = correct_distance(dist, amp, None, CorrectionTables.build(tables.distance, None))
             linearised = True
         try:
