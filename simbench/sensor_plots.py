@@ -26,6 +26,14 @@ def wall_distance_m(sensor: SensorModel) -> float:
     return 2.453 if sensor.name == "SR-2" else 2.463
 
 
+def _wall_frames(sensor: SensorModel, frames: int, rng: np.random.Generator):
+    """``frames`` warm frames of a white (0.8) wall at the seed's distance: (distance [m], samples, Decoded)."""
+    wall = wall_distance_m(sensor)
+    s = wall_samples(sensor, wall, 0.8)
+    taps = simulate_taps_batch([s] * frames, np.full(frames, np.inf), sensor, rng)
+    return wall, s, decode(taps, decode_params(sensor))
+
+
 def _pyplot():
     import matplotlib
 
@@ -80,10 +88,8 @@ def plot_fpn(sensor: SensorModel, path, rng: np.random.Generator, frames: int = 
     from scipy.ndimage import median_filter
 
     plt = _pyplot()
-    wall = wall_distance_m(sensor)
-    s = wall_samples(sensor, wall, 0.8)
-    taps = simulate_taps_batch([s] * frames, np.full(frames, np.inf), sensor, rng)
-    d = np.nanmean(decode(taps, decode_params(sensor)).distance_m, axis=0)
+    wall, s, dec = _wall_frames(sensor, frames, rng)
+    d = np.nanmean(dec.distance_m, axis=0)
     resid = median_filter(d - s.range_m[..., 0], size=5, mode="nearest")
     cy, cx = int(round(sensor.intrinsics.cy)), int(round(sensor.intrinsics.cx))
     resid = resid - resid[cy, cx]
@@ -149,10 +155,8 @@ def plot_precision(sensor: SensorModel, path, rng: np.random.Generator, frames: 
     Like seed Fig. 2 (precision falls towards the edges: less LED light, vignetting, oblique incidence).
     """
     plt = _pyplot()
-    wall = wall_distance_m(sensor)
-    s = wall_samples(sensor, wall, 0.8)
-    taps = simulate_taps_batch([s] * frames, np.full(frames, np.inf), sensor, rng)
-    std = decode(taps, decode_params(sensor)).distance_m.std(axis=0, ddof=1)
+    wall, s, dec = _wall_frames(sensor, frames, rng)
+    std = dec.distance_m.std(axis=0, ddof=1)
     pred = expected_distance_sigma_m(s, sensor)
     hi = 1000 * np.nanpercentile(np.concatenate([std.ravel(), pred.ravel()]), 99.5)
     fig, axes = plt.subplots(1, 2, figsize=(10, 4))
