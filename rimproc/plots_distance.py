@@ -6,22 +6,9 @@ from pathlib import Path
 
 import numpy as np
 
+from rimproc.plotting import pyplot, save_png
+
 __all__ = ["plot_distance_calibration", "plot_warmup"]
-
-
-def _plt():
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt
-
-
-def _save(fig, path: Path) -> Path:
-    from rimproc.io import atomic_output
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_output(path) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    return path
 
 
 def plot_distance_calibration(directory, data, cal, max_points: int = 20000, seed: int = 0) -> list[Path]:
@@ -42,8 +29,9 @@ def plot_distance_calibration(directory, data, cal, max_points: int = 20000, see
     -------
     list of Path
     """
-    plt = _plt()
+    plt = pyplot()
     out = Path(directory)
+    out.mkdir(parents=True, exist_ok=True)
     amp = np.exp(data.log_amplitude) if data.log_amplitude is not None else None
     pred = cal.predict_error_m(data.distance_m, amp, data.pixel)
     fpn_pts = cal.fpn_m.ravel()[data.pixel]
@@ -87,8 +75,7 @@ def plot_distance_calibration(directory, data, cal, max_points: int = 20000, see
     ax2.set_title(f"after correction (fit data): RMS {1e3 * rms:.2f} mm, max |e| {1e3 * np.abs(cor_mean).max():.2f} mm",
                   fontsize=9)
     fig.tight_layout()
-    paths = [_save(fig, out / "distance_error.png")]
-    plt.close(fig)
+    paths = [save_png(fig, out / "distance_error.png")]
 
     fig, ax = plt.subplots(figsize=(7, 5))
     f_mm = 1e3 * cal.fpn_m
@@ -101,8 +88,7 @@ def plot_distance_calibration(directory, data, cal, max_points: int = 20000, see
     ax.set_xlabel("column u [px]")
     ax.set_ylabel("row v [px]")
     fig.tight_layout()
-    paths.append(_save(fig, out / "fpn_map.png"))
-    plt.close(fig)
+    paths.append(save_png(fig, out / "fpn_map.png"))
     return paths
 
 
@@ -118,7 +104,8 @@ def plot_warmup(directory, time_s, distance_series_m, intensity_series, model) -
     intensity_series : (T,) float or None
     model : rimproc.calib.warmup.WarmupModel
     """
-    plt = _plt()
+    plt = pyplot()
+    Path(directory).mkdir(parents=True, exist_ok=True)
     t_min = np.asarray(time_s) / 60.0
     rows = 2 if intensity_series is not None and model.intensity is not None else 1
     fig, axes = plt.subplots(rows, 1, figsize=(9, 3.6 * rows), sharex=True, squeeze=False)
@@ -147,6 +134,4 @@ def plot_warmup(directory, time_s, distance_series_m, intensity_series, model) -
         ax.legend(fontsize=8)
     axes[-1, 0].set_xlabel("time since power-on [min]")
     fig.tight_layout()
-    path = _save(fig, Path(directory) / "warmup.png")
-    plt.close(fig)
-    return [path]
+    return [save_png(fig, Path(directory) / "warmup.png")]

@@ -6,24 +6,14 @@ from pathlib import Path
 
 import numpy as np
 
-from rimproc.io import atomic_output
+from rimproc.plotting import pyplot, save_png
 
 __all__ = ["write_geometry_plots", "plot_residuals", "plot_distortion", "plot_network"]
 
 
-def _save(fig, path: Path) -> Path:
-    with atomic_output(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=110)
-    import matplotlib.pyplot as plt
-    plt.close(fig)
-    return path
-
-
 def plot_residuals(obs, sol, path) -> Path:
     """Residual vectors (measured -> projected, magnified) in the image, one panel a station."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     w, h = obs.image_size
     S = obs.num_stations
@@ -50,16 +40,14 @@ def plot_residuals(obs, sol, path) -> Path:
         ax.set_title(f"{obs.station_names[i]}  {srms:.3f} px", fontsize=6)
     fig.suptitle(f"Image residuals (projected - measured) x{gain:.0f}; overall RMS {rms:.4f} px", fontsize=9)
     fig.tight_layout(rect=(0, 0, 1, 0.96))
-    return _save(fig, Path(path))
+    return save_png(fig, path)
 
 
 def plot_distortion(sol, image_size, path) -> Path:
     """Lens distortion field: displacement of each pixel by k1, k2, p1, p2 (arrows and magnitude)."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     from rimproc.camera import distort
+
+    plt = pyplot()
 
     w, h = image_size
     intr, dist = sol.intrinsics, sol.distortion
@@ -87,14 +75,12 @@ def plot_distortion(sol, image_size, path) -> Path:
     ax.set_title(f"Distortion (ideal -> distorted): k1 {dist.k1:.4f}, k2 {dist.k2:.4f}, "
                  f"p1 {dist.p1:.2e}, p2 {dist.p2:.2e}", fontsize=8)
     fig.tight_layout()
-    return _save(fig, Path(path))
+    return save_png(fig, path)
 
 
 def plot_network(sol, path, frustum_m: float = 0.12) -> Path:
     """Stations (camera centres and viewing frusta) around the adjusted targets, board frame."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     pts = sol.points_m
     fig = plt.figure(figsize=(10, 5))
@@ -133,7 +119,7 @@ def plot_network(sol, path, frustum_m: float = 0.12) -> Path:
     ax2.set_ylabel("angle of view to the board normal [deg]")
     ax2.set_title("Depth, tilt and roll of the stations", fontsize=9)
     fig.tight_layout()
-    return _save(fig, Path(path))
+    return save_png(fig, path)
 
 
 def write_geometry_plots(directory, obs, sol) -> list[Path]:

@@ -70,13 +70,12 @@ def write_preview(rec, out_path: str | Path, max_frames: int | None = None) -> P
     max_frames : int, optional
         Frames shown, spread evenly (default 4 for PNG, 60 for GIF).
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     from PIL import Image
 
     from rimproc.io import atomic_output
+    from rimproc.plotting import pyplot, save_png
+
+    plt = pyplot()
 
     out_path = Path(out_path)
     vmax_m = rec.sensor.unambiguous_range_m
@@ -89,10 +88,7 @@ def write_preview(rec, out_path: str | Path, max_frames: int | None = None) -> P
             _draw(fig, rec, i, axes[row], vmax_m)
         fig.suptitle(f"{rec.attrs.get('scene', rec.path.name)} ({rec.attrs.get('sensor')})", fontsize=9)
         fig.tight_layout()
-        with atomic_output(out_path) as tmp:
-            fig.savefig(tmp, dpi=110, format="png")
-        plt.close(fig)
-        return out_path
+        return save_png(fig, out_path)
     images = []
     for i in frames:
         fig, axes = plt.subplots(1, 2, figsize=(8, 8 * aspect / 2 + 0.6), squeeze=False)

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from rimproc.decode import decode
-from rimproc.io import atomic_output
+from rimproc.plotting import pyplot, save_png
 from simbench.sensor import (PixelSamples, SensorModel, cyclic_error_m, decode_params, expected_distance_sigma_m,
                              sensor_truth, simulate_taps, simulate_taps_batch, wall_samples, warmup_offset_m,
                              warmup_stable_after_s)
@@ -34,28 +34,12 @@ def _wall_frames(sensor: SensorModel, frames: int, rng: np.random.Generator):
     return wall, s, decode(taps, decode_params(sensor))
 
 
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _save(fig, path: Path) -> Path:
-    with atomic_output(path) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    _pyplot().close(fig)
-    return Path(path)
-
-
 def plot_cyclic_error(sensor: SensorModel, path) -> Path:
     """Cyclic distance error against distance: a simulated noise-free sweep, decoded, and the harmonic series.
 
     Like seed Fig. 4 left / middle (there shown as the additive LUT, the negative of this error).
     """
-    plt = _pyplot()
+    plt = pyplot()
     model = sensor.with_effects_off().replace(cyclic=True)
     d = np.linspace(0.1, model.unambiguous_range_m - 0.05, model.height * model.width)
     r = d.reshape(model.height, model.width, 1)
@@ -76,7 +60,7 @@ def plot_cyclic_error(sensor: SensorModel, path) -> Path:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=3, frameon=False)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def plot_fpn(sensor: SensorModel, path, rng: np.random.Generator, frames: int = 50) -> Path:
@@ -87,7 +71,7 @@ def plot_fpn(sensor: SensorModel, path, rng: np.random.Generator, frames: int = 
     """
     from scipy.ndimage import median_filter
 
-    plt = _pyplot()
+    plt = pyplot()
     wall, s, dec = _wall_frames(sensor, frames, rng)
     d = np.nanmean(dec.distance_m, axis=0)
     resid = median_filter(d - s.range_m[..., 0], size=5, mode="nearest")
@@ -105,7 +89,7 @@ def plot_fpn(sensor: SensorModel, path, rng: np.random.Generator, frames: int = 
     fig.suptitle(f"{sensor.name} fixed-pattern noise, wall at {wall} m "
                  f"(spread {100 * np.ptp(truth):.0f} cm)")
     fig.tight_layout()
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def plot_warmup(sensor: SensorModel, path, rng: np.random.Generator, duration_s: float = 1800.0,
@@ -114,7 +98,7 @@ def plot_warmup(sensor: SensorModel, path, rng: np.random.Generator, duration_s:
 
     Like seed Fig. 3 (distance and intensity [16 bit = 1.0] against time in minutes).
     """
-    plt = _pyplot()
+    plt = pyplot()
     times = np.arange(0.0, duration_s + interval_s / 2, interval_s)
     s = wall_samples(sensor, distance_m, 0.8)
     cy, cx = int(round(sensor.intrinsics.cy)), int(round(sensor.intrinsics.cx))
@@ -146,7 +130,7 @@ def plot_warmup(sensor: SensorModel, path, rng: np.random.Generator, duration_s:
     h2, l2 = ax2.get_legend_handles_labels()
     ax.legend(h1 + h2, l1 + l2, fontsize=8, loc="center right")
     fig.tight_layout()
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def plot_precision(sensor: SensorModel, path, rng: np.random.Generator, frames: int = 200) -> Path:
@@ -154,7 +138,7 @@ def plot_precision(sensor: SensorModel, path, rng: np.random.Generator, frames: 
 
     Like seed Fig. 2 (precision falls towards the edges: less LED light, vignetting, oblique incidence).
     """
-    plt = _pyplot()
+    plt = pyplot()
     wall, s, dec = _wall_frames(sensor, frames, rng)
     std = dec.distance_m.std(axis=0, ddof=1)
     pred = expected_distance_sigma_m(s, sensor)
@@ -168,7 +152,7 @@ def plot_precision(sensor: SensorModel, path, rng: np.random.Generator, frames: 
         fig.colorbar(im, ax=ax, label="standard deviation [mm]", shrink=0.85)
     fig.suptitle(f"{sensor.name} precision, white wall at {wall} m")
     fig.tight_layout()
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def plot_all(sensor: SensorModel, out_dir, rng: np.random.Generator, stem: str | None = None,
