@@ -18,20 +18,11 @@ from __future__ import annotations
 
 import argparse
 
-#: kind -> (function adding its arguments, function running it, one-line help)
-KINDS = {
-    "rosbag": ("_add_rosbag", "_run_rosbag", "ROS 1 / ROS 2 bag of depth images"),
-    "k4a": ("_add_k4a", "_run_k4a", "Azure Kinect Matroska recording"),
-    "images": ("_add_images", "_run_images", "folder of 16-bit PNG / TIFF images"),
-    "npz": ("_add_npz", "_run_npz", "NumPy .npz / .npy arrays (taps or distance)"),
-}
-
-
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``rimproc import``: one sub-command per input kind."""
     sub = parser.add_subparsers(dest="kind", metavar="KIND", parser_class=type(parser))
     sub.required = True
-    for kind, (add_name, run_name, help_text) in KINDS.items():
+    for kind, (add_kind_arguments, run_kind, help_text) in KINDS.items():
         p = sub.add_parser(kind, help=help_text, description=f"rimproc import {kind}: {help_text}.")
         p.add_argument("input", help="input file or folder")
         p.add_argument("-o", "--output", required=True, help="output recording REC.h5 (written atomically)")
@@ -40,8 +31,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         p.add_argument("--modulation-hz", type=float, default=None,
                        help="modulation frequency [Hz] stored in the recording (unknown, NaN, by default; "
                             "NumPy taps need it unless the file has it)")
-        globals()[add_name](p)
-        p.set_defaults(_import=globals()[run_name])
+        add_kind_arguments(p)
+        p.set_defaults(_import=run_kind)
 
 
 def _add_rosbag(p: argparse.ArgumentParser) -> None:
@@ -118,6 +109,13 @@ def _camera_args(args):
     return intr, dist
 
 
+def _scale_arg(args) -> float | None:
+    """--scale parsed (metres per count), None when not given."""
+    from rimproc.importers.common import parse_scale
+
+    return parse_scale(args.scale) if args.scale is not None else None
+
+
 def _run_rosbag(args) -> dict:
     from rimproc.importers.rosbag import RosbagOptions, import_rosbag
 
@@ -134,13 +132,12 @@ def _run_k4a(args) -> dict:
 
 
 def _run_images(args) -> dict:
-    from rimproc.importers.common import parse_scale
     from rimproc.importers.images import ImagesOptions, import_images
     from rimproc.model import Distortion
 
     intr, dist = _camera_args(args)
     opt = ImagesOptions(distance_glob=args.distance_glob, amplitude_glob=args.amplitude_glob,
-                        scale_m=parse_scale(args.scale) if args.scale is not None else None,
+                        scale_m=_scale_arg(args),
                         timestamps=args.timestamps, frame_rate_hz=args.frame_rate, z_depth=args.z_depth,
                         intrinsics=intr, distortion=dist or Distortion(), sensor=args.sensor or "unknown",
                         modulation_hz=args.modulation_hz)
@@ -150,13 +147,20 @@ def _run_images(args) -> dict:
 def _run_npz(args) -> dict:
     from rimproc.importers.npz import NpzOptions, import_npz
 
-    from rimproc.importers.common import parse_scale
-
     intr, dist = _camera_args(args)
     opt = NpzOptions(modulation_hz=args.modulation_hz, frame_rate_hz=args.frame_rate,
-                     scale_m=parse_scale(args.scale) if args.scale is not None else None, z_depth=args.z_depth,
+                     scale_m=_scale_arg(args), z_depth=args.z_depth,
                      sensor=args.sensor, intrinsics=intr, distortion=dist)
     return import_npz(args.input, args.output, opt, quiet=args.quiet)
+
+
+#: kind -> (function adding its arguments, function running it, one-line help)
+KINDS = {
+    "rosbag": (_add_rosbag, _run_rosbag, "ROS 1 / ROS 2 bag of depth images"),
+    "k4a": (_add_k4a, _run_k4a, "Azure Kinect Matroska recording"),
+    "images": (_add_images, _run_images, "folder of 16-bit PNG / TIFF images"),
+    "npz": (_add_npz, _run_npz, "NumPy .npz / .npy arrays (taps or distance)"),
+}
 
 
 def run(args: argparse.Namespace) -> int:
