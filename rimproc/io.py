@@ -14,6 +14,7 @@ frame datasets stay on disk and are read slice by slice.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import tempfile
 from datetime import datetime, timezone
@@ -26,8 +27,8 @@ import numpy as np
 from rimproc.errors import InputError, input_error
 from rimproc.model import Distortion, Intrinsics, SensorInfo
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "RecordingWriter", "Recording", "open_recording", "atomic_output",
-           "derive_recording"]
+__all__ = ["FORMAT", "FORMAT_VERSION", "RecordingWriter", "Recording", "open_recording", "as_recording",
+           "atomic_output", "derive_recording"]
 
 FORMAT = "rim-recording"
 FORMAT_VERSION = 1
@@ -368,6 +369,16 @@ def open_recording(path: str | os.PathLike) -> Recording:
     except (OSError, RuntimeError, KeyError) as exc:
         h5.close()
         raise input_error(path, f"truncated or corrupt file ({type(exc).__name__}: {exc})") from None
+
+
+@contextlib.contextmanager
+def as_recording(recording: Recording | str | os.PathLike) -> Iterator[Recording]:
+    """``recording`` itself if it is an open :class:`Recording` (left open), else the file opened and closed after."""
+    if isinstance(recording, Recording):
+        yield recording
+        return
+    with open_recording(recording) as rec:
+        yield rec
 
 
 def _validate(path: Path, h5: h5py.File) -> None:

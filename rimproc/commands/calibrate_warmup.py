@@ -40,7 +40,7 @@ def run(args: argparse.Namespace) -> int:
     from rimproc.calib.trackline import read_frames
     from rimproc.calib.warmup import drift_series, fit_warmup
     from rimproc.calibfile import read_calibration, write_calibration_sections
-    from rimproc.correct import CorrectionTables, correct_distance, correction_from_calibration
+    from rimproc.correct import correct_distance, correction_from_calibration
     from rimproc.errors import input_error
     from rimproc.io import open_recording
 
@@ -58,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
         existing = read_calibration(args.output) if Path(args.output).exists() else None
         if existing is not None and existing.section("distance") is not None:
             tables = correction_from_calibration(existing, (rec.height, rec.width))
-            dist = correct_distance(dist, amp, None, CorrectionTables.build(tables.distance, None))
+            dist = correct_distance(dist, amp, None, tables)  # no time: the warm-up step is skipped
             linearised = True
         try:
             series, inten_series = drift_series(dist, inten)

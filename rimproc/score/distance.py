@@ -53,16 +53,16 @@ def score_distance(recording, calibration_file, progress=None) -> dict | None:
     from rimproc.calib.distance import unambiguous_range_m, wrap_residual_m
     from rimproc.calib.trackline import read_frames, step_slices
     from rimproc.calibfile import read_calibration
-    from rimproc.correct import correct_distance, load_correction, time_since_power_on_s
-    from rimproc.io import Recording, open_recording
+    from rimproc.correct import correct_distance, correction_from_calibration, time_since_power_on_s
+    from rimproc.io import as_recording
 
-    if read_calibration(calibration_file).section("distance") is None:
+    cal = read_calibration(calibration_file)
+    if cal.section("distance") is None:
         return None
-    rec = recording if isinstance(recording, Recording) else open_recording(recording)
-    try:
+    with as_recording(recording) as rec:
         if not (rec.has_truth and "range_m" in rec.truth and "reference_distance_m" in rec.truth):
             return None
-        tables = load_correction(calibration_file, (rec.height, rec.width))
+        tables = correction_from_calibration(cal, (rec.height, rec.width))
         mod = rec.sensor.modulation_hz
         limit = unambiguous_range_m(mod) - 0.05
         ref = np.asarray(rec.read("truth/reference_distance_m"), dtype=float)
@@ -119,6 +119,3 @@ def score_distance(recording, calibration_file, progress=None) -> dict | None:
                 "per_distance_raw_mean_m": raw_means,
                 "steps": len(per_distance),
                 "frames": n_frames}
-    finally:
-        if not isinstance(recording, Recording):
-            rec.close()

@@ -39,15 +39,14 @@ def score_warmup(recording, calibration_file) -> dict | None:
     from rimproc.calib.trackline import read_frames
     from rimproc.calib.warmup import WarmupModel, drift_series, stable_after_from_curve
     from rimproc.calibfile import read_calibration
-    from rimproc.io import Recording, open_recording
+    from rimproc.io import as_recording
 
     cal = read_calibration(calibration_file)
     sec = cal.section("warmup")
     if sec is None:
         return None
     model = WarmupModel.from_section(sec, calibration_file)
-    rec = recording if isinstance(recording, Recording) else open_recording(recording)
-    try:
+    with as_recording(recording) as rec:
         kind = rec.attrs.get("scene_kind")
         if kind is not None and kind != "warmup":
             return None
@@ -62,9 +61,9 @@ def score_warmup(recording, calibration_file) -> dict | None:
         resid = model.distance.transient(t) - true_rel
         dist, amp, _ = read_frames(rec, 0, rec.num_frames)
         if cal.section("distance") is not None:     # the drift sits inside the cyclic distortion: undo it first
-            from rimproc.correct import CorrectionTables, correct_distance, load_correction
-            tables = load_correction(calibration_file, (rec.height, rec.width))
-            dist = correct_distance(dist, amp, None, CorrectionTables.build(tables.distance, None))
+            from rimproc.correct import correct_distance, correction_from_calibration
+            tables = correction_from_calibration(cal, (rec.height, rec.width))
+            dist = correct_distance(dist, amp, None, tables)  # no time: the warm-up step is skipped
         series, _ = drift_series(dist)
         meas = series - model.distance(t)
         return {"stable_after_s_true": stable_after_from_curve(t_true, drift_true, thr),
@@ -72,6 +71,3 @@ def score_warmup(recording, calibration_file) -> dict | None:
                 "drift_residual_rms_m": float(np.sqrt(np.mean(resid ** 2))),
                 "drift_residual_measured_rms_m": float(np.sqrt(np.mean((meas - meas.mean()) ** 2))),
                 "tau_s_est": float(model.distance.tau_s)}
-    finally:
-        if not isinstance(recording, Recording):
-            rec.close()
