@@ -7,7 +7,8 @@ wrong type raises :class:`~rimproc.errors.InputError` naming the file and the ke
 
 The loader is generic: each dataclass below *is* its part of the schema (field
 names, types and defaults); a union of dataclasses with a ``kind`` field is chosen
-by the value of ``kind``.
+by the value of ``kind``. People are :class:`simbench.humans.PersonSpec` itself, so
+the schema and the body model cannot drift; its own checks are reported under the key.
 """
 
 from __future__ import annotations
@@ -20,9 +21,10 @@ from pathlib import Path
 from typing import Any, Literal, Union
 
 from rimproc.errors import InputError, input_error
+from simbench.humans import PersonSpec
 
 __all__ = ["Scene", "SensorSpec", "CameraSpec", "CameraKey", "RoomSpec", "BoxSpec", "SphereSpec",
-           "PlaneSpec", "ChairSpec", "MeshSpec", "PersonEntry", "TracklineSpec", "WallSpec",
+           "PlaneSpec", "ChairSpec", "MeshSpec", "TracklineSpec", "WallSpec",
            "LedFieldSpec", "LedLayoutSpec", "StationsSpec", "SCENE_KINDS", "load_scene", "parse_scene"]
 
 SCENE_KINDS = ("trackline", "wall", "warmup", "ledfield", "people")
@@ -144,23 +146,6 @@ ObjectSpec = Union[BoxSpec, SphereSpec, PlaneSpec, ChairSpec, MeshSpec]
 
 
 @dataclass(frozen=True)
-class PersonEntry:
-    """A person (fields of :class:`simbench.humans.PersonSpec`)."""
-
-    id: int
-    waypoints_m: tuple[Vec2, ...]
-    speed_m_s: float = 1.2
-    clip: str = "walk"
-    height_m: float = 1.75
-    start_s: float = 0.0
-    sit_at_end: bool = False
-    sit_duration_s: float = 1.5
-    seat_height_m: float = 0.45
-    final_heading_rad: float | None = None
-    reflectance: float = 0.45
-
-
-@dataclass(frozen=True)
 class TracklineSpec:
     """A plate perpendicular to the optical axis, stepped along it (seed sec. 2, the track line).
 
@@ -251,7 +236,7 @@ class Scene:
     ambient_w_m2: float = 0.0
     room: RoomSpec | None = None
     objects: tuple[ObjectSpec, ...] = ()
-    people: tuple[PersonEntry, ...] = ()
+    people: tuple[PersonSpec, ...] = ()
     trackline: TracklineSpec | None = None
     wall: WallSpec | None = None
     ledfield: LedFieldSpec | None = None
@@ -350,12 +335,20 @@ def _build(cls, data: Any, path, key: str):
                 raise _fail(path, sub, "missing field")
             continue
         kwargs[f.name] = _convert(hints[f.name], data[f.name], path, sub)
-    return cls(**kwargs)
+    try:
+        return cls(**kwargs)
+    except ValueError as exc:  # the dataclass's own checks (PersonSpec's)
+        raise _fail(path, key, str(exc)) from None
 
 
 def _show(value: Any) -> str:
     text = repr(value)
     return text if len(text) <= 40 else text[:37] + "..."
+
+
+#: Scalar schema types: the YAML values each accepts (a bool is never a number) and how the error names it.
+_SCALARS = {bool: ((bool,), "true or false"), int: ((int,), "an integer"),
+            float: ((int, float), "a number"), str: ((str,), "a string")}
 
 
 def _convert(tp, value: Any, path, key: str):
@@ -401,22 +394,11 @@ def _convert(tp, value: Any, path, key: str):
         if not isinstance(value, dict):
             raise _fail(path, key, f"expected a mapping, got {_show(value)}")
         return {str(k): v for k, v in value.items()}
-    if tp is bool:
-        if not isinstance(value, bool):
-            raise _fail(path, key, f"expected true or false, got {_show(value)}")
-        return value
-    if tp is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise _fail(path, key, f"expected an integer, got {_show(value)}")
-        return value
-    if tp is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise _fail(path, key, f"expected a number, got {_show(value)}")
-        return float(value)
-    if tp is str:
-        if not isinstance(value, str):
-            raise _fail(path, key, f"expected a string, got {_show(value)}")
-        return value
+    if tp in _SCALARS:
+        accepted, expected = _SCALARS[tp]
+        if not isinstance(value, accepted) or (isinstance(value, bool) and tp is not bool):
+            raise _fail(path, key, f"expected {expected}, got {_show(value)}")
+        return float(value) if tp is float else value
     raise TypeError(f"schema type {tp!r} not handled")
 
 
@@ -430,16 +412,13 @@ def _check_scene(s: Scene, path) -> None:
     if s.kind in ("people", "warmup", "wall"):
         if (s.frames is None) == (s.duration_s is None):
             raise _fail(path, "frames", "give exactly one of 'frames' and 'duration_s'")
-    if s.frame_rate_hz <= 0:
-        raise _fail(path, "frame_rate_hz", "must be positive")
-    if s.frames is not None and s.frames < 1:
-        raise _fail(path, "frames", "must be at least 1")
-    if s.duration_s is not None and s.duration_s < 0:
-        raise _fail(path, "duration_s", "must not be negative")
-    if s.sensor.subsamples < 1:
-        raise _fail(path, "sensor.subsamples", "must be at least 1")
-    if s.time_since_power_on_s < 0:
-        raise _fail(path, "time_since_power_on_s", "must not be negative")
+    for bad, key, problem in ((s.frame_rate_hz <= 0, "frame_rate_hz", "must be positive"),
+                              (s.frames is not None and s.frames < 1, "frames", "must be at least 1"),
+                              (s.duration_s is not None and s.duration_s < 0, "duration_s", "must not be negative"),
+                              (s.sensor.subsamples < 1, "sensor.subsamples", "must be at least 1"),
+                              (s.time_since_power_on_s < 0, "time_since_power_on_s", "must not be negative")):
+        if bad:
+            raise _fail(path, key, problem)
     if s.trackline is not None:
         tl = s.trackline
         if not (0 < tl.start_m < tl.stop_m) or tl.step_m <= 0 or tl.frames_per_step < 1:
@@ -453,12 +432,10 @@ def _check_scene(s: Scene, path) -> None:
         if isinstance(lay, LedLayoutSpec) and len(lay.ids) != len(lay.points_m):
             raise _fail(path, "ledfield.layout", "ids and points_m differ in length")
     seen = set()
-    for i, p in enumerate(s.people):
-        if p.id < 1 or p.id in seen:
+    for i, p in enumerate(s.people):  # PersonSpec itself checks ids >= 1, waypoints, speed, height
+        if p.id in seen:
             raise _fail(path, f"people[{i}].id", "must be a unique integer >= 1")
         seen.add(p.id)
-        if len(p.waypoints_m) < 1 or p.speed_m_s <= 0 or p.height_m <= 0:
-            raise _fail(path, f"people[{i}]", "needs waypoints_m, speed_m_s > 0 and height_m > 0")
     for i, o in enumerate(s.objects):
         if o.id < 1 or o.id in seen:
             raise _fail(path, f"objects[{i}].id", "must be a unique integer >= 1 (not a person's id)")

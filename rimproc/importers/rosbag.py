@@ -12,15 +12,15 @@ distance (``radial=True``). Frame times are the images' header stamps.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from rimproc.errors import input_error
-from rimproc.importers.common import DepthFrame, ImportMeta, pair_by_key, progress, write_depth_recording
+from rimproc.importers.common import DepthFrame, ImportMeta, pair_by_key, write_depth_recording
 from rimproc.model import Distortion, Intrinsics
+from rimproc.progress import progress_bar
 
 __all__ = ["RosbagOptions", "import_rosbag", "image_to_array", "compressed_depth_to_array", "camera_from_info",
            "ENCODINGS"]
@@ -307,7 +307,8 @@ def _import_open(reader, path: Path, out, opt: RosbagOptions, quiet: bool) -> di
                 yield False, key, image_to_array(msg, path, opt.amplitude_topic, i, scale=False).astype(np.float32)
 
     def frames():
-        for (i, msg, key_ns), amp in progress(pair_by_key(items()), total, "import", quiet):
+        pairs = progress_bar(pair_by_key(items()), total=total, desc="import", quiet=quiet, leave=False)
+        for (i, msg, key_ns), amp in pairs:
             if not frame_ids:
                 frame_ids.append(str(msg.header.frame_id))
             if hasattr(msg, "format"):          # sensor_msgs/CompressedImage
@@ -336,7 +337,7 @@ def _import_open(reader, path: Path, out, opt: RosbagOptions, quiet: bool) -> di
         attrs["ros_camera_model"] = "P (rectified)" if opt.rectified else "K, D"
     meta = ImportMeta(kind="rosbag", sensor=opt.sensor or (frame_ids[0] if frame_ids and frame_ids[0] else "ros"),
                       intrinsics=intr, distortion=dist, z_depth=not opt.radial, attrs=tuple(attrs.items()),
-                      modulation_hz=math.nan if opt.modulation_hz is None else float(opt.modulation_hz))
+                      modulation_hz=opt.modulation_hz)
 
     def chained():
         yield first
