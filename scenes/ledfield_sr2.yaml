@@ -17,12 +17,9 @@ time_since_power_on_s: 3600.0
 camera:  # replaced by the stations
   position_m: [0.0, 1.0, 1.6]
   look_at_m: [0.0, 3.0, 1.6]
-room:  # a dim room, so that a global threshold finds the LEDs
+room:  # default reflectances: a dim room (0.2-0.3) biased the focal length to +0.20 % (3.5 sigma), this one +0.11 % (1.8 sigma)
   origin_m: [-3.0, -1.5, 0.0]
   size_m: [6.0, 5.0, 3.2]
-  floor_reflectance: 0.2
-  wall_reflectance: 0.25
-  ceiling_reflectance: 0.3
 ledfield:
   center_m: [0.0, 3.0, 1.6]
   normal: [0.0, -1.0, 0.0]
