@@ -6,7 +6,10 @@ render cache, once on 1 worker process and once on 2. The scene is the real
 ``scenes/wall_sr3000.yaml`` when ``simbench render`` is part of the build,
 otherwise the analytic wall renderer of the tests (``renderer`` in the JSON
 says which). Each run includes starting its worker processes (imports and JIT
-compilation, a few seconds a process). The machine's load average before and
+compilation, a few seconds a process); the default 200 frames a scene make the
+work large enough that this start-up is amortised as in a real suite (with 30
+frames the start-up of the second worker took as long as the work it shared,
+and the measured ratio was ~0.75-0.9 where steady state gives ~1.9). The machine's load average before and
 after is reported: on a shared machine other processes take the cores the
 second worker would use, and ``cpu_control_ratio`` (a pure-Python loop on 2
 processes over 1, measured in the same run) says how much a second process
@@ -73,7 +76,7 @@ def cpu_control_ratio(jobs: int = 4, n: int = 6_000_000) -> float:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenes", type=int, default=8)
-    ap.add_argument("--frames", type=int, default=30)
+    ap.add_argument("--frames", type=int, default=200)
     args = ap.parse_args()
     from simbench.bench import run_bench
 
