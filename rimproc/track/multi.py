@@ -195,8 +195,12 @@ class MultiTracker:
         self._next_id += 1
         return i
 
-    def _measure(self, d: np.ndarray, pixels_vu: np.ndarray, T_world_cam):
-        """Tight box and body centre of a person's pixels (v, u); None when there are none."""
+    def _measure(self, d: np.ndarray, pixels_vu: np.ndarray, T_world_cam, raw: np.ndarray | None = None):
+        """Tight box and body centre of a person's pixels (v, u); None when there are none.
+
+        ``d`` is the (median-filtered) range image the pixels were found in;
+        ``raw``, when given, the unfiltered one the horizontal position is taken from.
+        """
         if pixels_vu.shape[0] == 0:
             return None
         vv, uu = pixels_vu[:, 0], pixels_vu[:, 1]
@@ -208,7 +212,14 @@ class MultiTracker:
             return None
         box = np.array([uu.min(), vv.min(), uu.max(), vv.max()], float)
         if T_world_cam is not None:
-            pos = body_centre_world(self.rays_cam[vv, uu] * r[:, None], T_world_cam, self.params.body_depth_m)
+            pts = self.rays_cam[vv, uu] * r[:, None]
+            xy_pts = pts
+            if raw is not None:
+                rr = raw[vv, uu]
+                ok = np.isfinite(rr)
+                if ok.sum() >= max(vv.size // 2, 1):
+                    xy_pts = self.rays_cam[vv[ok], uu[ok]] * rr[ok, None]
+            pos = body_centre_world(xy_pts, T_world_cam, self.params.body_depth_m, height_points_cam=pts)
         else:
             pos = box_position_cam(d, np.isfinite(d), box, self.intr, self.dist, self.params.body_depth_m)
             if pos is None:
@@ -222,7 +233,8 @@ class MultiTracker:
         lo, hi = 1.0 / self.params.reinit_ratio, self.params.reinit_ratio
         return not (lo <= cw / ew <= hi and lo <= ch / eh <= hi)
 
-    def step(self, t_s: float, distance_m: np.ndarray, T_world_cam: np.ndarray | None = None) -> list[TrackOutput]:
+    def step(self, t_s: float, distance_m: np.ndarray, T_world_cam: np.ndarray | None = None,
+             raw_distance_m: np.ndarray | None = None) -> list[TrackOutput]:
         """Process one frame at time ``t_s`` [s]; returns the tracks seen in it.
 
         Parameters
@@ -233,6 +245,11 @@ class MultiTracker:
             Range image [m].
         T_world_cam : (4, 4) float, optional
             Camera pose of this frame; positions are then in the world frame.
+        raw_distance_m : (H, W) float, optional
+            The frame before the median filter (``distance_m`` after it); the
+            horizontal body position is then the median of its unfiltered
+            points (the filter moves silhouette-edge pixels to the background
+            range, a bias away from the camera).
         """
         p = self.params
         frame_name = "camera" if T_world_cam is None else "world"
@@ -241,7 +258,8 @@ class MultiTracker:
         fg = clean_mask(foreground_mask(d, self.background, p.background), p.clusters)
         clusters, labels = find_clusters(d, fg, self.rays_cam, self.intr.fy, p.clusters, self.background.sigma_m,
                                          self.intr.fx)
-        meas = [self._measure(d, c.pixels, T_world_cam) for c in clusters]
+        raw = None if raw_distance_m is None else np.asarray(raw_distance_m, dtype=np.float64)
+        meas = [self._measure(d, c.pixels, T_world_cam, raw) for c in clusters]
         # association of clusters to tracks by predicted 3D body centre
         cost = np.full((len(self.tracks), len(clusters)), np.inf)
         for i, tr in enumerate(self.tracks):
@@ -287,7 +305,7 @@ class MultiTracker:
                     v1 = min(int(np.floor(box[3] + grow[1])), h - 1)
                     if u1 >= u0 and v1 >= v0:
                         vv, uu = np.nonzero(own_fg[v0:v1 + 1, u0:u1 + 1])
-                        m = self._measure(d, np.column_stack([vv + v0, uu + u0]), T_world_cam)
+                        m = self._measure(d, np.column_stack([vv + v0, uu + u0]), T_world_cam, raw)
                 if m is None and j is not None:
                     m = meas[j]
                 seen = m is not None and (j is not None or conf >= p.support_rho)

@@ -59,15 +59,21 @@ def median_filtered(distance_m: np.ndarray, size_px: int) -> np.ndarray:
     return out
 
 
-def read_distance(rec: Recording, batch: int = 64, median_px: int = 1):
+def read_distance(rec: Recording, batch: int = 64, median_px: int = 1, with_raw: bool = False):
     """Yield ``(index, distance_m (H, W))`` of every frame: /distance, or /raw decoded.
 
-    ``median_px`` > 1 applies :func:`median_filtered` to every frame.
+    ``median_px`` > 1 applies :func:`median_filtered` to every frame;
+    ``with_raw`` yields ``(index, filtered, unfiltered)``.
     """
+    def item(i, frame):
+        frame = np.asarray(frame, dtype=np.float64)
+        filt = median_filtered(frame, median_px)
+        return (i, filt, frame) if with_raw else (i, filt)
+
     if rec.distance is not None:
         for start, block in rec.iter_frames("distance", batch):
             for k, frame in enumerate(block):
-                yield start + k, median_filtered(np.asarray(frame, dtype=np.float64), median_px)
+                yield item(start + k, frame)
         return
     from rimproc.decode import DecodeParams, decode
 
@@ -76,7 +82,7 @@ def read_distance(rec: Recording, batch: int = 64, median_px: int = 1):
         dec = decode(block, params)
         dist = np.where(dec.valid, dec.distance_m, np.nan)
         for k, frame in enumerate(dist):
-            yield start + k, median_filtered(np.asarray(frame, dtype=np.float64), median_px)
+            yield item(start + k, frame)
 
 
 def _background(rec: Recording, params: TrackerParams, first_frames: int | None) -> Background:
@@ -128,13 +134,13 @@ def track_recording(rec: Recording, params: TrackerParams, rng: np.random.Genera
     background = _background(rec, params, background_frames)
     tracker = MultiTracker(background, intr, dist, params, rng)
     rows: list[TrackRow] = []
-    frames = read_distance(rec, median_px=params.median_px)
+    frames = read_distance(rec, median_px=params.median_px, with_raw=True)
     if progress is not None:
         frames = progress(frames)
-    for i, frame in frames:
+    for i, frame, raw in frames:
         t = float(rec.time_s[i])
         pose = None if T_world_cam is None else (T_world_cam[i] if T_world_cam.ndim == 3 else T_world_cam)
-        for out in tracker.step(t, frame, pose):
+        for out in tracker.step(t, frame, pose, raw if params.median_px > 1 else None):
             rows.append(TrackRow(i, t, out.id, tuple(float(b) for b in out.box_px), out.confidence,
                                  tuple(float(c) for c in out.position_m), out.frame_name))
     if params.smooth_accel_m_s2 is not None:

@@ -41,6 +41,10 @@ class ClusterParams:
         boxes touch (within ``merge_gap_px``) are one person (an arm in front
         of the body is a range jump, not a second person); 0 disables.
     merge_gap_px : int
+    merge_gap_vertical_m : float
+        Vertically the boxes may be this far apart [m] at their range (at
+        least ``merge_gap_px``): a head above a body, the narrow neck between
+        them lost to the foreground test or the opening.
     max_person_width_m : float
         Parts are joined only while the joined box is at most this wide [m].
     """
@@ -53,6 +57,7 @@ class ClusterParams:
     min_part_pixels: int = 8
     merge_distance_m: float = 0.5
     merge_gap_px: int = 4
+    merge_gap_vertical_m: float = 0.15
     max_person_width_m: float = 0.85
 
 
@@ -166,7 +171,7 @@ def find_clusters(distance_m: np.ndarray, foreground: np.ndarray, rays_cam: np.n
         clusters.append(Cluster(np.array([uu.min(), vv.min(), uu.max(), vv.max()], float),
                                 np.column_stack([vv, uu]), med, pts.mean(axis=0)))
     if params.merge_distance_m > 0 and len(clusters) > 1:
-        clusters = _merge_parts(clusters, distance_m, params, fx)
+        clusters = _merge_parts(clusters, distance_m, params, fx, fy)
     clusters = [cl for cl in clusters if cl.size >= params.min_pixels
                 and (cl.box_px[3] - cl.box_px[1] + 1) * cl.median_range_m / fy >= params.min_height_m]
     clusters.sort(key=lambda cl: -cl.size)
@@ -176,23 +181,26 @@ def find_clusters(distance_m: np.ndarray, foreground: np.ndarray, rays_cam: np.n
 
 
 def _merge_parts(clusters: list[Cluster], distance_m: np.ndarray, params: ClusterParams,
-                 fx: float) -> list[Cluster]:
+                 fx: float, fy: float | None = None) -> list[Cluster]:
     """Join clusters of one person split by range jumps (limbs in front of the body, noise).
 
     Two clusters join when their median ranges differ by less than
     ``merge_distance_m``, their boxes are within ``merge_gap_px`` of each other
+    (vertically within ``merge_gap_vertical_m`` at the farther one's range)
     and the joined box is at most ``max_person_width_m`` wide.
     """
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
+    fy = fx if fy is None else fy
     n = len(clusters)
     rng = np.array([c.median_range_m for c in clusters])
     box = np.array([c.box_px for c in clusters])
     g = params.merge_gap_px
+    gv = np.maximum(g, params.merge_gap_vertical_m * fy / np.maximum(rng[:, None], rng[None]))
     near = np.abs(rng[:, None] - rng[None]) < params.merge_distance_m
     touch = ((box[:, None, 0] <= box[None, :, 2] + g) & (box[None, :, 0] <= box[:, None, 2] + g)
-             & (box[:, None, 1] <= box[None, :, 3] + g) & (box[None, :, 1] <= box[:, None, 3] + g))
+             & (box[:, None, 1] <= box[None, :, 3] + gv) & (box[None, :, 1] <= box[:, None, 3] + gv))
     # the joined box must still be one person wide
     u_lo = np.minimum(box[:, None, 0], box[None, :, 0])
     u_hi = np.maximum(box[:, None, 2], box[None, :, 2])

@@ -84,8 +84,9 @@ def box_position_cam(distance_m: np.ndarray, foreground: np.ndarray, box_px, int
 
 
 def body_centre_world(points_cam: np.ndarray, T_world_cam: np.ndarray, body_depth_m: float = 0.12,
-                      percentile: float = 2.0, floor_z_m: float | None = 0.0,
-                      floor_snap_m: float = 0.35, centre_height_fraction: float = 0.53) -> np.ndarray:
+                      percentile: float = 0.5, floor_z_m: float | None = 0.0,
+                      floor_snap_m: float = 0.35, centre_height_fraction: float = 0.544,
+                      height_points_cam: np.ndarray | None = None) -> np.ndarray:
     """Body centre in the world (z up) from the 3D points of a person's visible pixels.
 
     Parameters
@@ -98,7 +99,10 @@ def body_centre_world(points_cam: np.ndarray, T_world_cam: np.ndarray, body_dept
         Visible surface to body axis, horizontally away from the camera [m].
     percentile : float
         The vertical extent is taken between this and ``100 - percentile``
-        percent of the points' heights (robust to stray pixels).
+        percent of the points' heights (robust to stray pixels). The head is
+        a small share of a person's pixels: 2 % already cuts 2 cm off the
+        top of a walker seen from 4-6 m (160-1000 pixels), 0.5 % keeps it
+        within 0.5 cm.
     floor_z_m : float or None
         Height of the floor in the world frame [m] (scenes: z = 0), or None.
         The feet are within the background test's minimum difference of the
@@ -107,9 +111,17 @@ def body_centre_world(points_cam: np.ndarray, T_world_cam: np.ndarray, body_dept
     floor_snap_m : float
     centre_height_fraction : float
         Height of the body centre (pelvis) above the floor as a fraction of
-        the visible height when the person stands on the floor; 0.53 is the
-        hip (greater trochanter) height over stature of Drillis and Contini's
-        segment table.
+        the visible height when the person stands on the floor. 0.544 is the
+        root (mid-pelvis) joint's height over stature of the standing
+        humanoid body model whose root the simulator reports as the body
+        centre; Drillis and Contini's segment table puts the hip joint
+        (greater trochanter) at 0.53, 2.5 cm lower for a 1.78 m person.
+    height_points_cam : (m, 3) float, optional
+        Points whose heights give the vertical extent (default ``points_cam``);
+        e.g. those of the median-filtered range image, whose extremes are not
+        widened by single-pixel noise, while the horizontal median is taken
+        from the unfiltered ranges (a median filter pulls the pixels at a
+        silhouette's edge to the background behind it).
 
     Returns
     -------
@@ -125,7 +137,8 @@ def body_centre_world(points_cam: np.ndarray, T_world_cam: np.ndarray, body_dept
     n = np.linalg.norm(away)
     if n > 0:
         xy = xy + body_depth_m * away / n
-    z_lo, z_hi = np.percentile(pw[:, 2], [percentile, 100.0 - percentile])
+    hz = pw[:, 2] if height_points_cam is None else camera_to_world(height_points_cam, T_world_cam)[:, 2]
+    z_lo, z_hi = np.percentile(hz, [percentile, 100.0 - percentile])
     if floor_z_m is not None and z_lo - floor_z_m < floor_snap_m:
         z = floor_z_m + centre_height_fraction * (z_hi - floor_z_m)
     else:
