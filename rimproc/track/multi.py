@@ -313,6 +313,10 @@ class MultiTracker:
                     tr.box_px = box
                     continue
                 box, pos = m if p.refine_box else (box, m[1])
+                if j is not None and meas[j] is not None:
+                    # the body centre from the whole of the track's own cluster: the window around the
+                    # particles' box can cut off the head (the centre's height is a share of the top's)
+                    pos = meas[j][1]
                 if j is not None and (self._size_changed(clusters[j].box_px, est.box_px)
                                       or _iou(box, meas[j][0]) < p.reinit_iou):
                     # the person entered the image further, sat down or stood up, or the particles left the
