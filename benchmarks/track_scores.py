@@ -38,11 +38,20 @@ def scenes():
     return out
 
 
-def evaluate(path: Path, work: Path, intr=None, dist=None) -> dict:
+def evaluate(path: Path, work: Path, intr=None, dist=None, calibration=None) -> dict:
+    """Scores of both methods on one recording; ``calibration`` a CAL.yaml whose distance section is applied."""
     res = {}
     for method in ("threshold", "condensation"):
         with open_recording(path) as rec:
-            rows, _ = track_recording(rec, TrackerParams(method=method), np.random.default_rng(0), intr, dist)
+            correction = None
+            if calibration is not None:
+                from rimproc.calibfile import read_calibration
+                from rimproc.correct import load_correction, time_since_power_on_s
+
+                if any(read_calibration(calibration).data.get(k) for k in ("distance", "warmup")):
+                    correction = (load_correction(calibration, (rec.height, rec.width)), time_since_power_on_s(rec))
+            rows, _ = track_recording(rec, TrackerParams(method=method), np.random.default_rng(0), intr, dist,
+                                      correction=correction)
             out = work / f"{path.stem}_{method}"
             write_tracks(rows, out)
             res[method] = score_tracking(rec, out)
@@ -54,7 +63,8 @@ def main() -> None:
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("recordings", nargs="*", metavar="REC.h5")
-    ap.add_argument("--calibration", metavar="CAL.yaml", help="intrinsics and distortion to track with")
+    ap.add_argument("--calibration", metavar="CAL.yaml",
+                    help="intrinsics and distortion to track with; its distance section corrects the frames")
     args = ap.parse_args()
     intr = dist = None
     if args.calibration:
@@ -62,8 +72,9 @@ def main() -> None:
         from rimproc.model import Distortion, Intrinsics
 
         cal = read_calibration(args.calibration)
-        intr = Intrinsics.from_mapping(cal.data["intrinsics"])
-        dist = Distortion.from_mapping(cal.data.get("distortion") or {})
+        if "intrinsics" in cal.data:
+            intr = Intrinsics.from_mapping(cal.data["intrinsics"])
+            dist = Distortion.from_mapping(cal.data.get("distortion") or {})
     results = {}
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
@@ -74,7 +85,7 @@ def main() -> None:
                 write_recording(p, SyntheticRoom(), people, rate, np.random.default_rng(7))
                 paths.append(p)
         for p in paths:
-            results[p.stem] = evaluate(p, work, intr, dist)
+            results[p.stem] = evaluate(p, work, intr, dist, args.calibration)
     keys = ("mota", "idf1", "hota", "id_switches", "trajectory_rmse_m")
     print(f"{'scene':18s} {'method':13s} " + " ".join(f"{k:>17s}" for k in keys))
     for scene, r in results.items():

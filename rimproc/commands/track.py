@@ -20,7 +20,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("recording", metavar="REC.h5", help="recording with /distance or /raw")
     parser.add_argument("-o", "--output", metavar="TRACKS_DIR", required=True, help="output directory")
     parser.add_argument("--calibration", metavar="CAL.yaml",
-                        help="calibrated intrinsics and distortion (default: the recording's /camera)")
+                        help="calibrated intrinsics and distortion (default: the recording's /camera); "
+                             "its distance and warmup sections, when present, correct every frame first")
     parser.add_argument("--method", choices=("condensation", "threshold"), default="condensation",
                         help="tracker (default: condensation)")
     parser.add_argument("--particles", type=int, default=1028, help="particles per person (default 1028)")
@@ -47,13 +48,15 @@ def run(args: argparse.Namespace) -> int:
     if args.particles < 1:
         raise input_error(None, f"--particles must be >= 1, got {args.particles}")
     intr = dist = None
+    cal = None
     if args.calibration:
         from rimproc.calibfile import read_calibration
         from rimproc.model import Distortion, Intrinsics
 
         cal = read_calibration(args.calibration)
-        if "intrinsics" not in cal.data:
-            raise input_error(args.calibration, "has no intrinsics section")
+        if "intrinsics" not in cal.data and not any(cal.data.get(k) for k in ("distance", "warmup")):
+            raise input_error(args.calibration, "has no intrinsics, distance or warmup section")
+    if cal is not None and "intrinsics" in cal.data:
         try:
             intr = Intrinsics.from_mapping(cal.data["intrinsics"])
             dist = Distortion.from_mapping(cal.data.get("distortion") or {})
@@ -65,13 +68,22 @@ def run(args: argparse.Namespace) -> int:
     with open_recording(args.recording) as rec:
         if rec.num_frames == 0:
             raise input_error(rec.path, "has no frames")
+        correction = None
+        if cal is not None and any(cal.data.get(k) for k in ("distance", "warmup")):
+            from rimproc.correct import load_correction, time_since_power_on_s
+
+            if "corrected_with" in rec.attrs:
+                raise input_error(rec.path, f"is already corrected (with {rec.attrs['corrected_with']}); "
+                                            f"track it with a calibration without distance and warmup sections")
+            correction = (load_correction(args.calibration, (rec.height, rec.width)), time_since_power_on_s(rec))
         progress = None
         if not args.quiet and sys.stderr.isatty():
             from tqdm import tqdm
 
             progress = lambda it: tqdm(it, total=rec.num_frames, desc="track", unit="frame")  # noqa: E731
         rows, _ = track_recording(rec, params, np.random.default_rng(args.seed), intr, dist,
-                                  background_frames=args.background_frames, progress=progress)
+                                  background_frames=args.background_frames, progress=progress,
+                                  correction=correction)
         write_tracks(rows, out, params)
         if not args.no_plots:
             from rimproc.plots_tracking import overlay_gif, plot_trajectories
@@ -87,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
                 truth = None
             plot_trajectories(rows, out / "trajectories.png", truth, title=f"{rec.path.name}: {args.method}")
             fps = min(max(float(rec.sensor.frame_rate_hz or 5.0), 1.0), 25.0)
-            overlay_gif(read_distance(rec), rows, out / "overlay.gif", truth_boxes, fps=fps)
+            overlay_gif(read_distance(rec, correction=correction), rows, out / "overlay.gif", truth_boxes, fps=fps)
     if not args.quiet:
         print(f"{len({r.id for r in rows})} tracks, {len(rows)} boxes -> {out}")
     return 0

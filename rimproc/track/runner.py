@@ -59,21 +59,35 @@ def median_filtered(distance_m: np.ndarray, size_px: int) -> np.ndarray:
     return out
 
 
-def read_distance(rec: Recording, batch: int = 64, median_px: int = 1, with_raw: bool = False):
+def read_distance(rec: Recording, batch: int = 64, median_px: int = 1, with_raw: bool = False,
+                  correction=None):
     """Yield ``(index, distance_m (H, W))`` of every frame: /distance, or /raw decoded.
 
     ``median_px`` > 1 applies :func:`median_filtered` to every frame;
-    ``with_raw`` yields ``(index, filtered, unfiltered)``.
+    ``with_raw`` yields ``(index, filtered, unfiltered)``. ``correction``, a
+    pair ``(CorrectionTables, time since power-on (T,) [s] or None)`` (see
+    :mod:`rimproc.correct`), applies a distance calibration first (warm-up,
+    cyclic error, FPN, reflectivity with the amplitude when there is one).
     """
-    def item(i, frame):
-        frame = np.asarray(frame, dtype=np.float64)
-        filt = median_filtered(frame, median_px)
-        return (i, filt, frame) if with_raw else (i, filt)
+    def items(start, dist, amp):
+        if correction is not None:
+            from rimproc.correct import correct_distance
+
+            tables, t_on = correction
+            t = None if t_on is None else np.asarray(t_on[start:start + len(dist)], dtype=np.float64)
+            dist = correct_distance(np.asarray(dist, dtype=np.float64),
+                                    None if amp is None else np.asarray(amp, dtype=np.float64), t, tables)
+        for k, frame in enumerate(dist):
+            frame = np.asarray(frame, dtype=np.float64)
+            filt = median_filtered(frame, median_px)
+            yield (start + k, filt, frame) if with_raw else (start + k, filt)
 
     if rec.distance is not None:
         for start, block in rec.iter_frames("distance", batch):
-            for k, frame in enumerate(block):
-                yield item(start + k, frame)
+            amp = None
+            if correction is not None and rec.amplitude is not None:
+                amp = rec.amplitude[start:start + len(block)]
+            yield from items(start, block, amp)
         return
     from rimproc.decode import DecodeParams, decode
 
@@ -81,26 +95,25 @@ def read_distance(rec: Recording, batch: int = 64, median_px: int = 1, with_raw:
     for start, block in rec.iter_frames("raw", batch):
         dec = decode(block, params)
         dist = np.where(dec.valid, dec.distance_m, np.nan)
-        for k, frame in enumerate(dist):
-            yield item(start + k, frame)
+        yield from items(start, dist, dec.amplitude)
 
 
-def _background(rec: Recording, params: TrackerParams, first_frames: int | None) -> Background:
+def _background(rec: Recording, params: TrackerParams, first_frames: int | None, correction=None) -> Background:
     if first_frames:
         acc = OnlineBackground((rec.height, rec.width), params.background.min_sigma_m)
-        for i, frame in read_distance(rec, median_px=params.median_px):
+        for i, frame in read_distance(rec, median_px=params.median_px, correction=correction):
             if i >= first_frames:
                 break
             acc.update(frame)
         return acc.result()
-    frames = np.stack([f for _, f in read_distance(rec, median_px=params.median_px)]) if rec.num_frames else np.zeros((0, rec.height, rec.width))
+    frames = np.stack([f for _, f in read_distance(rec, median_px=params.median_px, correction=correction)]) if rec.num_frames else np.zeros((0, rec.height, rec.width))
     return background_from_frames(frames, params.background)
 
 
 def track_recording(rec: Recording, params: TrackerParams, rng: np.random.Generator,
                     intrinsics: Intrinsics | None = None, distortion: Distortion | None = None,
                     T_world_cam: np.ndarray | None = None, background_frames: int | None = None,
-                    progress: Callable | None = None) -> tuple[list[TrackRow], Background]:
+                    progress: Callable | None = None, correction=None) -> tuple[list[TrackRow], Background]:
     """Track the people of a recording.
 
     Parameters
@@ -118,6 +131,8 @@ def track_recording(rec: Recording, params: TrackerParams, rng: np.random.Genera
         instead of the seed's mean and variance over the whole sequence.
     progress : callable, optional
         Wraps the frame iterator (e.g. tqdm).
+    correction : (CorrectionTables, (T,) float or None), optional
+        Distance calibration applied to every frame (see :func:`read_distance`).
 
     Returns
     -------
@@ -131,10 +146,10 @@ def track_recording(rec: Recording, params: TrackerParams, rng: np.random.Genera
         T_world_cam = np.asarray(T_world_cam, float)
     elif rec.truth is not None and "camera_pose" in rec.truth:
         T_world_cam = rec.read("truth/camera_pose")
-    background = _background(rec, params, background_frames)
+    background = _background(rec, params, background_frames, correction)
     tracker = MultiTracker(background, intr, dist, params, rng)
     rows: list[TrackRow] = []
-    frames = read_distance(rec, median_px=params.median_px, with_raw=True)
+    frames = read_distance(rec, median_px=params.median_px, with_raw=True, correction=correction)
     if progress is not None:
         frames = progress(frames)
     for i, frame, raw in frames:
