@@ -40,6 +40,15 @@ class BackgroundParams:
         same value in every frame would otherwise flag any noise).
     start_percentile : float
         Percentile of a pixel's ranges that starts the sigma clipping.
+    near_clip_sigma : float or None
+        With ``clip_sigma``: samples nearer than the mean by more than this
+        many standard deviations are dropped too (the window is one-sided
+        towards the camera, where people are), and the mean and variance of
+        the kept samples are corrected for that truncation of the Gaussian.
+        A person seated for half a sequence 0.2-0.3 m in front of a chair is
+        otherwise inside the symmetric window (``max(clip_sigma sigma,
+        min_difference_m)``) and pulls the mean towards them while inflating
+        sigma, so the person stops being foreground. None: symmetric window.
     """
 
     k_sigma: float = 3.0
@@ -47,6 +56,7 @@ class BackgroundParams:
     clip_sigma: float | None = 3.0
     min_sigma_m: float = 0.005
     start_percentile: float = 95.0
+    near_clip_sigma: float | None = 2.0
 
 
 @dataclass(frozen=True)
@@ -108,6 +118,10 @@ def background_from_frames(distance_m: np.ndarray, params: BackgroundParams = Ba
     min_difference_m)`` (sigma clipping, started from the far
     ``start_percentile`` percentile), which removes people who pass through
     or stay for most of the sequence (up to ``start_percentile`` percent of it).
+    With ``near_clip_sigma = c`` samples below ``mean - c sigma`` are dropped
+    as well and the kept samples' moments corrected for the truncation:
+    ``sigma^2 = var_kept / (1 - c lam - lam^2)``, ``mean = mean_kept - sigma lam``,
+    ``lam = phi(c) / Phi(c)``.
     """
     frames = np.asarray(distance_m, dtype=np.float64)
     if frames.ndim != 3:
@@ -129,12 +143,25 @@ def background_from_frames(distance_m: np.ndarray, params: BackgroundParams = Ba
         far = far - z_far * sigma0
         mean = np.where(np.isfinite(far), far, mean)
         var = sigma0 ** 2
+        c = params.near_clip_sigma
+        if c is not None:
+            # lower truncation of a Gaussian at mean - c sigma: kept mean mu + sigma lam, variance
+            # sigma^2 (1 - c lam - lam^2), lam = phi(c) / Phi(c)
+            lam = norm.pdf(c) / norm.cdf(c)
+            var_factor = 1.0 - c * lam - lam ** 2
         for _ in range(3):
             sigma = np.sqrt(np.maximum(var, params.min_sigma_m ** 2))
             tol = np.maximum(params.clip_sigma * sigma, params.min_difference_m)
             with np.errstate(invalid="ignore"):
                 keep = use & (np.abs(frames - mean) <= tol)
-            mean, var, n = _masked_mean_var(frames, keep)
+                if c is not None:
+                    keep &= frames - mean >= -c * sigma
+            m_k, v_k, n = _masked_mean_var(frames, keep)
+            if c is not None:
+                v_k = v_k / var_factor
+                m_k = m_k - np.sqrt(v_k) * lam
+            mean = np.where(n > 0, m_k, mean)
+            var = np.where(n > 1, v_k, var)
     var = np.maximum(var, params.min_sigma_m ** 2)
     return Background(mean, var, n.astype(np.int64))
 
