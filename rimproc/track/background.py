@@ -48,7 +48,11 @@ class BackgroundParams:
         A person seated for half a sequence 0.2-0.3 m in front of a chair is
         otherwise inside the symmetric window (``max(clip_sigma sigma,
         min_difference_m)``) and pulls the mean towards them while inflating
-        sigma, so the person stops being foreground. None: symmetric window.
+        sigma, so the person stops being foreground. 1 sigma leaks 2 % of a
+        person 3 sigma in front; the start from the percentiles is biased
+        towards the person when they hold more than 5 % of the frames, and
+        six iterations bring a 40 % share within 1 cm of the background for
+        an 8 cm noise (tests). None: symmetric window.
     """
 
     k_sigma: float = 3.0
@@ -56,7 +60,7 @@ class BackgroundParams:
     clip_sigma: float | None = 3.0
     min_sigma_m: float = 0.005
     start_percentile: float = 95.0
-    near_clip_sigma: float | None = 2.0
+    near_clip_sigma: float | None = 1.0
 
 
 @dataclass(frozen=True)
@@ -114,7 +118,7 @@ def background_from_frames(distance_m: np.ndarray, params: BackgroundParams = Ba
     -----
     ``mean = sum_t r_t / n``, ``var = sum_t (r_t - mean)^2 / (n - 1)`` over the
     valid samples of each pixel. With ``params.clip_sigma`` the estimate is
-    repeated three times over the samples with ``|r - mean| <= max(clip_sigma*sigma,
+    repeated six times over the samples with ``|r - mean| <= max(clip_sigma*sigma,
     min_difference_m)`` (sigma clipping, started from the far
     ``start_percentile`` percentile), which removes people who pass through
     or stay for most of the sequence (up to ``start_percentile`` percent of it).
@@ -149,7 +153,7 @@ def background_from_frames(distance_m: np.ndarray, params: BackgroundParams = Ba
             # sigma^2 (1 - c lam - lam^2), lam = phi(c) / Phi(c)
             lam = norm.pdf(c) / norm.cdf(c)
             var_factor = 1.0 - c * lam - lam ** 2
-        for _ in range(3):
+        for _ in range(6):
             sigma = np.sqrt(np.maximum(var, params.min_sigma_m ** 2))
             tol = np.maximum(params.clip_sigma * sigma, params.min_difference_m)
             with np.errstate(invalid="ignore"):

@@ -1,0 +1,49 @@
+"""Background model: a person staying in front of the background for 40 % of the sequence does not bias it."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from rimproc.track.background import BackgroundParams, background_from_frames, foreground_mask
+
+SIGMA_M = 0.08
+
+
+def _sequence(rng: np.random.Generator, n_frames=200, n_px=2000, bg_m=5.0, near_m=3 * SIGMA_M, share=0.4):
+    """Pixels at ``bg_m`` with Gaussian noise; a person ``near_m`` nearer in the last ``share`` of the frames."""
+    r = bg_m + SIGMA_M * rng.standard_normal((n_frames, 1, n_px))
+    r[int(n_frames * (1 - share)):] -= near_m
+    return r
+
+
+def test_empty_pixels_give_mean_and_sigma():
+    frames = _sequence(np.random.default_rng(2), share=0.0)
+    bg = background_from_frames(frames)
+    # ~166 of 200 samples kept (above mean - 1 sigma); the truncation-corrected mean carries the error of
+    # the estimated sigma (mean = kept mean - sigma lam), which about doubles its standard error:
+    # se ~ 1.9 sigma / sqrt(166)
+    se = 1.9 * SIGMA_M / np.sqrt(166)
+    assert abs(np.median(bg.mean_m) - 5.0) < 0.003
+    assert np.quantile(np.abs(bg.mean_m - 5.0), 0.99) < 3.5 * se
+    assert abs(np.median(bg.sigma_m) / SIGMA_M - 1.0) < 0.05
+
+
+def test_person_in_front_for_40_percent_does_not_pull_background():
+    frames = _sequence(np.random.default_rng(3))
+    bg = background_from_frames(frames)
+    # the person (3 sigma nearer) leaks 2 % of their samples into the one-sided window at 1 sigma:
+    # bias below 0.2 sigma, sigma within 10 %
+    assert abs(np.median(bg.mean_m) - 5.0) < 0.2 * SIGMA_M
+    assert abs(np.median(bg.sigma_m) / SIGMA_M - 1.0) < 0.10
+    fg = foreground_mask(frames[-1], bg, replace(BackgroundParams(), min_difference_m=0.1))
+    assert fg.mean() > 0.4  # at the 3 sigma test about half of the person's pixels
+
+
+def test_symmetric_window_is_pulled_towards_the_person():
+    """The symmetric sigma clipping (near_clip_sigma None) is biased here by more than 0.4 sigma."""
+    frames = _sequence(np.random.default_rng(3))
+    bg = background_from_frames(frames, replace(BackgroundParams(), near_clip_sigma=None))
+    assert np.median(5.0 - bg.mean_m) > 0.4 * SIGMA_M
+    assert foreground_mask(frames[-1], bg, replace(BackgroundParams(), min_difference_m=0.1)).mean() < 0.2
