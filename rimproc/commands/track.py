@@ -7,6 +7,9 @@ the Condensation particle filter on kernel-weighted reduced range histograms
 tracks.csv (MOTChallenge: frame,id,bb_left,bb_top,bb_w,bb_h,conf,x,y,z; frames
 1-based; x, y, z the body centre in metres, world frame when the camera pose
 is known), trajectories_3d.csv, trajectories.png, overlay.gif and params.json.
+CAL.yaml gives the intrinsics and distortion and, when it has them, the
+distance and warmup sections, which correct every frame first as
+``rimproc correct`` does (a recording already corrected is refused then).
 """
 
 from __future__ import annotations
