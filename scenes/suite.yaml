@@ -20,7 +20,9 @@ scenes:
   - {name: trackline_sr2, scene: trackline_sr2.yaml, seed: 11, stages: [decode, distance], wall: wall_sr2}
   - {name: warmup_sr2, scene: warmup_sr2.yaml, seed: 31, stages: [warmup]}
   - {name: ledfield_sr2, scene: ledfield_sr2.yaml, seed: 41, stages: [geometry]}
+  # the people scenes are tracked with the SR-3000 distance calibration fitted above (the
+  # realistic pipeline: calibrate, then track); the nominal /camera gives the intrinsics
   - {name: walk_one, scene: walk_one.yaml, seed: 51, frames: 30, stages: [decode, tracking],
-     methods: [condensation, threshold]}
+     methods: [condensation, threshold], calibration_from: trackline_sr3000}
   - {name: walk_cross, scene: walk_cross.yaml, seed: 61, stages: [decode, tracking],
-     methods: [condensation, threshold]}
+     methods: [condensation, threshold], calibration_from: trackline_sr3000}
