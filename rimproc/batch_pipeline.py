@@ -253,15 +253,10 @@ def load_pipeline(path) -> Pipeline:
         unknown stage, a stage whose command does not exist in this
         installation, unknown options, or inputs no earlier stage provides.
     """
-    import yaml
+    from rimproc.yamlfile import load_yaml_file
 
     path = Path(path)
-    if not path.is_file():
-        raise input_error(path, "no such pipeline file")
-    try:
-        data = yaml.safe_load(path.read_text())
-    except (yaml.YAMLError, UnicodeDecodeError) as exc:
-        raise input_error(path, f"not valid YAML ({str(exc).splitlines()[0]})") from None
+    data = load_yaml_file(path, "pipeline")
     if not isinstance(data, dict) or not isinstance(data.get("stages"), list) or not data["stages"]:
         raise input_error(path, "expected a mapping with a non-empty 'stages' list")
     unknown = sorted(set(data) - {"stages", "description"})

@@ -23,6 +23,7 @@ import yaml
 
 from rimproc.errors import input_error
 from rimproc.io import atomic_output
+from rimproc.yamlfile import load_yaml_file
 
 __all__ = ["CalibrationFile", "read_calibration", "write_calibration_sections"]
 
@@ -51,12 +52,7 @@ def read_calibration(path) -> CalibrationFile:
         missing/corrupt sidecar.
     """
     path = Path(path)
-    if not path.exists():
-        raise input_error(path, "no such calibration file")
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise input_error(path, f"not valid YAML ({str(exc).splitlines()[0]})") from None
+    data = load_yaml_file(path, "calibration")
     if not isinstance(data, dict):
         raise input_error(path, "a calibration file must hold a mapping at the top level")
     arrays: dict[str, np.ndarray] = {}

@@ -46,8 +46,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
-import yaml
-
 from rimproc.errors import InputError, input_error
 from rimproc.io import atomic_output
 
@@ -163,15 +161,10 @@ def load_suite(path: str | os.PathLike) -> Suite:
         One line naming the file and the problem (missing file, bad YAML,
         unknown keys or stages, duplicate names, missing scene files, ...).
     """
+    from rimproc.yamlfile import load_yaml_file
+
     path = Path(path)
-    if not path.is_file():
-        raise input_error(path, "no such suite file")
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise input_error(path, f"not valid YAML ({str(exc).splitlines()[0]})") from None
-    except UnicodeDecodeError:
-        raise input_error(path, "not a text file") from None
+    doc = load_yaml_file(path, "suite")
     if not isinstance(doc, dict):
         raise input_error(path, "a suite is a mapping with a 'scenes' list")
     unknown = set(doc) - _SUITE_KEYS
