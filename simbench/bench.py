@@ -710,7 +710,8 @@ def build_graph(suite: Suite, out_dir: Path, cache_dir: Path, version: str,
                     continue
                 deps = {"rec": render_key(e, e.seed)}
                 if stage in ("distance", "warmup"):
-                    deps["holdout"] = render_key(e, e.holdout_seed) if e.scene else main
+                    # an existing recording has no other seed: it is scored on itself
+                    deps["holdout"] = render_key(e, e.holdout_seed) if e.scene else deps["rec"]
                 if stage == "distance" and e.wall:
                     deps["wall"] = render_key(suite.entry(e.wall), suite.entry(e.wall).seed)
                 if stage == "tracking" and e.calibration_from:

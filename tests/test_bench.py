@@ -321,3 +321,13 @@ def test_code_version_follows_the_rimproc_modules_the_renderer_imports(tmp_path,
     v1 = bench.code_version()
     (tmp_path / "rimproc" / "unrelated_stage.py").write_text("x = 2\n")  # imported by nothing in simbench
     assert v1 != v0 and bench.code_version() == v1
+
+
+def test_a_recording_entry_with_a_calibration_stage_is_scored_on_itself(tmp_path):
+    sensor = SensorInfo("x", 8, 6, 20e6, 1e-3, 10.0, Intrinsics(10, 10, 3.5, 2.5))
+    with RecordingWriter(tmp_path / "real.h5", sensor) as w:
+        w.append(time_s=[0.0, 0.1], frames={"raw": np.full((2, 4, 6, 8), 1000, np.uint16)})
+    suite = bench.load_suite(_write_suite(tmp_path, [{"name": "real", "recording": "real.h5",
+                                                      "stages": ["warmup"]}]))
+    tasks = bench.build_graph(suite, tmp_path / "o", tmp_path / "c", "v", unavailable=lambda s: None)
+    assert set(tasks["stage/real/warmup"].deps) == {"render/real/0"}  # the recording is also the held-out one
