@@ -294,8 +294,6 @@ def _read_trajectories(path: Path):
 
 
 def _tracking_figures(entry, stages, rec, out_dir) -> list[str]:
-    import numpy as np
-
     truth = _truth(rec, "truth/people/position_m")
     figs = []
     for label, st in stages.items():

@@ -267,6 +267,7 @@ def test_local_processes_and_a_dask_cluster_agree(tiny, tmp_path, monkeypatch):
                       silence_logs=40) as cluster:  # a running cluster, reached by its address (--scheduler)
         dask = bench.run_bench(tiny, tmp_path / "d", executor="dask", scheduler=cluster.scheduler_address,
                                cache_dir=tmp_path / "cd", report=False)
+    assert not any(r["cached"] for r in procs.run_info["renders"].values())
     assert not any(r["cached"] for r in dask.run_info["renders"].values())
     a = json.loads((tmp_path / "p" / "results.json").read_text())
     b = json.loads((tmp_path / "d" / "results.json").read_text())
