@@ -57,10 +57,17 @@ class TrackerParams:
     person_depth_m : float
         Pixels of a person lie within this of the median range of its pixels [m].
     refine_box : bool
-        Report the tight box of the track's own foreground pixels inside the
-        Condensation estimate (grown by ``refine_margin`` of its size) instead
-        of the estimate's box itself; the filter's state is unchanged.
+        Report the person's extent instead of the Condensation estimate's box:
+        the tight box of the track's own cluster (the one assigned to it in
+        this frame) taken whole, together with the track's own foreground (the
+        foreground less the other tracks' clusters) inside the window, the
+        estimate's box grown by ``refine_margin``; a track without a cluster
+        reports the window's foreground alone. The estimate is noisy (at 5 Hz
+        at times a third of a person's height off), so a window alone can cut
+        off the head or the feet. The filter's state is unchanged either way.
     refine_margin : float
+        Growth of the window on each side, a fraction of the estimate's width
+        and height.
     reinit_ratio : float
         When a track's own cluster box is larger or smaller than its
         Condensation box by more than this factor in width or height (a person
@@ -80,8 +87,9 @@ class TrackerParams:
         Size of the median filter applied to every range image before
         anything else (1: none); time-of-flight range noise is heavy-tailed.
     reinit_iou : float
-        Likewise when the track's reported box overlaps its own cluster's box
-        by less than this IoU (the particles drifted off the person).
+        Likewise when the box of the track's own foreground inside the window
+        (what the particles see) overlaps its own cluster's box by less than
+        this IoU (the particles drifted off the person).
     """
 
     method: str = "condensation"
@@ -152,6 +160,18 @@ def _iou(a: np.ndarray, b: np.ndarray) -> float:
         return 0.0
     area = lambda x: (x[2] - x[0] + 1) * (x[3] - x[1] + 1)  # noqa: E731
     return float(w * h / (area(a) + area(b) - w * h))
+
+
+def _window_mask(mask: np.ndarray, box: np.ndarray, margin: float) -> np.ndarray:
+    """``mask`` where a pixel centre lies in ``box`` grown by ``margin`` of its width and height, else False."""
+    grow = margin * np.array([box[2] - box[0], box[3] - box[1]])
+    h, w = mask.shape
+    u0, v0 = max(int(np.ceil(box[0] - grow[0])), 0), max(int(np.ceil(box[1] - grow[1])), 0)
+    u1, v1 = min(int(np.floor(box[2] + grow[0])), w - 1), min(int(np.floor(box[3] + grow[1])), h - 1)
+    out = np.zeros_like(mask, dtype=bool)
+    if u1 >= u0 and v1 >= v0:
+        out[v0:v1 + 1, u0:u1 + 1] = mask[v0:v1 + 1, u0:u1 + 1]
+    return out
 
 
 def _inside(box: np.ndarray, u: float, v: float) -> bool:
@@ -296,16 +316,17 @@ class MultiTracker:
                 est = tr.filt.step(d, ~own_fg, dt)
                 conf = est.rho_mean
                 box = est.box_px
-                m = None
+                m = window = None
                 if p.refine_box:
-                    grow = p.refine_margin * np.array([box[2] - box[0], box[3] - box[1]])
-                    h, w = d.shape
-                    u0, v0 = max(int(np.ceil(box[0] - grow[0])), 0), max(int(np.ceil(box[1] - grow[1])), 0)
-                    u1 = min(int(np.floor(box[2] + grow[0])), w - 1)
-                    v1 = min(int(np.floor(box[3] + grow[1])), h - 1)
-                    if u1 >= u0 and v1 >= v0:
-                        vv, uu = np.nonzero(own_fg[v0:v1 + 1, u0:u1 + 1])
-                        m = self._measure(d, np.column_stack([vv + v0, uu + u0]), T_world_cam, raw)
+                    # what the particles see: the track's own foreground inside their box grown by the margin
+                    sel = _window_mask(own_fg, box, p.refine_margin)
+                    window = self._measure(d, np.argwhere(sel), T_world_cam, raw)
+                    m = window
+                    if j is not None:
+                        # the person's extent: the track's own cluster counts whole (the particles' box is a
+                        # noisy, often offset estimate; a window around it can cut off the head or the feet),
+                        # other unclaimed foreground only inside the window
+                        m = self._measure(d, np.argwhere(sel | (labels == j)), T_world_cam, raw)
                 if m is None and j is not None:
                     m = meas[j]
                 seen = m is not None and (j is not None or conf >= p.support_rho)
@@ -313,12 +334,13 @@ class MultiTracker:
                     tr.box_px = box
                     continue
                 box, pos = m if p.refine_box else (box, m[1])
+                seen_box = window[0] if window is not None else box
                 if j is not None and meas[j] is not None:
-                    # the body centre from the whole of the track's own cluster: the window around the
-                    # particles' box can cut off the head (the centre's height is a share of the top's)
+                    # the body centre from the whole of the track's own cluster (the centre's height is a share
+                    # of the top's; unclaimed foreground in the window is no part of it)
                     pos = meas[j][1]
                 if j is not None and (self._size_changed(clusters[j].box_px, est.box_px)
-                                      or _iou(box, meas[j][0]) < p.reinit_iou):
+                                      or _iou(seen_box, meas[j][0]) < p.reinit_iou):
                     # the person entered the image further, sat down or stood up, or the particles left the
                     # person's own cluster: the target histogram and box size are taken anew from the cluster
                     # (the seed's initialisation), the identity stays
