@@ -232,3 +232,52 @@ def test_rts_smoother_keeps_a_straight_walk_and_reduces_white_noise():
     keep = np.r_[0:20, 30:60]
     sm2 = smooth_trajectory(t[keep], noisy[keep], 0.5, 0.06)
     assert np.sqrt(np.mean((sm2 - truth[keep]) ** 2)) < 0.6 * rms_in
+
+
+def test_reported_box_covers_the_person_when_the_particle_box_is_small_and_offset():
+    """The Condensation estimate is a noisy box (at 5 Hz at times a third of a person's height off); the box
+    reported for a track with its own cluster is the person's whole extent, not what a window around the
+    particles' box happens to cut out of it (the head lost when the particles sit low)."""
+    from rimproc.track.condensation import CondensationParams
+    from rimproc.track.motion import MotionNoise
+    from rimproc.track.multi import MultiTracker, TrackerParams, _iou
+
+    n_empty, n_walk = 5, 4
+    room = SyntheticRoom()
+    centre = np.vstack([np.full((n_empty, 3), np.nan), straight_walk((-0.3, 4.2), (0.0, 4.2), n_walk)])
+    data = render_sequence(room, [SyntheticPerson(1, centre)], np.random.default_rng(5))
+    bg = background_from_frames(data["distance"][:n_empty])
+    still = CondensationParams(noise=MotionNoise(*([0.0] * 8)))  # the particles stay where they are put
+    params = TrackerParams(condensation=still, median_px=1, smooth_accel_m_s2=None)
+    tracker = MultiTracker(bg, room.intrinsics, room.distortion, params, np.random.default_rng(0))
+    pose = camera_pose(room)
+    t0, t1 = n_empty, n_empty + 1
+    assert [o.id for o in tracker.step(t0 / 5.0, data["distance"][t0].astype(float), pose)] == [1]
+    (track,) = tracker.tracks
+    filt = track.filt
+    # every particle on one box: 0.8 of the person's height, its top 0.45 of the height below the head
+    # (the lower body and the floor in front of the feet), the person's width, centred on the person
+    d = data["distance"][t1].astype(float)
+    u0, v0, u1, v1 = data["box_px"][t1, 0]
+    height = v1 - v0
+    x, y = 0.5 * (u0 + u1), v0 + 0.45 * height + 0.4 * height
+    r_c = d[int(np.floor(y + 0.5)), int(np.floor(x + 0.5))]
+    state = np.array([x, y, 0, 0, 0, 0, 0.5 * (u1 - u0) * r_c / room.intrinsics.fx,
+                      0.4 * height * r_c / room.intrinsics.fy])
+    filt.particles = np.tile(state, (len(filt.particles), 1))
+    (out,) = tracker.step(t1 / 5.0, d, pose)
+    assert tracker.tracks[0].filt is filt  # not re-initialised from the cluster: the box is the reported one
+    # the window (the particles' box grown by refine_margin = 0.15 of its size) reaches up to
+    # 0.45 - 0.15 * 0.8 = 0.33 of the height below the head: a box inside it has IoU <= 0.67 with the truth
+    window_bound = 1.0 - (0.45 - params.refine_margin * 0.8)
+    # the person's detectable pixels (further than the foreground threshold from the background, by the true
+    # ranges: the feet touch the floor), the independent truth of the extent
+    sep = np.abs(data["range_m"][t1] - bg.mean_m) > BackgroundParams().min_difference_m
+    vv, uu = np.nonzero((data["instance"][t1] == 1) & sep)
+    np.testing.assert_allclose(out.box_px, [uu.min(), vv.min(), uu.max(), vv.max()], atol=1.5)
+    # edges within 1.5 px of the truth's: IoU at least that of the box shrunk or grown by 1.5 px a side, which
+    # no box inside the window reaches
+    w, h = u1 - u0 + 1, v1 - v0 + 1
+    edge_bound = min((w - 3) * (h - 3) / (w * h), w * h / ((w + 3) * (h + 3)))
+    assert edge_bound > window_bound
+    assert _iou(out.box_px, data["box_px"][t1, 0]) >= edge_bound
