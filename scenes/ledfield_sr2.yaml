@@ -3,8 +3,9 @@
 # (0.8 - 2.2 m), viewing angle (up to 1.0 rad off the board normal), roll (0,
 # +-90, 180 deg) and image position. The LEDs are bright unmodulated emitters.
 # LED discs of 10 mm radius (a diffused LED): the simulated lens has no blur, so
-# 5 mm discs image onto 1-3 pixels and their centroids lock to the pixel grid
-# (0.055 px RMS against 0.025 px). Closer, more oblique stations than a shallow
+# 5 mm discs image onto 1-3 pixels and even the disc-coverage fit (rimproc's
+# default for sharp discs) cannot place them (their centroids lock to the pixel
+# grid: 0.055 px RMS against 0.025 px for 10 mm; the fit brings 10 mm to 0.015 px). Closer, more oblique stations than a shallow
 # 0.9 - 2.6 m / 0.55 rad network halve the focal length's standard deviation
 # (0.23 -> 0.12 px at that centroid noise), which the 0.1 % goal needs.
 name: ledfield_sr2
@@ -17,7 +18,7 @@ time_since_power_on_s: 3600.0
 camera:  # replaced by the stations
   position_m: [0.0, 1.0, 1.6]
   look_at_m: [0.0, 3.0, 1.6]
-room:  # default reflectances: a dim room (0.2-0.3) biased the focal length to +0.20 % (3.5 sigma), this one +0.11 % (1.8 sigma)
+room:  # default reflectances (with plain centroids a dim room, 0.2-0.3, gave fx +0.20 %, this one +0.11 %)
   origin_m: [-3.0, -1.5, 0.0]
   size_m: [6.0, 5.0, 3.2]
 ledfield:

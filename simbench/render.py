@@ -32,8 +32,9 @@ from simbench.scene import Scene, trackline_steps
 __all__ = ["FramePlan", "plan_frames", "build_sensor", "ledfield_stations", "led_layout", "Hits",
            "RayScene", "cast_parts", "Renderer", "render_scene", "frame_rng"]
 
-#: Sub-pixel samples a side for LED disc coverage.
-LED_COVERAGE_SAMPLES = 8
+#: Sub-pixel samples a side for LED disc coverage on the pixels its rim crosses (8 quantised a
+#: 1-2 px disc's centre by ~0.005 px RMS, a third of the centroid precision the calibration reaches).
+LED_COVERAGE_SAMPLES = 32
 
 
 @dataclass(frozen=True)

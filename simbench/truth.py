@@ -108,6 +108,25 @@ def target_truth(points_world: np.ndarray, normals_world: np.ndarray, T_world_ca
     return center, visible
 
 
+#: Sub-pixel samples a side of the first coverage pass (finds the disc's rim pixels).
+_COARSE_SAMPLES = 4
+
+
+def _disc_coverage(uu: np.ndarray, vv: np.ndarray, p_cam: np.ndarray, n_cam: np.ndarray, radius_m: float,
+                   intr: Intrinsics, dist: Distortion, samples: int) -> np.ndarray:
+    """Fraction of ``samples x samples`` sub-pixel rays of pixels (uu, vv) that hit a disc (camera frame)."""
+    off = (np.arange(samples) + 0.5) / samples - 0.5
+    su = uu[..., None, None] + off[None, :]
+    sv = vv[..., None, None] + off[:, None]
+    su, sv = np.broadcast_arrays(su, sv)
+    xy = pixel_to_normalized(np.stack([su, sv], axis=-1), intr, dist)
+    d = np.concatenate([xy, np.ones(xy.shape[:-1] + (1,))], axis=-1)
+    t = (n_cam @ p_cam) / (d @ n_cam)  # ray-plane intersection, camera at the origin
+    hit = d * t[..., None]
+    inside = (t > 0) & (np.linalg.norm(hit - p_cam, axis=-1) <= radius_m)
+    return inside.mean(axis=(-2, -1))
+
+
 def led_emitter_electrons(points_world: np.ndarray, normals_world: np.ndarray, visible: np.ndarray,
                           T_world_cam: np.ndarray, intr: Intrinsics, dist: Distortion, width: int,
                           height: int, radius_m: float, total_e, samples: int = 8) -> np.ndarray:
@@ -141,12 +160,13 @@ def led_emitter_electrons(points_world: np.ndarray, normals_world: np.ndarray, v
     to the area covered: pixel i gets ``total * c_i / sum_j c_j`` with c_i the
     fraction of pixel i the disc covers. Coverage is the fraction of
     ``samples x samples`` sub-pixel rays (through the lens distortion) that
-    hit the disc; the sum runs over the whole image of the disc, also outside
-    the sensor, so an LED at the border loses the light that falls off it.
+    hit the disc (``4 x 4`` first, to find the pixels the rim crosses; only
+    those get ``samples x samples``); the sum runs over the whole image of
+    the disc, also outside the sensor, so an LED at the border loses the
+    light that falls off it.
     """
     out = np.zeros((height, width))
     R, c = T_world_cam[:3, :3], T_world_cam[:3, 3]
-    off = (np.arange(samples) + 0.5) / samples - 0.5
     for p, n, vis in zip(np.asarray(points_world, float), np.asarray(normals_world, float), visible):
         if not vis:
             continue
@@ -157,15 +177,19 @@ def led_emitter_electrons(points_world: np.ndarray, normals_world: np.ndarray, v
         u_lo, u_hi = int(np.floor(u0 - r_px)), int(np.ceil(u0 + r_px))
         v_lo, v_hi = int(np.floor(v0 - r_px)), int(np.ceil(v0 + r_px))
         vv, uu = np.mgrid[v_lo:v_hi + 1, u_lo:u_hi + 1]
-        su = uu[..., None, None] + off[None, None, None, :]
-        sv = vv[..., None, None] + off[None, None, :, None]
-        su, sv = np.broadcast_arrays(su, sv)
-        xy = pixel_to_normalized(np.stack([su, sv], axis=-1), intr, dist)
-        d = np.concatenate([xy, np.ones(xy.shape[:-1] + (1,))], axis=-1)
-        t = (n_cam @ p_cam) / (d @ n_cam)  # ray-plane intersection, camera at the origin
-        hit = d * t[..., None]
-        inside = (t > 0) & (np.linalg.norm(hit - p_cam, axis=-1) <= radius_m)
-        coverage = inside.mean(axis=(-2, -1))
+        coverage = _disc_coverage(uu, vv, p_cam, n_cam, radius_m, intr, dist, _COARSE_SAMPLES)
+        # the rim: pixels the disc covers in part, and their neighbours (a disc can clip a
+        # corner between the coarse samples); only these need the fine sampling
+        part = (coverage > 0) & (coverage < 1)
+        rim = part.copy()
+        rim[1:] |= part[:-1]
+        rim[:-1] |= part[1:]
+        rim[:, 1:] |= rim[:, :-1].copy()
+        rim[:, :-1] |= rim[:, 1:].copy()
+        if not (coverage > 0).any():  # smaller than the coarse sample spacing
+            rim[:] = True
+        if samples > _COARSE_SAMPLES and rim.any():
+            coverage[rim] = _disc_coverage(uu[rim], vv[rim], p_cam, n_cam, radius_m, intr, dist, samples)
         total_cov = coverage.sum()
         if total_cov <= 0:
             continue

@@ -21,7 +21,7 @@ import numpy as np
 from rimproc.errors import input_error
 
 __all__ = ["LedBoard", "TargetParams", "Blobs", "detect_blobs", "background_subtracted", "identify_board",
-           "extract_station",
+           "extract_station", "StationSpots", "find_station", "choose_spot_model", "refine_station",
            "station_of_frames", "observations_from_recording"]
 
 
@@ -176,6 +176,12 @@ class TargetParams:
         Gaussian spot, 2 for a flat disc (1.1-1.7 once pixelised). A sharply
         imaged LED disc is no Gaussian, and the windowed centroid with
         Gaussian deblending is then biased.
+    disc_fit : bool
+        When the spots are flat discs (flatness above ``refine_max_flatness``),
+        replace each centroid by the centre of a least-squares fit of the
+        disc's pixel-coverage model (:func:`rimproc.calib.disc_fit.fit_disc`),
+        which does not lock to the pixel grid (rendered 1-2.5 px LED discs:
+        0.005 px RMS against 0.013 px for the centroid, on ideal images).
     """
 
     threshold: str = "tophat"
@@ -193,6 +199,7 @@ class TargetParams:
     refine_max_flatness: float = 1.3
     ring_px: int = 3
     front_only: bool = True
+    disc_fit: bool = True
 
 
 @dataclass(frozen=True)
@@ -617,7 +624,7 @@ def identify_board(centroid_px: np.ndarray, board: LedBoard | None = None,
 
 
 def extract_station(images: np.ndarray, board: LedBoard | None = None,
-                    params: TargetParams = TargetParams()) -> dict[str, np.ndarray] | None:
+                    params: TargetParams = TargetParams(), spot_model: str | None = None) -> dict[str, np.ndarray] | None:
     """LED centroids of one station: mean of its frames, then :func:`detect_blobs` and :func:`identify_board`.
 
     When there are more spots than LEDs and they do not form the board, the
@@ -627,15 +634,59 @@ def extract_station(images: np.ndarray, board: LedBoard | None = None,
     ----------
     images : (F, H, W) or (H, W) float
         Intensity frames of the station (averaged before thresholding: sqrt(F) less noise).
+    board : LedBoard, optional
+    params : TargetParams
+    spot_model : {"disc", "gaussian", "centroid"}, optional
+        How the centroids are refined (see :func:`choose_spot_model`); default:
+        chosen from this station's own spots.
 
     Returns
     -------
     dict id -> (2,) float or None
     """
-    import dataclasses
-
     imgs = np.asarray(images, dtype=float)
     mean = imgs if imgs.ndim == 2 else np.nanmean(imgs, axis=0)
+    board = board or LedBoard.default()
+    spots = find_station(mean, board, params)
+    if spots is None or not params.refine:
+        return None if spots is None else spots.centroid_px
+    return refine_station(mean, spots, spot_model or choose_spot_model([spots], params), params)
+
+
+@dataclass(frozen=True)
+class StationSpots:
+    """The board's LEDs found in one station's image.
+
+    Attributes
+    ----------
+    centroid_px : dict id -> (2,) float
+        Plain intensity-weighted centroids (u, v) [px].
+    flux : dict id -> float
+        Background-subtracted light of each spot.
+    flatness : float
+        Median ``flux / (2 pi peak sqrt(det C))`` of the spots (1 for a
+        Gaussian, 2 for a flat disc; see :attr:`Blobs.spread_px2`).
+    sigma_px : float
+        Median ``sqrt(flux / (2 pi peak))`` (a Gaussian's sigma) [px].
+    """
+
+    centroid_px: dict
+    flux: dict
+    flatness: float
+    sigma_px: float
+
+
+def find_station(mean: np.ndarray, board: LedBoard | None = None,
+                 params: TargetParams = TargetParams()) -> StationSpots | None:
+    """Plain centroids of the board's LEDs in a station's mean image, and the shape of their spots.
+
+    Returns
+    -------
+    StationSpots or None
+        None when the blobs do not form the board.
+    """
+    import dataclasses
+
     board = board or LedBoard.default()
     blobs = detect_blobs(mean, dataclasses.replace(params, refine=False))
     found = identify_board(blobs.centroid_px, board, params)
@@ -646,28 +697,136 @@ def extract_station(images: np.ndarray, board: LedBoard | None = None,
         # than the LEDs: retry with the brightest spots (by peak: extended residuals add up)
         keep = np.argsort(blobs.peak)[::-1][:n_leds]
         found = identify_board(blobs.centroid_px[keep], board, params)
-    if found is None or not params.refine:
-        return found
-    # refine the board's LEDs only: their own spot width, their own neighbours deblended
-    ids = list(found)
-    cents = np.array([found[i] for i in ids])
+    if found is None:
+        return None
     row_of = {tuple(c): k for k, c in zip(keep, blobs.centroid_px[keep])}
-    rows = np.array([row_of[tuple(c)] for c in cents])
-    fluxes = blobs.flux[rows]
+    rows = np.array([row_of[tuple(found[i])] for i in found])
     flatness = float(np.median(blobs.flux[rows] / (blobs.peak[rows] * 2.0 * np.pi * blobs.spread_px2[rows])))
+    sigma_px = float(np.median(np.sqrt(blobs.flux[rows] / (2.0 * np.pi * np.maximum(blobs.peak[rows], 1e-12)))))
+    return StationSpots(found, {i: float(blobs.flux[r]) for i, r in zip(found, rows)}, flatness, sigma_px)
+
+
+def choose_spot_model(stations, params: TargetParams = TargetParams()) -> str:
+    """The spot model of a camera's LED images, from the shapes of its stations' spots.
+
+    Parameters
+    ----------
+    stations : sequence of StationSpots
+        From :func:`find_station`, one per station.
+    params : TargetParams
+
+    Returns
+    -------
+    {"disc", "gaussian", "centroid"}
+        "disc" when the spots are flat (median flatness of the stations
+        with the larger half of the spots above ``refine_max_flatness``) and
+        ``disc_fit`` is on: the LEDs are imaged
+        sharply and each is fitted by its pixel-coverage model; "centroid"
+        when they are flat (no disc fit) or about a pixel small (median sigma
+        below ``refine_min_sigma_px``): a Gaussian window would lock them to
+        the pixel grid; "gaussian" otherwise (blurred spots: the windowed,
+        deblended centroid of :func:`_refine_centroids`).
+
+    Notes
+    -----
+    The optics are the same at every station, so the choice is made once for
+    the recording: a far station's spots of a pixel or two look as Gaussian
+    as they look flat (flatness 1.1-1.3 for rendered 10 mm LEDs at 2 m), the
+    near ones tell (1.4-1.7).
+    """
+    flat = np.array([st.flatness for st in stations], dtype=float)
+    sig = np.array([st.sigma_px for st in stations], dtype=float)
+    sigma = float(np.median(sig))
+    # the shape shows on the larger spots: a pixelised 1-px disc looks as Gaussian as it looks flat
+    flatness = float(np.median(flat[sig >= sigma]))
+    if flatness > params.refine_max_flatness:
+        return "disc" if params.disc_fit else "centroid"
+    return "centroid" if sigma < params.refine_min_sigma_px else "gaussian"
+
+
+def refine_station(mean: np.ndarray, spots: StationSpots, spot_model: str,
+                   params: TargetParams = TargetParams()) -> dict[str, np.ndarray]:
+    """Refined LED centres of a station (see :func:`choose_spot_model` for ``spot_model``).
+
+    Returns
+    -------
+    dict id -> (2,) float
+    """
+    if spot_model == "centroid":
+        return spots.centroid_px
+    if spot_model not in ("disc", "gaussian"):
+        raise ValueError(f"unknown spot model {spot_model!r}")
+    ids = list(spots.centroid_px)
+    cents = np.array([spots.centroid_px[i] for i in ids])
     diff, noise = background_subtracted(mean, params)
+    lit = diff > params.k_sigma * noise
+    if spot_model == "disc":
+        return dict(zip(ids, _disc_centres(mean, lit, cents, params)))
+    # refine the board's LEDs only: their own spot width, their own neighbours deblended
+    fluxes = np.array([spots.flux[i] for i in ids])
     spot_sigma = _spot_sigma(diff, cents, fluxes)
-    if spot_sigma < params.refine_min_sigma_px or flatness > params.refine_max_flatness:
-        # spots of about a pixel, or flat discs (an LED imaged sharply): a Gaussian window
-        # locks them to the pixel grid, the plain centroid far less
-        return found
     if params.threshold == "tophat":
         # the opening bulges between close wide spots: the windowed centroid gets a smooth
         # background interpolated from the pixels away from every spot instead
-        diff = mean - _masked_background(mean, diff > params.k_sigma * noise, int(np.ceil(3.0 * spot_sigma)),
-                                         params.background_px / 3.0)
+        diff = mean - _masked_background(mean, lit, int(np.ceil(3.0 * spot_sigma)), params.background_px / 3.0)
     cents, _ = _refine_centroids(diff, cents, fluxes)
     return dict(zip(ids, cents))
+
+
+def _disc_centres(mean: np.ndarray, spots: np.ndarray, cents: np.ndarray, params: TargetParams) -> np.ndarray:
+    """Centres of sharply imaged LED discs by :func:`rimproc.calib.disc_fit.fit_disc` (centroid where it fails).
+
+    Parameters
+    ----------
+    mean : (H, W) float
+        Station image.
+    spots : (H, W) bool
+        Pixels above the detection threshold (left out of the background).
+    cents : (K, 2) float
+        The LEDs' centroids [px].
+    params : TargetParams
+
+    Notes
+    -----
+    The background is interpolated from the pixels away from every spot
+    (:func:`_masked_background`); each fit sees a square patch around its
+    centroid, wider than the spot by two pixels, with the pixels nearer to
+    another LED's centroid than to its own left out.
+    """
+    from rimproc.calib.disc_fit import DiscFitParams, fit_disc
+
+    h, w = mean.shape
+    diff = mean - _masked_background(mean, spots, 2, params.background_px / 3.0)
+    out = cents.copy()
+    for k, (u, v) in enumerate(cents):
+        iu, iv = int(round(u)), int(round(v))
+        # spot extent from the thresholded pixels next to the centroid
+        r_lit = 0
+        for r in range(1, 12):
+            sq = spots[max(iv - r, 0):iv + r + 1, max(iu - r, 0):iu + r + 1]
+            inner = spots[max(iv - r + 1, 0):iv + r, max(iu - r + 1, 0):iu + r]
+            if sq.sum() == inner.sum():  # no lit pixel on the square's border
+                break
+            r_lit = r
+        half = r_lit + 2
+        v0, v1, u0, u1 = max(iv - half, 0), min(iv + half + 1, h), max(iu - half, 0), min(iu + half + 1, w)
+        vv, uu = np.mgrid[v0:v1, u0:u1]
+        d_own = (uu - u) ** 2 + (vv - v) ** 2
+        others = np.delete(cents, k, axis=0)
+        d_other = np.min((uu[..., None] - others[:, 0]) ** 2 + (vv[..., None] - others[:, 1]) ** 2, axis=-1)
+        own = d_own < d_other
+        patch = diff[v0:v1, u0:u1]
+        wgt = np.where(own, np.clip(patch, 0.0, None), 0.0)
+        total = wgt.sum()
+        if total <= 0:
+            continue
+        cu, cv = (wgt * uu).sum() / total, (wgt * vv).sum() / total
+        duv = np.stack([uu - cu, vv - cv])
+        mom = np.einsum("ixy,jxy,xy->ij", duv, duv, wgt) / total
+        fit = fit_disc(patch, (v0, u0), (cu, cv), mom, total, mask=own)
+        if fit is not None and np.linalg.norm(fit - cents[k]) <= DiscFitParams().max_shift_px:
+            out[k] = fit
+    return out
 
 
 def _masked_background(img: np.ndarray, spots: np.ndarray, grow_px: int, smooth_px: float) -> np.ndarray:
@@ -761,15 +920,21 @@ def observations_from_recording(rec, board: LedBoard | None = None, params: Targ
     if rec.intensity is None and rec.raw is None:
         raise input_error(rec.path, "has neither /intensity nor /raw: no image to find LEDs in")
     names, si, ti, uv, rng, skipped = [], [], [], [], [], []
+    found_at = []
     for s in np.unique(station):
         idx = np.flatnonzero(station == s)
         inten, dist = _station_images(rec, idx, with_ranges)
-        found = extract_station(inten, board, params)
+        mean = np.nanmean(inten, axis=0)
+        spots = find_station(mean, board, params)
         name = f"station{int(s):03d}"
-        if found is None:
+        if spots is None:
             skipped.append(name)
             continue
-        k = len(names)
+        found_at.append((name, mean, spots, dist))
+    # one spot model for the recording: the optics are the same at every station
+    model = choose_spot_model([f[2] for f in found_at], params) if found_at and params.refine else "centroid"
+    for k, (name, mean, spots, dist) in enumerate(found_at):
+        found = refine_station(mean, spots, model, params)
         names.append(name)
         for t, tid in enumerate(board.ids):
             si.append(k)
