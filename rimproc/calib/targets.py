@@ -731,8 +731,8 @@ def choose_spot_model(stations, params: TargetParams = TargetParams()) -> str:
     -----
     The optics are the same at every station, so the choice is made once for
     the recording: a far station's spots of a pixel or two look as Gaussian
-    as they look flat (flatness 1.1-1.3 for rendered 10 mm LEDs at 2 m), the
-    near ones tell (1.4-1.7).
+    as they look flat (flatness 1.08-1.22 on the rendered SR-2 field's far stations), the
+    near ones tell (1.41-1.66).
     """
     flat = np.array([st.flatness for st in stations], dtype=float)
     sig = np.array([st.sigma_px for st in stations], dtype=float)
