@@ -164,14 +164,39 @@ def test_full_field_meets_the_done_when_figures(tmp_path):
     # the issue's 0.1 % on the focal lengths (sigma(fx) is 0.03 % with the disc fit)
     for name in ("fx", "fy"):
         assert abs(sc[name]["est"] - sc[name]["true"]) <= 1e-3 * sc[name]["true"], (name, sc[name])
-    # OpenCV on the same points: a different estimator (object points fixed at their nominal places,
-    # no skew, no robust kernel), so on one field either may err more; the issue asks that ours
-    # errs no more (within a quarter of our sigma). Measured on this field: not so for fy and cx
-    # (our skew, 2.1 sigma, correlates with cx); reported, not hidden
+    # OpenCV on the same points (object points fixed at their exact nominal places, no skew): ours errs no
+    # more, within a quarter of our sigma (on one field either estimator's error is one draw)
     worse = [name for name in ("fx", "fy", "cx", "cy", "k1", "k2")
              if abs(sc[name]["est"] - sc[name]["true"])
              > abs(sc["opencv"][name]["est"] - sc[name]["true"]) + 0.25 * sc[name]["std"]]
-    if worse:
-        pytest.xfail("errors larger than OpenCV's on " + ", ".join(
-            f"{n} ({sc[n]['est'] - sc[n]['true']:+.4f} vs {sc['opencv'][n]['est'] - sc[n]['true']:+.4f})"
-            for n in worse))
+    assert not worse, {n: (sc[n]["est"] - sc[n]["true"], sc["opencv"][n]["est"] - sc[n]["true"]) for n in worse}
+
+
+def test_flat_field_from_the_station_backgrounds_is_the_sensors_prnu(reduced):
+    from rimproc.calib.flatfield import estimate_flat_field
+    from rimproc.calib.targets import TargetParams, _station_images, background_subtracted
+    from simbench.render import build_sensor
+    from simbench.scene import load_scene
+    from simbench.sensor import prnu_map
+
+    truth = prnu_map(build_sensor(load_scene(SCENE))[0])
+    with open_recording(reduced) as rec:
+        station = station_of_frames(rec)
+        means, lit, noise = [], [], []
+        for s in np.unique(station):
+            imgs, _ = _station_images(rec, np.flatnonzero(station == s), False)
+            m = imgs.mean(axis=0)
+            diff, sig = background_subtracted(m, TargetParams())
+            means.append(m)
+            lit.append(diff > TargetParams().k_sigma * sig)
+            noise.append(float(np.median(sig)))
+    gain, count = estimate_flat_field(means, lit, noise)
+    ok = count >= 5
+    assert ok.mean() > 0.5
+    t = truth[ok] / np.median(truth[ok])
+    err = gain[ok] - t
+    # the PRNU is 1 %; 12 stations of ~4000 e- backgrounds (0.3 % noise a pixel) and the curvature of the
+    # lit scene under the 7 px median leave a few tenths of a percent
+    assert np.std(t) > 0.008
+    assert np.std(err) < 0.35 * np.std(t), (np.std(err), np.std(t))
+    assert np.corrcoef(gain[ok], t)[0, 1] > 0.9

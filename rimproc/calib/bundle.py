@@ -74,10 +74,23 @@ class BundleOptions:
         GTSAM linear solver type.
     significance_level : float
         Two-sided level of the t-test of each additional parameter.
+    image_weights : {"equal", "given", "components"}
+        How the image coordinates are weighted. "equal" (default): alike.
+        "given": by the detector's own standard deviations
+        (``Observations.uv_sigma_px``; their ratios only, the variance factor
+        sets the scale; NaN entries get the median). "components": by the
+        real precision those translate into, estimated as variance components
+        (:mod:`rimproc.calib.bundle_vce`). Equal is the default: on
+        flat-fielded rendered SR-2 fields the weighted normal equations
+        (sigmas of 0.002 px against the 10 mm point priors of the datum) are
+        too ill-conditioned for GTSAM's Cholesky factorisation.
+    redundancy_numbers : bool
+        Also compute each image observation's redundancy number
+        (``BundleSolution.image_redundancy``; one joint marginal more).
     """
 
     centroid_sigma_px: float | None = None
-    point_prior_sigma_m: float = 0.01
+    point_prior_sigma_m: float = 0.003
     huber_k: float | None = 3.0
     fixed: tuple[str, ...] = ()
     fixed_sigma: float = 1e-7
@@ -89,6 +102,8 @@ class BundleOptions:
     lambda_initial: float = 1e-5
     linear_solver: str = "MULTIFRONTAL_CHOLESKY"
     significance_level: float = 0.05
+    image_weights: str = "equal"
+    redundancy_numbers: bool = False
 
 
 @dataclass(frozen=True)
@@ -147,6 +162,17 @@ class BundleSolution:
         Wall time of optimisation and marginals.
     initial : OpenCVSolution
         The OpenCV solution used as initial values.
+    image_redundancy : (N,) float or None
+        Redundancy number of each image observation (its two coordinates'
+        share of the redundancy, ``tr(I - A_n C A_n^T)`` with the whitened
+        design block ``A_n`` and the unscaled covariance ``C``); only with
+        ``redundancy_numbers``.
+    image_sigma_px : (N,) float or None
+        Standard deviation each observation was weighted with [px] (a-priori,
+        before the variance factor); None with equal weights.
+    variance_components : dict or None
+        The image observations' variance components when they were
+        estimated (:func:`rimproc.calib.bundle_vce.adjust_with_variance_components`).
     """
 
     params: dict
@@ -177,6 +203,9 @@ class BundleSolution:
     iterations: int
     seconds: float
     initial: OpenCVSolution = field(repr=False)
+    image_redundancy: np.ndarray | None = None
+    image_sigma_px: np.ndarray | None = None
+    variance_components: dict | None = None
 
     @property
     def intrinsics(self) -> Intrinsics:
@@ -268,6 +297,12 @@ def bundle_adjust(obs: Observations, options: BundleOptions = BundleOptions(),
     the network scale, which only the point priors (the board's nominal size)
     fix, so its standard deviation reflects ``point_prior_sigma_m``.
     """
+    if options.image_weights not in ("equal", "given", "components"):
+        raise ValueError(f"unknown image_weights {options.image_weights!r}")
+    weighted = obs.uv_sigma_px is not None and options.image_weights != "equal"
+    if weighted and options.image_weights == "components":
+        from rimproc.calib.bundle_vce import adjust_with_variance_components
+        return adjust_with_variance_components(obs, options, initial)
     if options.use_ranges and options.estimate_range_sigma:
         import dataclasses
 
@@ -296,9 +331,16 @@ def bundle_adjust(obs: Observations, options: BundleOptions = BundleOptions(),
         raise InputError("range-augmented adjustment asked for, but the observations carry no ranges")
     t_start = time.perf_counter()
     init = initial if initial is not None else calibrate_opencv(obs)
+    # relative standard deviation of each observation (1: the reference observation)
+    # (observations without an estimate of their own get the median's)
+    rel = np.ones(obs.num_observations)
+    if weighted:
+        given = np.asarray(obs.uv_sigma_px, float)
+        ref = float(np.median(given[np.isfinite(given)]))
+        rel = np.where(np.isfinite(given), given, ref) / ref
     sigma_c = options.centroid_sigma_px
     if sigma_c is None:
-        res = _opencv_residuals(obs, init)
+        res = _opencv_residuals(obs, init) / np.repeat(rel, 2)
         sigma_c = float(1.4826 * np.median(np.abs(res - np.median(res))))
         sigma_c = max(sigma_c, 1e-6)
 
@@ -309,12 +351,17 @@ def bundle_adjust(obs: Observations, options: BundleOptions = BundleOptions(),
 
     graph = gtsam.NonlinearFactorGraph()
     values = gtsam.Values()
-    base = gtsam.noiseModel.Isotropic.Sigma(2, sigma_c)
-    pix_noise = (gtsam.noiseModel.Robust.Create(gtsam.noiseModel.mEstimator.Huber.Create(options.huber_k), base)
-                 if options.huber_k else base)
+
+    def pixel_noise(sigma_px: float):
+        base = gtsam.noiseModel.Isotropic.Sigma(2, sigma_px)
+        return (gtsam.noiseModel.Robust.Create(gtsam.noiseModel.mEstimator.Huber.Create(options.huber_k), base)
+                if options.huber_k else base)
+
+    shared_noise = pixel_noise(sigma_c)
     reproj = []
     for n in range(obs.num_observations):
-        f = gtsam.GeneralSFMFactor2Cal3DS2(obs.uv_px[n], pix_noise, Pk(int(obs.station_index[n])),
+        noise = pixel_noise(sigma_c * rel[n]) if weighted else shared_noise
+        f = gtsam.GeneralSFMFactor2Cal3DS2(obs.uv_px[n], noise, Pk(int(obs.station_index[n])),
                                            Xk(int(obs.target_index[n])), Kk)
         graph.add(f)
         reproj.append(f)
@@ -364,6 +411,8 @@ def bundle_adjust(obs: Observations, options: BundleOptions = BundleOptions(),
         cov_x = np.array(marginals.jointMarginalCovariance(keys).fullMatrix())
         cov_r = np.array(marginals.marginalCovariance(Rk)) if options.use_ranges else None
         cov_all = None
+        red_num = _image_redundancy(obs, graph, reproj, result, marginals, seen, Pk, Xk, Kk) \
+            if options.redundancy_numbers else None
         if options.use_ranges:
             all_keys = gtsam.KeyVector([Pk(i) for i in range(obs.num_stations)] + [Xk(int(j)) for j in seen] + [Rk])
             cov_all = np.array(marginals.jointMarginalCovariance(all_keys).fullMatrix())
@@ -374,7 +423,7 @@ def bundle_adjust(obs: Observations, options: BundleOptions = BundleOptions(),
 
     # Residuals and the a-posteriori variance factor (Huber weights included).
     resid = np.array([f.unwhitenedError(result) for f in reproj])  # projected - measured [px]
-    e_norm = np.linalg.norm(resid, axis=1) / sigma_c
+    e_norm = np.linalg.norm(resid, axis=1) / (sigma_c * rel)
     k = options.huber_k
     w = np.ones_like(e_norm) if not k else np.where(e_norm <= k, 1.0, k / np.maximum(e_norm, 1e-300))
     vpv = float(np.sum(w * e_norm ** 2))
@@ -447,7 +496,31 @@ def bundle_adjust(obs: Observations, options: BundleOptions = BundleOptions(),
         relative_accuracy=extent / op_std, range_offset_scale=ros, range_offset_scale_std=ros_std,
         range_residuals_m=range_res, range_sigma_m=options.range_sigma_m if options.use_ranges else None,
         range_redundancy=float(range_redundancy), vpv_image=vpv_image,
-        iterations=int(optimizer.iterations()), seconds=seconds, initial=init)
+        iterations=int(optimizer.iterations()), seconds=seconds, initial=init, image_redundancy=red_num,
+        image_sigma_px=sigma_c * rel if weighted else None)
+
+
+def _image_redundancy(obs, graph, reproj, result, marginals, seen, Pk, Xk, Kk) -> np.ndarray:
+    """Redundancy number of each image observation, ``2 - tr(A_n C A_n^T)``.
+
+    ``A_n`` is the factor's whitened (robust-weighted) Jacobian with respect
+    to its pose, point and calibration at the solution, ``C`` the unscaled
+    joint covariance of those variables.
+    """
+    import gtsam
+
+    S = obs.num_stations
+    keys = [Pk(i) for i in range(S)] + [Xk(int(j)) for j in seen] + [Kk]
+    C = np.array(marginals.jointMarginalCovariance(gtsam.KeyVector(keys)).fullMatrix())
+    point_at = {int(j): 6 * S + 3 * k for k, j in enumerate(seen)}
+    k_at = 6 * S + 3 * len(seen)
+    out = np.empty(len(reproj))
+    for n, f in enumerate(reproj):
+        A, _ = f.linearize(result).jacobian()
+        i, j = int(obs.station_index[n]), int(obs.target_index[n])
+        idx = np.r_[6 * i:6 * i + 6, point_at[j]:point_at[j] + 3, k_at:k_at + 9]
+        out[n] = 2.0 - float(np.trace(A @ C[np.ix_(idx, idx)] @ A.T))
+    return out
 
 
 def _range_redundancy(obs, range_idx, result, cov_all, seen, weights, Pk, Xk, Rk) -> float:

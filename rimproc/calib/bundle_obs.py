@@ -50,6 +50,12 @@ class Observations:
     range_m : (N,) float or None
         Measured ToF distance (radial) to the target [m], NaN where unknown;
         None when there are no ranges at all.
+    uv_sigma_px : (N,) float or None
+        Standard deviation of each observation's image coordinates as its
+        detector estimates it [px] (the disc fit's), NaN where the detector
+        has no estimate; None when no observation has one. The adjustment
+        estimates what these mean for the real precision (variance
+        components, :mod:`rimproc.calib.bundle_vce`).
     """
 
     image_size: tuple[int, int]
@@ -60,6 +66,7 @@ class Observations:
     target_index: np.ndarray
     uv_px: np.ndarray
     range_m: np.ndarray | None = None
+    uv_sigma_px: np.ndarray | None = None
 
     @property
     def num_stations(self) -> int:
@@ -81,7 +88,12 @@ class Observations:
     def with_ranges(self, range_m: np.ndarray | None) -> "Observations":
         """A copy with other ranges (or none)."""
         return Observations(self.image_size, self.target_ids, self.object_points_m, self.station_names,
-                            self.station_index, self.target_index, self.uv_px, range_m)
+                            self.station_index, self.target_index, self.uv_px, range_m, self.uv_sigma_px)
+
+    def with_uv_sigma(self, uv_sigma_px: np.ndarray | None) -> "Observations":
+        """A copy with other per-observation image sigmas (or none: equal weights)."""
+        return Observations(self.image_size, self.target_ids, self.object_points_m, self.station_names,
+                            self.station_index, self.target_index, self.uv_px, self.range_m, uv_sigma_px)
 
     def validate(self, source: str | Path | None = None) -> None:
         """Refuse (InputError, one line) a network the adjustment cannot solve."""
@@ -93,6 +105,11 @@ class Observations:
                                       f"at least {MIN_STATIONS}")
         if not np.all(np.isfinite(self.uv_px)) or not np.all(np.isfinite(self.object_points_m)):
             raise input_error(source, "non-finite image or object coordinates")
+        if self.uv_sigma_px is not None:
+            sig = np.asarray(self.uv_sigma_px, float)
+            if sig.shape != (self.num_observations,) or not np.all(np.isnan(sig) | (sig > 0)) \
+                    or not np.any(np.isfinite(sig)) or np.any(np.isinf(sig)):
+                raise input_error(source, "image sigmas must be one positive number (or NaN) an observation")
         counts = np.bincount(self.station_index, minlength=self.num_stations)
         for name, c in zip(self.station_names, counts):
             if c < MIN_POINTS_PER_STATION:

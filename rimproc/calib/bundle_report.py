@@ -32,7 +32,10 @@ def solution_report(sol: BundleSolution, significance_level: float = 0.05) -> di
         ``object_point_std_m`` [sx, sy, sz] (z = board normal, the depth
         direction of the network), ``relative_accuracy`` [Nx, Ny, Nz] (1:N =
         board extent / std), ``correlation`` {names, matrix}, ``iterations``,
-        ``seconds``; range-augmented solutions add ``range_offset_m`` and
+        ``seconds``, ``image_weights`` ("equal", "given sigmas" or "variance
+        components": how the image observations were weighted), with
+        ``variance_components`` (:mod:`rimproc.calib.bundle_vce`) when they were
+        estimated; range-augmented solutions add ``range_offset_m`` and
         ``range_scale`` {est, std}, ``range_rms_m`` and ``range_sigma_m`` (a-posteriori
         precision of one range, from the variance components).
     """
@@ -62,7 +65,11 @@ def solution_report(sol: BundleSolution, significance_level: float = 0.05) -> di
         "correlation": {"names": list(CAL_NAMES), "matrix": np.round(sol.correlation, 6).tolist()},
         "iterations": sol.iterations,
         "seconds": sol.seconds,
+        "image_weights": ("variance components" if sol.variance_components is not None
+                          else "given sigmas" if sol.image_sigma_px is not None else "equal"),
     })
+    if sol.variance_components is not None:
+        out["variance_components"] = dict(sol.variance_components)
     if sol.range_offset_scale is not None:
         out["range_offset_m"] = {"est": float(sol.range_offset_scale[0]), "std": float(sol.range_offset_scale_std[0])}
         out["range_scale"] = {"est": float(sol.range_offset_scale[1]), "std": float(sol.range_offset_scale_std[1])}

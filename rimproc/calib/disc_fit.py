@@ -36,6 +36,10 @@ class DiscFitParams:
         is rejected (the starting centroid is kept) [px].
     min_radius_px : float
         Smallest semi-axis the fit may reach [px].
+    max_sigma_px : float
+        A fit whose centre's standard deviation (its own estimate,
+        ``sqrt(trace(C) / 2)``) exceeds this is rejected [px]: an
+        ill-determined fit (a plain centroid errs by a few hundredths of a pixel).
     min_semi_axis_px : float
         A fit whose smaller semi-axis is below this is rejected [px]: the
         parameters are then hardly determined by the few pixels the
@@ -48,6 +52,7 @@ class DiscFitParams:
     max_shift_px: float = 0.5
     min_radius_px: float = 0.2
     min_semi_axis_px: float = 0.7
+    max_sigma_px: float = 0.1
 
 
 def disc_coverage(shape_hw: tuple[int, int], origin_vu: tuple[int, int], centre_uv, axes,
@@ -99,7 +104,8 @@ def _axes(a11: float, a21: float, a22: float) -> np.ndarray:
 
 
 def fit_disc(patch: np.ndarray, origin_vu: tuple[int, int], centre_uv, second_moments_px2: np.ndarray,
-             flux: float, params: DiscFitParams = DiscFitParams(), mask: np.ndarray | None = None) -> np.ndarray | None:
+             flux: float, params: DiscFitParams = DiscFitParams(), mask: np.ndarray | None = None,
+             with_covariance: bool = False):
     """Centre of a flat disc image by least squares on its pixel-coverage model.
 
     Parameters
@@ -119,13 +125,23 @@ def fit_disc(patch: np.ndarray, origin_vu: tuple[int, int], centre_uv, second_mo
     params : DiscFitParams
     mask : (H, W) bool, optional
         Pixels the fit uses (default all): leave out those of neighbouring spots.
+    with_covariance : bool
+        Also return the centre's covariance.
 
     Returns
     -------
-    (2,) float or None
+    centre : (2,) float or None
         Fitted ellipse centre (u, v) [px]; None when the fit fails, leaves
-        the ``max_shift_px`` neighbourhood of the start or ends smaller than
-        ``min_semi_axis_px``.
+        the ``max_shift_px`` neighbourhood of the start, ends smaller than
+        ``min_semi_axis_px`` or less precise than ``max_sigma_px``.
+    covariance : (2, 2) float or None
+        Only with ``with_covariance``: the centre's a-posteriori covariance
+        ``s^2 (J^T J)^-1`` [px^2], ``s^2`` the residuals' variance over
+        their degrees of freedom (pixels less the nine parameters) and ``J``
+        the Jacobian at the solution. It holds the fit's noise only: the
+        sensor's fixed pattern (PRNU) and the model's approximations add to
+        the centre's real error (the bundle adjustment's variance components
+        take that up).
 
     Notes
     -----
@@ -141,10 +157,11 @@ def fit_disc(patch: np.ndarray, origin_vu: tuple[int, int], centre_uv, second_mo
     """
     from scipy.optimize import least_squares
 
+    fail = (None, None) if with_covariance else None
     patch = np.asarray(patch, dtype=float)
     use = np.ones(patch.shape, bool) if mask is None else np.asarray(mask, bool)
     if use.sum() < 8:
-        return None
+        return fail
     c0 = np.asarray(centre_uv, dtype=float)
     m = 4.0 * (np.asarray(second_moments_px2, float) - np.eye(2) / 12.0)
     try:
@@ -171,12 +188,21 @@ def fit_disc(patch: np.ndarray, origin_vu: tuple[int, int], centre_uv, second_mo
         res = least_squares(residual, np.clip(x0, lo + 1e-9, hi - 1e-9), bounds=(lo, hi), method="trf",
                             x_scale="jac", diff_step=1e-4, xtol=1e-10, ftol=1e-12, gtol=1e-12)
     except (ValueError, np.linalg.LinAlgError):
-        return None
+        return fail
     if not res.success or not np.all(np.isfinite(res.x)):
-        return None
+        return fail
     c = res.x[:2]
     if np.linalg.norm(c - c0) > params.max_shift_px:
-        return None
+        return fail
     if np.linalg.svd(_axes(*res.x[2:5]), compute_uv=False)[-1] < params.min_semi_axis_px:
-        return None
-    return c
+        return fail
+    dof = res.fun.size - res.x.size
+    try:
+        # residuals and Jacobian share the 1 / scale, which cancels
+        cov = np.linalg.inv(res.jac.T @ res.jac)[:2, :2] * (float(res.fun @ res.fun) / dof if dof > 0 else np.nan)
+    except np.linalg.LinAlgError:
+        return fail
+    if not (np.all(np.isfinite(cov)) and cov[0, 0] > 0 and cov[1, 1] > 0
+            and np.trace(cov) / 2.0 <= params.max_sigma_px ** 2):
+        return fail
+    return (c, cov) if with_covariance else c

@@ -182,6 +182,11 @@ class TargetParams:
         disc's pixel-coverage model (:func:`rimproc.calib.disc_fit.fit_disc`),
         which does not lock to the pixel grid (rendered 1-2.5 px LED discs:
         0.005 px RMS against 0.013 px for the centroid, on ideal images).
+    flat_field : bool
+        Before the LEDs of a recording are measured (after they are
+        found), divide its station images by the camera's flat field (PRNU) estimated from their own
+        backgrounds (:func:`rimproc.calib.flatfield.estimate_flat_field`;
+        needs five stations or more).
     """
 
     threshold: str = "tophat"
@@ -200,6 +205,7 @@ class TargetParams:
     ring_px: int = 3
     front_only: bool = True
     disc_fit: bool = True
+    flat_field: bool = True
 
 
 @dataclass(frozen=True)
@@ -745,23 +751,38 @@ def choose_spot_model(stations, params: TargetParams = TargetParams()) -> str:
 
 
 def refine_station(mean: np.ndarray, spots: StationSpots, spot_model: str,
-                   params: TargetParams = TargetParams()) -> dict[str, np.ndarray]:
+                   params: TargetParams = TargetParams(), with_sigma: bool = False):
     """Refined LED centres of a station (see :func:`choose_spot_model` for ``spot_model``).
+
+    Parameters
+    ----------
+    mean, spots, spot_model, params
+        The station's mean image, its spots, the recording's spot model.
+    with_sigma : bool
+        Also return each centre's standard deviation as its own fit
+        estimates it (the disc fit's, see
+        :func:`rimproc.calib.disc_fit.fit_disc`); NaN where there is no such
+        estimate (centroids, Gaussian windows, discs the fit refused).
 
     Returns
     -------
-    dict id -> (2,) float
+    centres : dict id -> (2,) float
+    sigma_px : dict id -> float
+        Only with ``with_sigma``: ``sqrt(trace(C) / 2)`` of the centre's covariance [px].
     """
+    ids = list(spots.centroid_px)
+    unknown = {i: float("nan") for i in ids}
     if spot_model == "centroid":
-        return spots.centroid_px
+        return (spots.centroid_px, unknown) if with_sigma else spots.centroid_px
     if spot_model not in ("disc", "gaussian"):
         raise ValueError(f"unknown spot model {spot_model!r}")
-    ids = list(spots.centroid_px)
     cents = np.array([spots.centroid_px[i] for i in ids])
     diff, noise = background_subtracted(mean, params)
     lit = diff > params.k_sigma * noise
     if spot_model == "disc":
-        return dict(zip(ids, _disc_centres(mean, lit, cents, params)))
+        centres, sigma = _disc_centres(mean, lit, cents, params)
+        centres = dict(zip(ids, centres))
+        return (centres, dict(zip(ids, sigma))) if with_sigma else centres
     # refine the board's LEDs only: their own spot width, their own neighbours deblended
     fluxes = np.array([spots.flux[i] for i in ids])
     spot_sigma = _spot_sigma(diff, cents, fluxes)
@@ -770,11 +791,13 @@ def refine_station(mean: np.ndarray, spots: StationSpots, spot_model: str,
         # background interpolated from the pixels away from every spot instead
         diff = mean - _masked_background(mean, lit, int(np.ceil(3.0 * spot_sigma)), params.background_px / 3.0)
     cents, _ = _refine_centroids(diff, cents, fluxes)
-    return dict(zip(ids, cents))
+    return (dict(zip(ids, cents)), unknown) if with_sigma else dict(zip(ids, cents))
 
 
-def _disc_centres(mean: np.ndarray, spots: np.ndarray, cents: np.ndarray, params: TargetParams) -> np.ndarray:
-    """Centres of sharply imaged LED discs by :func:`rimproc.calib.disc_fit.fit_disc` (centroid where it fails).
+def _disc_centres(mean: np.ndarray, spots: np.ndarray, cents: np.ndarray,
+                  params: TargetParams) -> tuple[np.ndarray, np.ndarray]:
+    """Centres (K, 2) of sharply imaged LED discs by :func:`rimproc.calib.disc_fit.fit_disc` (centroid
+    where it fails), and their standard deviations (K,) as the fits estimate them (NaN for a centroid).
 
     Parameters
     ----------
@@ -798,6 +821,7 @@ def _disc_centres(mean: np.ndarray, spots: np.ndarray, cents: np.ndarray, params
     h, w = mean.shape
     diff = mean - _masked_background(mean, spots, 2, params.background_px / 3.0)
     out = cents.copy()
+    sigma = np.full(len(cents), np.nan)
     for k, (u, v) in enumerate(cents):
         iu, iv = int(round(u)), int(round(v))
         # spot extent from the thresholded pixels next to the centroid
@@ -823,10 +847,11 @@ def _disc_centres(mean: np.ndarray, spots: np.ndarray, cents: np.ndarray, params
         cu, cv = (wgt * uu).sum() / total, (wgt * vv).sum() / total
         duv = np.stack([uu - cu, vv - cv])
         mom = np.einsum("ixy,jxy,xy->ij", duv, duv, wgt) / total
-        fit = fit_disc(patch, (v0, u0), (cu, cv), mom, total, mask=own)
+        fit, cov = fit_disc(patch, (v0, u0), (cu, cv), mom, total, mask=own, with_covariance=True)
         if fit is not None and np.linalg.norm(fit - cents[k]) <= DiscFitParams().max_shift_px:
             out[k] = fit
-    return out
+            sigma[k] = float(np.sqrt(np.trace(cov) / 2.0))
+    return out, sigma
 
 
 def _masked_background(img: np.ndarray, spots: np.ndarray, grow_px: int, smooth_px: float) -> np.ndarray:
@@ -919,36 +944,55 @@ def observations_from_recording(rec, board: LedBoard | None = None, params: Targ
         raise input_error(rec.path, "truth/station does not have one entry a frame")
     if rec.intensity is None and rec.raw is None:
         raise input_error(rec.path, "has neither /intensity nor /raw: no image to find LEDs in")
-    names, si, ti, uv, rng, skipped = [], [], [], [], [], []
-    found_at = []
+    names, si, ti, uv, uv_sigma, rng, skipped = [], [], [], [], [], [], []
+    stations = []
     for s in np.unique(station):
-        idx = np.flatnonzero(station == s)
-        inten, dist = _station_images(rec, idx, with_ranges)
-        mean = np.nanmean(inten, axis=0)
+        inten, dist = _station_images(rec, np.flatnonzero(station == s), with_ranges)
+        stations.append((f"station{int(s):03d}", np.nanmean(inten, axis=0), dist))
+    # the LEDs are found on the images as recorded (the detection thresholds were set on them)
+    # and measured on the flat-fielded ones
+    gain = _flat_field(stations, params) if params.flat_field and params.refine else None
+    found_at = []
+    for name, mean, dist in stations:
         spots = find_station(mean, board, params)
-        name = f"station{int(s):03d}"
         if spots is None:
             skipped.append(name)
             continue
-        found_at.append((name, mean, spots, dist))
+        found_at.append((name, mean if gain is None else mean / gain, spots, dist))
     # one spot model for the recording: the optics are the same at every station
     model = choose_spot_model([f[2] for f in found_at], params) if found_at and params.refine else "centroid"
     for k, (name, mean, spots, dist) in enumerate(found_at):
-        found = refine_station(mean, spots, model, params)
+        found, sigma = refine_station(mean, spots, model, params, with_sigma=True)
         names.append(name)
         for t, tid in enumerate(board.ids):
             si.append(k)
             ti.append(t)
             uv.append(found[tid])
+            uv_sigma.append(sigma[tid])
             if with_ranges and dist is not None:
                 rng.append(np.nanmean([_bilinear(d, found[tid]) for d in dist]))
     if not names:
         raise input_error(rec.path, "no LED board found in any station (no LEDs above threshold "
                                     "in the intensity image)")
     ranges = np.array(rng, dtype=float) if (with_ranges and len(rng) == len(uv)) else None
+    uv_sigma = np.array(uv_sigma, dtype=float)
     obs = Observations((rec.width, rec.height), board.ids, np.array(board.points_m), tuple(names),
-                       np.array(si, dtype=int), np.array(ti, dtype=int), np.array(uv, dtype=float), ranges)
+                       np.array(si, dtype=int), np.array(ti, dtype=int), np.array(uv, dtype=float), ranges,
+                       uv_sigma if np.any(np.isfinite(uv_sigma)) else None)
     return obs, skipped
+
+
+def _flat_field(stations, params: TargetParams) -> np.ndarray | None:
+    """The camera's flat field from the stations' mean images (None with too few stations)."""
+    from rimproc.calib.flatfield import estimate_flat_field
+
+    lit, noise = [], []
+    for _, mean, _ in stations:
+        diff, sig = background_subtracted(mean, params)
+        lit.append(diff > params.k_sigma * sig)
+        noise.append(float(np.median(sig)))
+    gain, _ = estimate_flat_field([m for _, m, _ in stations], lit, noise)
+    return gain
 
 
 def _station_images(rec, idx: np.ndarray, with_ranges: bool):

@@ -33,8 +33,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "edges), one for the image, or above a local median background")
     parser.add_argument("--centroid-sigma", type=float, default=None, metavar="PX",
                         help="a-priori centroid precision [px] (default: estimated from the residuals)")
-    parser.add_argument("--point-prior", type=float, default=0.01, metavar="M",
-                        help="sigma of the weak priors at the nominal target coordinates [m] (default 0.01)")
+    parser.add_argument("--point-prior", type=float, default=0.003, metavar="M",
+                        help="sigma of the weak priors at the nominal target coordinates [m] (default 0.003)")
+    parser.add_argument("--weights", choices=("equal", "components"), default=None,
+                        help="image weights: equal, or by the disc fits' own precisions scaled by "
+                             "estimated variance components (default: rimproc.calib.bundle.BundleOptions')")
     parser.add_argument("--range-sigma", type=float, default=0.01, metavar="M",
                         help="a-priori ToF range precision for the range-augmented adjustment [m]")
     parser.add_argument("--no-ranges", action="store_true", help="skip the range-augmented adjustment")
@@ -77,22 +80,23 @@ def run(args: argparse.Namespace) -> int:
             raise InputError(f"--{name.replace('_', '-')} must be positive, got {v}")
     obs, sensor, skipped, source = _observations(args)
     init = calibrate_opencv(obs)
+    weights = {} if args.weights is None else {"image_weights": args.weights}
     opts = BundleOptions(centroid_sigma_px=args.centroid_sigma, point_prior_sigma_m=args.point_prior,
-                         range_sigma_m=args.range_sigma)
+                         range_sigma_m=args.range_sigma, **weights)
     free = bundle_adjust(obs, opts, initial=init)
     sol, full = free, None
     if args.fix_insignificant:
         fixed = tuple(n for n in ADDITIONAL_PARAMETERS if n not in free.significant)
         if fixed:
             opts = BundleOptions(centroid_sigma_px=free.sigma0_px, point_prior_sigma_m=args.point_prior,
-                                 range_sigma_m=args.range_sigma, fixed=fixed)
+                                 range_sigma_m=args.range_sigma, fixed=fixed, **weights)
             sol, full = bundle_adjust(obs, opts, initial=init), free
     ranged = None
     if not args.no_ranges and obs.range_m is not None and np.sum(np.isfinite(obs.range_m)) >= 3:
         ranged = bundle_adjust(obs, BundleOptions(centroid_sigma_px=sol.sigma0_px,
                                                   point_prior_sigma_m=args.point_prior,
                                                   range_sigma_m=args.range_sigma, fixed=sol.fixed,
-                                                  use_ranges=True), initial=init)
+                                                  use_ranges=True, **weights), initial=init)
     sections, arrays = calibration_sections(sol, sensor=sensor, image_size=obs.image_size, free=full, ranged=ranged,
                                             stations=list(obs.station_names), skipped=skipped,
                                             target_ids=obs.target_ids)
