@@ -59,7 +59,7 @@ def test_components_are_recovered_and_the_weights_match_the_true_noise():
 
 
 def test_redundancy_numbers_sum_to_the_redundancy():
-    net, obs, _ = _heteroscedastic(4, 12)
+    _, obs, _ = _heteroscedastic(4, 12)
     sol = bundle_adjust(obs.with_uv_sigma(None), BundleOptions(huber_k=None, redundancy_numbers=True))
     r = sol.image_redundancy
     assert np.all((r > 0) & (r < 2))
@@ -84,7 +84,7 @@ def test_weighting_by_components_is_more_precise_than_equal_weights_and_opencv()
     # the weighted errors are calibrated: RMS of error / its sigma ~1 (36 values: sd ~12 %, 3 sd band)
     assert rms["vce"] == pytest.approx(1.0, abs=0.36)
     # and smaller than the others' (pooled over the parameters: one parameter over 6 networks
-    # varies by ~30 %; measured 0.87 against 1.6 and 1.9)
+    # varies by ~30 %; measured 0.87 against 1.73 and 1.85)
     assert rms["vce"] < 0.75 * rms["equal"], rms
     assert rms["vce"] < 0.75 * rms["opencv"], rms
 

@@ -49,6 +49,10 @@ class BundleOptions:
         (1.4826 MAD) from the OpenCV initial solution's residuals.
     point_prior_sigma_m : float
         Weak prior on each target at its nominal coordinate [m] (datum).
+        3 mm: with 10 mm GTSAM finds the normal equations of flat-fielded
+        rendered fields (image sigmas of a few thousandths of a pixel)
+        indeterminate; 1 and 3 mm give the same solution there, so the
+        priors still fix no more than the datum.
     huber_k : float or None
         Huber threshold in units of sigma (of the 2-D whitened residual norm);
         None: plain least squares.
@@ -80,10 +84,10 @@ class BundleOptions:
         (``Observations.uv_sigma_px``; their ratios only, the variance factor
         sets the scale; NaN entries get the median). "components": by the
         real precision those translate into, estimated as variance components
-        (:mod:`rimproc.calib.bundle_vce`). Equal is the default: on
-        flat-fielded rendered SR-2 fields the weighted normal equations
-        (sigmas of 0.002 px against the 10 mm point priors of the datum) are
-        too ill-conditioned for GTSAM's Cholesky factorisation.
+        (:mod:`rimproc.calib.bundle_vce`). Equal is the default: on six
+        rendered SR-2 units (``benchmarks/geometry_units.py``) "components"
+        errs less on every parameter but puts fx and fy 1.0-1.9 of its own
+        sigmas low on all six, a common bias not yet understood.
     redundancy_numbers : bool
         Also compute each image observation's redundancy number
         (``BundleSolution.image_redundancy``; one joint marginal more).
@@ -340,9 +344,7 @@ def bundle_adjust(obs: Observations, options: BundleOptions = BundleOptions(),
         rel = np.where(np.isfinite(given), given, ref) / ref
     sigma_c = options.centroid_sigma_px
     if sigma_c is None:
-        res = _opencv_residuals(obs, init) / np.repeat(rel, 2)
-        sigma_c = float(1.4826 * np.median(np.abs(res - np.median(res))))
-        sigma_c = max(sigma_c, 1e-6)
+        sigma_c = robust_residual_sigma(obs, init, rel)
 
     Xk = lambda j: gtsam.symbol("l", j)  # noqa: E731
     Pk = lambda i: gtsam.symbol("x", i)  # noqa: E731
@@ -411,7 +413,7 @@ def bundle_adjust(obs: Observations, options: BundleOptions = BundleOptions(),
         cov_x = np.array(marginals.jointMarginalCovariance(keys).fullMatrix())
         cov_r = np.array(marginals.marginalCovariance(Rk)) if options.use_ranges else None
         cov_all = None
-        red_num = _image_redundancy(obs, graph, reproj, result, marginals, seen, Pk, Xk, Kk) \
+        red_num = _image_redundancy(obs, reproj, result, marginals, seen, Pk, Xk, Kk) \
             if options.redundancy_numbers else None
         if options.use_ranges:
             all_keys = gtsam.KeyVector([Pk(i) for i in range(obs.num_stations)] + [Xk(int(j)) for j in seen] + [Rk])
@@ -500,7 +502,7 @@ def bundle_adjust(obs: Observations, options: BundleOptions = BundleOptions(),
         image_sigma_px=sigma_c * rel if weighted else None)
 
 
-def _image_redundancy(obs, graph, reproj, result, marginals, seen, Pk, Xk, Kk) -> np.ndarray:
+def _image_redundancy(obs, reproj, result, marginals, seen, Pk, Xk, Kk) -> np.ndarray:
     """Redundancy number of each image observation, ``2 - tr(A_n C A_n^T)``.
 
     ``A_n`` is the factor's whitened (robust-weighted) Jacobian with respect
@@ -545,6 +547,14 @@ def _range_redundancy(obs, range_idx, result, cov_all, seen, weights, Pk, Xk, Rk
         J = np.hstack([jp, jx, jo])[0]
         total += 1.0 - p * float(J @ cov_all[np.ix_(idx, idx)] @ J)
     return total
+
+
+def robust_residual_sigma(obs: Observations, init: OpenCVSolution, rel: np.ndarray | None = None) -> float:
+    """1.4826 MAD of the initial solution's residual coordinates [px], each divided by its ``rel`` (N,)."""
+    res = _opencv_residuals(obs, init)
+    if rel is not None:
+        res = res / np.repeat(rel, 2)
+    return max(float(1.4826 * np.median(np.abs(res - np.median(res)))), 1e-6)
 
 
 def _opencv_residuals(obs: Observations, init: OpenCVSolution) -> np.ndarray:

@@ -7,6 +7,7 @@ object points in metres, image points in pixels (centres at integers).
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from dataclasses import dataclass
@@ -87,13 +88,11 @@ class Observations:
 
     def with_ranges(self, range_m: np.ndarray | None) -> "Observations":
         """A copy with other ranges (or none)."""
-        return Observations(self.image_size, self.target_ids, self.object_points_m, self.station_names,
-                            self.station_index, self.target_index, self.uv_px, range_m, self.uv_sigma_px)
+        return dataclasses.replace(self, range_m=range_m)
 
     def with_uv_sigma(self, uv_sigma_px: np.ndarray | None) -> "Observations":
-        """A copy with other per-observation image sigmas (or none: equal weights)."""
-        return Observations(self.image_size, self.target_ids, self.object_points_m, self.station_names,
-                            self.station_index, self.target_index, self.uv_px, self.range_m, uv_sigma_px)
+        """A copy with other per-observation image sigmas (or none)."""
+        return dataclasses.replace(self, uv_sigma_px=uv_sigma_px)
 
     def validate(self, source: str | Path | None = None) -> None:
         """Refuse (InputError, one line) a network the adjustment cannot solve."""
@@ -107,8 +106,9 @@ class Observations:
             raise input_error(source, "non-finite image or object coordinates")
         if self.uv_sigma_px is not None:
             sig = np.asarray(self.uv_sigma_px, float)
-            if sig.shape != (self.num_observations,) or not np.all(np.isnan(sig) | (sig > 0)) \
-                    or not np.any(np.isfinite(sig)) or np.any(np.isinf(sig)):
+            known = np.isfinite(sig)
+            if sig.shape != (self.num_observations,) or not known.any() \
+                    or not np.all(np.isnan(sig) | (known & (sig > 0))):
                 raise input_error(source, "image sigmas must be one positive number (or NaN) an observation")
         counts = np.bincount(self.station_index, minlength=self.num_stations)
         for name, c in zip(self.station_names, counts):

@@ -77,7 +77,7 @@ def adjust_with_variance_components(obs, options, initial=None, max_iterations: 
         observations in each group, the iterations and whether they
         converged.
     """
-    from rimproc.calib.bundle import bundle_adjust
+    from rimproc.calib.bundle import bundle_adjust, robust_residual_sigma
     from rimproc.calib.bundle_opencv import calibrate_opencv
 
     t0 = time.perf_counter()
@@ -87,18 +87,21 @@ def adjust_with_variance_components(obs, options, initial=None, max_iterations: 
     # start: the detector's sigma as given, a floor and the unestimated centres at the robust
     # spread of the equal-weight (OpenCV) residuals
     sig = np.asarray(obs.uv_sigma_px, float)
-    spread = _robust_sigma(init, obs)
+    spread = robust_residual_sigma(obs, init)
     theta = np.array([1.0, (0.5 * spread) ** 2, spread ** 2])
     theta[~used] = 0.0
     theta0 = theta.copy()
     inner = dataclasses.replace(options, image_weights="given", redundancy_numbers=True)
+
+    def solve(sigma):
+        opts = dataclasses.replace(inner, centroid_sigma_px=float(np.median(sigma)))
+        return bundle_adjust(obs.with_uv_sigma(sigma), opts, init)
+
     converged = False
     it = 0
     for it in range(1, max_iterations + 1):
         var = theta @ q
-        sigma = np.sqrt(var)
-        sol = bundle_adjust(obs.with_uv_sigma(sigma),
-                            dataclasses.replace(inner, centroid_sigma_px=float(np.median(sigma))), init)
+        sol = solve(np.sqrt(var))
         v2 = np.sum(sol.residuals_px ** 2, axis=1)
         e = np.sqrt(v2 / var)
         k = options.huber_k
@@ -118,9 +121,7 @@ def adjust_with_variance_components(obs, options, initial=None, max_iterations: 
             converged = True
             break
     # the solution weighted by the final components
-    sigma = np.sqrt(theta @ q)
-    sol = bundle_adjust(obs.with_uv_sigma(sigma), dataclasses.replace(inner, centroid_sigma_px=float(np.median(sigma))),
-                        init)
+    sol = solve(np.sqrt(theta @ q))
     has = np.isfinite(sig)
     comps = {
         "own": float(np.sqrt(theta[0])) if used[0] else None,
@@ -133,10 +134,3 @@ def adjust_with_variance_components(obs, options, initial=None, max_iterations: 
     }
     return dataclasses.replace(sol, variance_components=comps, seconds=time.perf_counter() - t0)
 
-
-def _robust_sigma(init, obs) -> float:
-    """1.4826 MAD of the initial solution's residual coordinates [px]."""
-    from rimproc.calib.bundle import _opencv_residuals
-
-    res = _opencv_residuals(obs, init)
-    return max(float(1.4826 * np.median(np.abs(res - np.median(res)))), 1e-6)

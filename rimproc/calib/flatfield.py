@@ -21,6 +21,7 @@ sec. 3.5.6 (radiometric properties of image sensors, flat-field correction).
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -100,11 +101,9 @@ def estimate_flat_field(images, lit_masks, noise, params: FlatFieldParams = Flat
         use = inner & ~near_led & (smooth > params.min_level_sigma * max(float(sig), 1e-12))
         ratios[k][use] = im[use] / smooth[use]
     count = np.sum(np.isfinite(ratios), axis=0)
-    with np.errstate(all="ignore"):
-        import warnings
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            g = np.nanmedian(ratios, axis=0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # pixels never seen as background: all-NaN
+        g = np.nanmedian(ratios, axis=0)
     ok = count >= params.min_stations
     gain = np.ones((h, w))
     if ok.any():
