@@ -24,7 +24,7 @@ def main() -> None:
 
     from rimproc.calib.bundle import BundleOptions, bundle_adjust
     from rimproc.calib.bundle_opencv import calibrate_opencv
-    from rimproc.calib.bundle_synth import synthetic_network
+    from tests.support.bundle_synth import synthetic_network
 
     net = synthetic_network(np.random.default_rng(35), args.stations, centroid_sigma_px=0.05,
                             max_tilt_rad=np.deg2rad(60))

@@ -25,7 +25,7 @@ import numpy as np  # noqa: E402
 from rimproc.track.background import background_from_frames, foreground_mask  # noqa: E402
 from rimproc.track.condensation import CondensationParams, initialise  # noqa: E402
 from rimproc.track.histogram import rho_batch, rho_batch_reference  # noqa: E402
-from rimproc.track.synthetic import SyntheticPerson, SyntheticRoom, render_sequence, straight_walk  # noqa: E402
+from tests.support.synthetic import SyntheticPerson, SyntheticRoom, render_sequence, straight_walk  # noqa: E402
 
 
 def _best_time(fn, repeats: int, inner: int) -> float:

@@ -1,6 +1,6 @@
 """Tracking scores of both methods on synthetic scenes (or on given recordings with truth).
 
-Synthetic scenes (cylinder people in the room of :mod:`rimproc.track.synthetic`):
+Synthetic scenes (cylinder people in the room of :mod:`tests.support.synthetic`):
 one person at 5 Hz and 25 Hz, two people crossing (the far one hidden), three
 people at 25 Hz.
 Prints a table and, as its last line, one JSON object
@@ -22,7 +22,7 @@ from rimproc.io import open_recording
 from rimproc.score.tracking import score_tracking
 from rimproc.track.multi import TrackerParams
 from rimproc.track.runner import track_recording, write_tracks
-from rimproc.track.synthetic import SyntheticPerson, SyntheticRoom, straight_walk, write_recording
+from tests.support.synthetic import SyntheticPerson, SyntheticRoom, straight_walk, write_recording
 
 
 def scenes():

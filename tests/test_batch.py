@@ -212,7 +212,7 @@ def test_correct_needs_a_calibration(tmp_path, capsys):
 
 def _tap_inputs(folder: Path, n: int):
     """NumPy tap files of a plane at known distances, and the analytic distances they decode to."""
-    from tests.helpers import synth_taps
+    from tests.support.helpers import synth_taps
     folder.mkdir(exist_ok=True)
     files, truth = [], []
     lam2 = 299_792_458.0 / 20e6 / 2

@@ -9,7 +9,7 @@ from rimproc.calib.bundle import ADDITIONAL_PARAMETERS, CAL_NAMES, BundleOptions
     inner_constraint_covariance
 from rimproc.calib.bundle_obs import observations_from_mapping, observations_to_mapping
 from rimproc.calib.bundle_range import range_error
-from rimproc.calib.bundle_synth import synthetic_network
+from tests.support.bundle_synth import synthetic_network
 from rimproc.errors import InputError
 
 TRUTH_KEYS = ("fx", "fy", "cx", "cy", "k1", "k2")
@@ -94,7 +94,7 @@ def sr2_field():
 def test_synthetic_sr2_is_the_simulators_sr2():
     from simbench.sensor import SR2
 
-    from rimproc.calib.bundle_synth import SR2_DISTORTION, SR2_IMAGE_SIZE, SR2_INTRINSICS
+    from tests.support.bundle_synth import SR2_DISTORTION, SR2_IMAGE_SIZE, SR2_INTRINSICS
 
     assert (SR2.width, SR2.height) == SR2_IMAGE_SIZE
     assert SR2.intrinsics == SR2_INTRINSICS and SR2.distortion == SR2_DISTORTION

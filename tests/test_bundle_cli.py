@@ -9,7 +9,7 @@ import pytest
 import yaml
 
 from rimproc.calib.bundle_obs import observations_to_mapping
-from rimproc.calib.bundle_synth import draw_led_image, station_led_uv, synthetic_network
+from tests.support.bundle_synth import draw_led_image, station_led_uv, synthetic_network
 from rimproc.calib.targets import LedBoard
 from rimproc.camera import pixel_rays
 from rimproc.cli import main

@@ -9,7 +9,7 @@ import pytest
 
 from rimproc.calib.bundle import BundleOptions, bundle_adjust
 from rimproc.calib.bundle_opencv import calibrate_opencv
-from rimproc.calib.bundle_synth import synthetic_network
+from tests.support.bundle_synth import synthetic_network
 from rimproc.errors import InputError
 
 VCE = BundleOptions(image_weights="components")

@@ -9,7 +9,7 @@ import numpy as np
 from rimproc.cli import main
 from rimproc.decode import DecodeParams, decode
 from rimproc.io import RecordingWriter, open_recording
-from tests.helpers import small_sensor
+from tests.support.helpers import small_sensor
 
 
 def _rec(path):

@@ -8,7 +8,7 @@ from rimproc.calib.warmup import ExpDrift, WarmupModel
 from rimproc.cli import build_parser, run_cli
 from rimproc.correct import CorrectionTables, correct_distance, correct_distance_reference
 from rimproc.io import open_recording
-from tests.distance_synth import F_MOD, SynthSensor, write_wall
+from tests.support.distance_synth import F_MOD, SynthSensor, write_wall
 
 COMMANDS = {"correct": ("rimproc.commands.correct", "correct"),
             "calibrate": ("rimproc.commands.calibrate", "calibrate")}

@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from rimproc.decode import ADC_MAX, DecodeParams, decode, decode_reference
-from tests.helpers import assert_phase_close
+from tests.support.helpers import assert_phase_close
 
 PARAMS = DecodeParams(modulation_hz=20e6, min_amplitude=5.0)
 

@@ -9,7 +9,7 @@ from rimproc.calib.trackline import aggregate_trackline, ray_z, step_slices
 from rimproc.io import open_recording
 from rimproc.model import SPEED_OF_LIGHT_M_S
 from rimproc.score.distance import score_distance
-from tests.distance_synth import F_MOD, U_M, SynthSensor, write_trackline
+from tests.support.distance_synth import F_MOD, U_M, SynthSensor, write_trackline
 
 
 def test_harmonic_demodulation_gives_the_physics_amplitude():

@@ -5,7 +5,7 @@ import pytest
 
 from rimproc.calibfile import read_calibration
 from rimproc.cli import build_parser, run_cli
-from tests.distance_synth import SynthSensor, write_trackline, write_wall
+from tests.support.distance_synth import SynthSensor, write_trackline, write_wall
 
 COMMANDS = {"calibrate": ("rimproc.commands.calibrate", "calibrate"),
             "correct": ("rimproc.commands.correct", "correct")}

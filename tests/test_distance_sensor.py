@@ -16,7 +16,7 @@ from rimproc.cli import build_parser, run_cli
 from rimproc.io import open_recording
 from rimproc.score.distance import score_distance
 from rimproc.score.warmup import score_warmup
-from tests.sensor_recordings import reduced, write_plane_recording
+from tests.support.sensor_recordings import reduced, write_plane_recording
 
 sensor_mod = pytest.importorskip("simbench.sensor")
 COMMANDS = {"calibrate": ("rimproc.commands.calibrate", "calibrate"),

@@ -8,7 +8,7 @@ import numpy as np
 import yaml
 
 from rimproc.calib.bundle_obs import observations_to_mapping
-from rimproc.calib.bundle_synth import synthetic_network
+from tests.support.bundle_synth import synthetic_network
 from rimproc.cli import main
 
 

@@ -9,7 +9,7 @@ import pytest
 
 from rimproc.errors import InputError
 from rimproc.io import RecordingWriter, derive_recording, open_recording
-from tests.helpers import small_sensor
+from tests.support.helpers import small_sensor
 
 
 def _write(path, n=5, raw=True, truth=True, sensor=None):

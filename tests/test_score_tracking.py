@@ -149,7 +149,7 @@ def test_score_command_bad_input_is_one_line_exit_2(tmp_path, capsys):
 def test_recording_scores_use_inclusive_boxes_and_the_3d_error_over_matches(tmp_path):
     """Tracks equal to the truth boxes, positions off by a known 3D offset: MOTA 1, RMSE = |offset|."""
     from rimproc.io import open_recording
-    from rimproc.track.synthetic import SyntheticPerson, SyntheticRoom, straight_walk, write_recording
+    from tests.support.synthetic import SyntheticPerson, SyntheticRoom, straight_walk, write_recording
 
     rec_path = tmp_path / "r.h5"
     people = [SyntheticPerson(4, straight_walk((-1, 4), (1, 4), 8)), SyntheticPerson(9, straight_walk((1, 5), (0, 5), 8))]

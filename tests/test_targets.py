@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rimproc.calib.bundle_synth import draw_led_image, station_led_uv, synthetic_network
+from tests.support.bundle_synth import draw_led_image, station_led_uv, synthetic_network
 from rimproc.calib.targets import LedBoard, TargetParams, detect_blobs, extract_station, identify_board
 
 BOARD = LedBoard.default()

@@ -9,7 +9,7 @@ from rimproc.track.background import background_from_frames, foreground_mask
 from rimproc.track.condensation import CondensationParams, initialise, iterate, weights_from_rho
 from rimproc.track.motion import MotionNoise, propagate, transition_matrix
 from rimproc.track.resampling import normalise_weights, systematic_resample
-from rimproc.track.synthetic import SyntheticPerson, SyntheticRoom, render_sequence, straight_walk
+from tests.support.synthetic import SyntheticPerson, SyntheticRoom, render_sequence, straight_walk
 
 
 def test_transition_is_constant_acceleration():

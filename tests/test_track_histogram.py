@@ -8,7 +8,7 @@ import pytest
 from rimproc.track.background import background_from_frames, foreground_mask
 from rimproc.track.histogram import (HistogramParams, bhattacharyya, reduced_range_histogram, rho_batch,
                                      rho_batch_reference, rho_field)
-from rimproc.track.synthetic import SyntheticPerson, SyntheticRoom, render_sequence, straight_walk
+from tests.support.synthetic import SyntheticPerson, SyntheticRoom, render_sequence, straight_walk
 
 
 def test_bins_kernel_and_background_by_hand():

@@ -11,7 +11,7 @@ import pytest
 from rimproc.camera import pixel_rays, project
 from rimproc.track.background import (BackgroundParams, OnlineBackground, background_from_frames,
                                       foreground_mask)
-from rimproc.track.synthetic import (SyntheticPerson, SyntheticRoom, camera_pose, render_sequence, straight_walk,
+from tests.support.synthetic import (SyntheticPerson, SyntheticRoom, camera_pose, render_sequence, straight_walk,
                                      write_recording)
 from rimproc.track.threshold import ClusterParams, assign, clean_mask, find_clusters
 from rimproc.track.trajectory import body_centre_world, camera_to_world, pixel_to_camera
@@ -180,7 +180,7 @@ def test_track_a_raw_recording_without_truth_with_a_calibration_file(tmp_path):
     from rimproc.cli import COMMANDS, build_parser, run_cli
     from rimproc.io import RecordingWriter
     from rimproc.model import SPEED_OF_LIGHT_M_S, Distortion
-    from tests.helpers import synth_taps
+    from tests.support.helpers import synth_taps
 
     room = SyntheticRoom(wall_y_m=6.0)  # every range inside the 7.49 m unambiguous range of 20 MHz
     n_empty, n_walk = 6, 12

@@ -7,7 +7,7 @@ from rimproc.calib.warmup import (STABLE_THRESHOLD_M, ExpDrift, drift_series, fi
                                   stable_after_from_curve)
 from rimproc.cli import build_parser, run_cli
 from rimproc.score.warmup import score_warmup
-from tests.distance_synth import SynthSensor, write_wall
+from tests.support.distance_synth import SynthSensor, write_wall
 
 COMMANDS = {"calibrate": ("rimproc.commands.calibrate", "calibrate")}
 

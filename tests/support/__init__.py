@@ -1,0 +1,4 @@
+"""Fixtures shared by the tests and the benchmarks: synthetic recordings, networks and sensors.
+
+The library (rimproc, simbench) never imports this package.
+"""
