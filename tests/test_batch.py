@@ -17,8 +17,8 @@ import pytest
 from rimproc.batch_pipeline import STAGES, command_exists
 from rimproc.cli import main
 from rimproc.io import open_recording
-from tests.test_import_rosbag import TOPIC_D, write_bag
-from tests.test_import_scene import make_scene
+from tests.support.bags import TOPIC_D, write_bag
+from tests.support.import_scene import make_scene
 
 ROOT = Path(__file__).resolve().parents[1]
 

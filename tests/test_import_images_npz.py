@@ -7,7 +7,7 @@ from PIL import Image
 
 from rimproc.cli import main
 from rimproc.io import open_recording
-from tests.test_import_scene import W, H, make_scene
+from tests.support.import_scene import W, H, make_scene
 
 
 def _png16(path, arr: np.ndarray) -> None:

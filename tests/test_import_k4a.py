@@ -19,7 +19,7 @@ from rimproc.cli import main
 from rimproc.importers.k4a import DEPTH_MODES, depth_camera_from_calibration
 from rimproc.io import open_recording
 from rimproc.model import Distortion, Intrinsics
-from tests.test_import_scene import make_scene
+from tests.support.import_scene import make_scene
 
 MODE = "NFOV_2X2BINNED"
 MW, MH = DEPTH_MODES[MODE][2]

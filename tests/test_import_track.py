@@ -12,8 +12,8 @@ from rimproc.batch_pipeline import command_exists
 from rimproc.cli import main
 from rimproc.io import open_recording
 from rimproc.model import Distortion, Intrinsics
-from tests.test_import_rosbag import TOPIC_D, write_bag
-from tests.test_import_scene import Scene, _ray_box, opencv_rays
+from tests.support.bags import TOPIC_D, write_bag
+from tests.support.import_scene import Scene, opencv_rays, ray_box
 
 pytestmark = pytest.mark.skipif(not command_exists(("track",)), reason="rimproc track is not in this installation")
 
@@ -40,7 +40,7 @@ def person_scene(frames: int = 28, rate_hz: float = 10.0) -> tuple[Scene, np.nda
     for k in range(frames):
         x0 = -1.6 + 0.1 * (k - EMPTY) if k >= EMPTY else -20.0
         lo, hi = np.array([x0, -0.55, 3.0]), np.array([x0 + 0.45, 1.2, 3.3])
-        t = _ray_box(d, lo, hi)
+        t = ray_box(d, lo, hi)
         dist[k] = np.minimum(room, t)
         hit = np.isfinite(t) & (t <= room)
         if hit.sum() > 50:
