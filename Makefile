@@ -18,7 +18,7 @@ demo: setup
 	@VENV=$(VENV) bash ci/demo.sh
 
 bench: setup
-	@for b in benchmarks/*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
+	@for b in benchmarks/[!_]*.py; do m=$$(basename $$b .py); echo "== benchmarks.$$m"; $(PY) -m benchmarks.$$m || exit 1; done
 
 clean:
 	rm -rf out .pytest_cache

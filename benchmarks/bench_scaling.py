@@ -4,7 +4,7 @@ Runs the bench's task graph (render -> decode stage scored against truth) on
 ``--scenes`` copies of one scene with distinct seeds, each time with an empty
 render cache, once on 1 worker process and once on 2. The scene is the real
 ``scenes/wall_sr3000.yaml`` when ``simbench render`` is part of the build,
-otherwise the analytic wall renderer of the tests (``renderer`` in the JSON
+otherwise the analytic wall renderer of ``tests.support.wall_renderer`` (``renderer`` in the JSON
 says which). Each run includes starting its worker processes (imports and JIT
 compilation, a few seconds a process); the default 200 frames a scene make the
 work large enough that this start-up is amortised as in a real suite (with 30
@@ -28,7 +28,6 @@ from pathlib import Path
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
 
 
 def _suite(tmp: Path, scenes: int, frames: int) -> tuple[Path, str]:
@@ -38,10 +37,10 @@ def _suite(tmp: Path, scenes: int, frames: int) -> tuple[Path, str]:
     if real.is_file() and renderer_available(None) is None:
         scene, renderer = str(real), None
     else:
-        from tests.test_bench_synthetic import write_scene
+        from tests.support.wall_renderer import write_scene
         scene = str(write_scene(tmp / "wall.yaml", distance_m=2.4, width=176, height=144, frames=frames,
                                 amplitude_dn=1500, noise_dn=25))
-        renderer = "tests.test_bench_synthetic:render"
+        renderer = "tests.support.wall_renderer:render"
     doc = {"name": "scaling", "frames": frames,
            "scenes": [{"name": f"s{i}", "scene": scene, "seed": i, "stages": ["decode"]} for i in range(scenes)]}
     if renderer:

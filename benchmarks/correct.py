@@ -9,17 +9,13 @@ one JSON object: corrected frames/s of each, in the same run, their ratio
 from __future__ import annotations
 
 import json
-import os
-import sys
 import time
 
 import numpy as np
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
-
-from rimproc.calib.distance import DistanceCalibration, ReflectivityModel, fit_cyclic  # noqa: E402
-from rimproc.calib.warmup import ExpDrift, WarmupModel  # noqa: E402
-from rimproc.correct import CorrectionTables, correct_distance, correct_distance_reference  # noqa: E402
+from rimproc.calib.distance import DistanceCalibration, ReflectivityModel, fit_cyclic
+from rimproc.calib.warmup import ExpDrift, WarmupModel
+from rimproc.correct import CorrectionTables, correct_distance, correct_distance_reference
 
 
 def best_time(fn, repeats: int = 3) -> float:

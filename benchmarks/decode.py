@@ -7,15 +7,11 @@ object: frames/s of each, in the same run, and their ratio (ours / reference).
 from __future__ import annotations
 
 import json
-import os
-import sys
 import time
 
 import numpy as np
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
-
-from rimproc.decode import DecodeParams, decode, decode_reference  # noqa: E402
+from rimproc.decode import DecodeParams, decode, decode_reference
 
 
 def best_rate(fn, frames: int, repeats: int = 3) -> float:

@@ -8,7 +8,7 @@ the person, replace its pybullet body, render. Prints one JSON object as its las
 pixel) / TinyRenderer, bigger is better. The three measurements are interleaved and repeated; each
 figure is the best of its repeats (the least disturbed by other load on the machine).
 
-Usage: python benchmarks/render.py [--frames N]
+Usage: python -m benchmarks.render [--frames N]
 """
 
 from __future__ import annotations

@@ -7,7 +7,7 @@ reference is the plain-numpy likelihood (one box at a time) on the same
 particles. Prints one JSON object as its last line:
 ``{frames_per_s, reference_frames_per_s, ratio, particles, ...}``.
 
-Usage: python benchmarks/track.py [--particles N] [--repeats R]
+Usage: python -m benchmarks.track [--particles N] [--repeats R]
 """
 
 from __future__ import annotations

@@ -17,9 +17,9 @@ from rimproc.model import Intrinsics, SensorInfo
 from simbench import bench
 from simbench.cli import main as simbench_main
 
-from tests import test_bench_synthetic as synth
+from tests.support import wall_renderer as synth
 
-RENDERER = "tests.test_bench_synthetic:render"
+RENDERER = "tests.support.wall_renderer:render"
 DECODE_KEYS = {"rms_error_m", "mean_error_m", "median_abs_error_m", "valid_fraction", "wrapped_fraction",
                "precision_m", "num_frames"}
 
@@ -257,8 +257,8 @@ def test_bad_baselines_are_refused(tmp_path, text, needle):
 
 # -- executors -------------------------------------------------------------------------------------
 def test_local_processes_and_a_dask_cluster_agree(tiny, tmp_path, monkeypatch):
-    # worker processes must import the synthetic renderer: put the tests directory on their path
-    monkeypatch.setenv("PYTHONPATH", str(Path(synth.__file__).parents[1]) + ":" + ":".join(sys.path))
+    # worker processes must import the synthetic renderer: put the repository root on their path
+    monkeypatch.setenv("PYTHONPATH", str(Path(synth.__file__).parents[2]) + ":" + ":".join(sys.path))
     procs = bench.run_bench(tiny, tmp_path / "p", executor="processes", workers=2, cache_dir=tmp_path / "cp",
                             report=False)
     from distributed import LocalCluster
@@ -279,7 +279,7 @@ def test_local_processes_and_a_dask_cluster_agree(tiny, tmp_path, monkeypatch):
 def test_command_availability_is_looked_up_in_the_registries():
     assert bench.rimproc_command(("decode",)) is None
     assert "not part of this build" in bench.rimproc_command(("frobnicate",))
-    assert bench.renderer_available("tests.test_bench_synthetic:render") is None
+    assert bench.renderer_available("tests.support.wall_renderer:render") is None
     assert "cannot be imported" in bench.renderer_available("no_such_module_xyz:render")
 
 

@@ -18,7 +18,7 @@ from rimproc.io import open_recording
 from simbench import generate as gen
 from simbench.bench import sha256_file
 from simbench.cli import main as simbench_main
-from tests import test_bench_synthetic as synth
+from tests.support import wall_renderer as synth
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -26,7 +26,7 @@ REPO = Path(__file__).resolve().parents[1]
 def _suite(tmp_path: Path, delay_s: float = 0.0) -> Path:
     synth.write_scene(tmp_path / "wall.yaml", distance_m=2.0, width=12, height=8, frames=4, delay_s=delay_s)
     synth.write_scene(tmp_path / "far.yaml", distance_m=4.0, width=12, height=8, frames=4, delay_s=delay_s)
-    doc = {"name": "ds", "renderer": "tests.test_bench_synthetic:render",
+    doc = {"name": "ds", "renderer": "tests.support.wall_renderer:render",
            "scenes": [{"name": "wall", "scene": "wall.yaml"}, {"name": "far", "scene": "far.yaml", "frames": 3}]}
     (tmp_path / "suite.yaml").write_text(yaml.safe_dump(doc))
     return tmp_path / "suite.yaml"
