@@ -23,7 +23,7 @@ def main() -> None:
     args = parser.parse_args()
 
     from rimproc.calib.bundle import BundleOptions, bundle_adjust
-    from rimproc.calib.bundle_opencv import calibrate_opencv
+    from rimproc.calib.bundle.opencv_peer import calibrate_opencv
     from tests.support.bundle_synth import synthetic_network
 
     net = synthetic_network(np.random.default_rng(35), args.stations, centroid_sigma_px=0.05,

@@ -34,7 +34,7 @@ def _truth(rec) -> dict:
 
 def main(argv=None) -> int:
     from rimproc.calib.bundle import BundleOptions, bundle_adjust
-    from rimproc.calib.bundle_opencv import calibrate_opencv
+    from rimproc.calib.bundle.opencv_peer import calibrate_opencv
     from rimproc.calib.targets import observations_from_recording
     from rimproc.io import open_recording
 

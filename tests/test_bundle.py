@@ -7,8 +7,8 @@ import pytest
 
 from rimproc.calib.bundle import ADDITIONAL_PARAMETERS, CAL_NAMES, BundleOptions, bundle_adjust, \
     inner_constraint_covariance
-from rimproc.calib.bundle_obs import observations_from_mapping, observations_to_mapping
-from rimproc.calib.bundle_range import range_error
+from rimproc.calib.bundle.observations import observations_from_mapping, observations_to_mapping
+from rimproc.calib.bundle.range_factors import range_error
 from tests.support.bundle_synth import synthetic_network
 from rimproc.errors import InputError
 
@@ -216,7 +216,7 @@ def test_points_json_roundtrip_and_bad_inputs():
 
 
 def test_degenerate_network_is_an_input_error():
-    from rimproc.calib.bundle_obs import Observations
+    from rimproc.calib.bundle.observations import Observations
 
     net = synthetic_network(np.random.default_rng(9), 6, centroid_sigma_px=0.05)
     o = net.observations
@@ -260,7 +260,7 @@ def test_imperfect_board_is_adjusted_where_opencv_holds_it_fixed():
 def test_range_custom_factor_linearisation_matches_numerical():
     import gtsam
 
-    from rimproc.calib.bundle_range import make_range_factor
+    from rimproc.calib.bundle.range_factors import make_range_factor
 
     kp, kx, ko = gtsam.symbol("x", 0), gtsam.symbol("l", 0), gtsam.symbol("r", 0)
     sigma = 0.01
@@ -294,7 +294,7 @@ def test_range_custom_factor_linearisation_matches_numerical():
 def test_non_planar_targets_from_points():
     # 3-D targets (3 cm out of plane) given with their true coordinates: OpenCV needs an
     # intrinsic guess there; the adjustment still recovers the camera exactly.
-    from rimproc.calib.bundle_obs import Observations
+    from rimproc.calib.bundle.observations import Observations
 
     net = synthetic_network(np.random.default_rng(41), 20, centroid_sigma_px=0.0, max_tilt_rad=np.deg2rad(50),
                             point_error_m=0.03)
@@ -309,7 +309,7 @@ def test_non_planar_targets_from_points():
 
 def test_huber_kernel_bounds_gross_errors():
     # 6 centroids off by 1.5 px (30 sigma), as from a reflection next to an LED
-    from rimproc.calib.bundle_obs import Observations
+    from rimproc.calib.bundle.observations import Observations
 
     sigma = 0.05
     net = synthetic_network(np.random.default_rng(13), 25, centroid_sigma_px=sigma, max_tilt_rad=np.deg2rad(60))

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import yaml
 
-from rimproc.calib.bundle_obs import observations_to_mapping
+from rimproc.calib.bundle.observations import observations_to_mapping
 from tests.support.bundle_synth import draw_led_image, station_led_uv, synthetic_network
 from rimproc.calib.targets import LedBoard
 from rimproc.camera import pixel_rays

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from rimproc.calib.bundle import BundleOptions, bundle_adjust
-from rimproc.calib.bundle_opencv import calibrate_opencv
+from rimproc.calib.bundle.opencv_peer import calibrate_opencv
 from tests.support.bundle_synth import synthetic_network
 from rimproc.errors import InputError
 

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import yaml
 
-from rimproc.calib.bundle_obs import observations_to_mapping
+from rimproc.calib.bundle.observations import observations_to_mapping
 from tests.support.bundle_synth import synthetic_network
 from rimproc.cli import main
 

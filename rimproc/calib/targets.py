@@ -936,7 +936,7 @@ def observations_from_recording(rec, board: LedBoard | None = None, params: Targ
     skipped : list of str
         Names of stations where it was not.
     """
-    from rimproc.calib.bundle_obs import Observations
+    from rimproc.calib.bundle.observations import Observations
 
     board = board or LedBoard.default()
     station = station_of_frames(rec)

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rimproc.calib.bundle_obs import Observations
+from rimproc.calib.bundle.observations import Observations
 from rimproc.calib.targets import LedBoard
 from rimproc.camera import project
 from rimproc.model import Distortion, Intrinsics

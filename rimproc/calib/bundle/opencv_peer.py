@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rimproc.calib.bundle_obs import Observations
+from rimproc.calib.bundle.observations import Observations
 from rimproc.errors import InputError
 
 __all__ = ["OpenCVSolution", "calibrate_opencv", "planar_frame"]

@@ -56,7 +56,7 @@ class Observations:
         detector estimates it [px] (the disc fit's), NaN where the detector
         has no estimate; None when no observation has one. The adjustment
         estimates what these mean for the real precision (variance
-        components, :mod:`rimproc.calib.bundle_vce`).
+        components, :mod:`rimproc.calib.bundle.vce`).
     """
 
     image_size: tuple[int, int]

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from rimproc.calib.bundle import ADDITIONAL_PARAMETERS, CAL_NAMES, BundleSolution
-from rimproc.calib.bundle_opencv import OpenCVSolution
+from rimproc.calib.bundle.solution import ADDITIONAL_PARAMETERS, CAL_NAMES, BundleSolution
+from rimproc.calib.bundle.opencv_peer import OpenCVSolution
 
 __all__ = ["solution_report", "opencv_report", "calibration_sections", "REPORT_NAMES"]
 
@@ -34,7 +34,7 @@ def solution_report(sol: BundleSolution, significance_level: float = 0.05) -> di
         board extent / std), ``correlation`` {names, matrix}, ``iterations``,
         ``seconds``, ``image_weights`` ("equal", "given sigmas" or "variance
         components": how the image observations were weighted), with
-        ``variance_components`` (:mod:`rimproc.calib.bundle_vce`) when they were
+        ``variance_components`` (:mod:`rimproc.calib.bundle.vce`) when they were
         estimated; range-augmented solutions add ``range_offset_m`` and
         ``range_scale`` {est, std}, ``range_rms_m`` and ``range_sigma_m`` (a-posteriori
         precision of one range, from the variance components).

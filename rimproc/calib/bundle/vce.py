@@ -40,6 +40,10 @@ import time
 
 import numpy as np
 
+from rimproc.calib.bundle.opencv_peer import calibrate_opencv
+from rimproc.calib.bundle.solution import robust_residual_sigma
+from rimproc.calib.bundle.weighted import adjust_with_fixed_weights
+
 __all__ = ["COMPONENTS", "adjust_with_variance_components"]
 
 #: Names of the components, in the order of their cofactor rows.
@@ -77,9 +81,6 @@ def adjust_with_variance_components(obs, options, initial=None, max_iterations: 
         observations in each group, the iterations and whether they
         converged.
     """
-    from rimproc.calib.bundle import bundle_adjust, robust_residual_sigma
-    from rimproc.calib.bundle_opencv import calibrate_opencv
-
     t0 = time.perf_counter()
     q = _cofactors(obs.uv_sigma_px)
     used = q.sum(axis=1) > 0
@@ -95,7 +96,7 @@ def adjust_with_variance_components(obs, options, initial=None, max_iterations: 
 
     def solve(sigma):
         opts = dataclasses.replace(inner, centroid_sigma_px=float(np.median(sigma)))
-        return bundle_adjust(obs.with_uv_sigma(sigma), opts, init)
+        return adjust_with_fixed_weights(obs.with_uv_sigma(sigma), opts, init)
 
     converged = False
     it = 0
