@@ -17,8 +17,12 @@ test-slow: setup
 demo: setup
 	@VENV=$(VENV) bash ci/demo.sh
 
+# Run as modules from the repository root. benchmarks.geometry_units is not listed: it needs
+# rendered LED fields as arguments (see its docstring).
+BENCHMARKS := decode sensor render correct bundle track track_scores bench_scaling
+
 bench: setup
-	@for b in benchmarks/[!_]*.py; do m=$$(basename $$b .py); echo "== benchmarks.$$m"; $(PY) -m benchmarks.$$m || exit 1; done
+	@for m in $(BENCHMARKS); do echo "== benchmarks.$$m"; $(PY) -m benchmarks.$$m || exit 1; done
 
 clean:
 	rm -rf out .pytest_cache
