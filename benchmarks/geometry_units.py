@@ -2,7 +2,7 @@
 
 Usage::
 
-    python benchmarks/geometry_units.py LED1.h5 [LED2.h5 ...] [-o OUT.json]
+    python -m benchmarks.geometry_units LED1.h5 [LED2.h5 ...] [-o OUT.json]
 
 Render the fields of different camera units (the fixed pattern, PRNU, is a
 property of the unit: ``sensor: {preset: SR2, overrides: {device_seed: N}}``
@@ -17,12 +17,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 NAMES = ("fx", "fy", "cx", "cy", "k1", "k2")
 
