@@ -3,10 +3,9 @@
 Runs the bench's task graph (render -> decode stage scored against truth) on
 ``--scenes`` copies of one scene with distinct seeds, each time with an empty
 render cache, once on 1 worker process and once on 2. The scene is the real
-``scenes/wall_sr3000.yaml`` when ``simbench render`` is part of the build,
-otherwise the analytic wall renderer of ``tests.support.wall_renderer`` (``renderer`` in the JSON
-says which). Each run includes starting its worker processes (imports and JIT
-compilation, a few seconds a process); the default 200 frames a scene make the
+``scenes/wall_sr3000.yaml`` rendered by the ``simbench`` renderer. Each run
+includes starting its worker processes (imports and JIT compilation, a few
+seconds a process); the default 200 frames a scene make the
 work large enough that this start-up is amortised as in a real suite (with 30
 frames the start-up of the second worker took as long as the work it shared,
 and the measured ratio was ~0.75-0.9 where steady state gives ~1.9). The machine's load average before and
@@ -31,23 +30,12 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _suite(tmp: Path, scenes: int, frames: int) -> tuple[Path, str]:
-    from simbench.bench import renderer_available
-
-    real = ROOT / "scenes" / "wall_sr3000.yaml"
-    if real.is_file() and renderer_available(None) is None:
-        scene, renderer = str(real), None
-    else:
-        from tests.support.wall_renderer import write_scene
-        scene = str(write_scene(tmp / "wall.yaml", distance_m=2.4, width=176, height=144, frames=frames,
-                                amplitude_dn=1500, noise_dn=25))
-        renderer = "tests.support.wall_renderer:render"
+    scene = str(ROOT / "scenes" / "wall_sr3000.yaml")
     doc = {"name": "scaling", "frames": frames,
            "scenes": [{"name": f"s{i}", "scene": scene, "seed": i, "stages": ["decode"]} for i in range(scenes)]}
-    if renderer:
-        doc["renderer"] = renderer
     path = tmp / "suite.yaml"
     path.write_text(yaml.safe_dump(doc))
-    return path, renderer or "simbench render"
+    return path, "simbench"
 
 
 def _spin(n: int) -> int:
@@ -77,6 +65,7 @@ def main() -> None:
     ap.add_argument("--scenes", type=int, default=8)
     ap.add_argument("--frames", type=int, default=200)
     args = ap.parse_args()
+    from rimproc.executor import Executor
     from simbench.bench import run_bench
 
     import os
@@ -87,7 +76,7 @@ def main() -> None:
         suite, renderer = _suite(tmp, args.scenes, args.frames)
         for n in (1, 2):
             t0 = time.perf_counter()
-            run = run_bench(suite, tmp / f"out{n}", executor="processes", workers=n, cache_dir=tmp / f"cache{n}",
+            run = run_bench(suite, tmp / f"out{n}", executor=Executor("processes", n), cache_dir=tmp / f"cache{n}",
                             report=False)
             wall = time.perf_counter() - t0
             bad = [k for k, e in run.results["scenes"].items() if e["stages"]["decode"]["status"] != "ok"]

@@ -23,7 +23,11 @@ from pathlib import Path
 from typing import Callable
 
 from rimproc.errors import input_error
+from rimproc.executor import Executor, Task, run_tasks
 from rimproc.io import atomic_output
+from simbench.bench.cache import code_version, sha256_file
+from simbench.bench.suite import load_suite
+from simbench.renderers import get_renderer
 
 __all__ = ["parse_seeds", "plan_items", "generate_item", "generate_dataset", "verify_dataset", "GenerateRun"]
 
@@ -59,7 +63,7 @@ class Item:
     scene: str
     seed: int
     frames: int | None
-    renderer: str | None
+    renderer: str
     rel_path: str
     entry_rel_path: str
 
@@ -77,17 +81,12 @@ def plan_items(suite, seeds: list[int]) -> list[Item]:
 
 
 def _expected(item: Item, version: str) -> dict:
-    from simbench.bench import sha256_file
-
     return {"scene": item.scene_name, "scene_file": Path(item.scene).name, "scene_sha256": sha256_file(item.scene),
-            "seed": item.seed, "frames": item.frames, "renderer": item.renderer or "simbench render",
-            "code_version": version}
+            "seed": item.seed, "frames": item.frames, "renderer": item.renderer, "code_version": version}
 
 
 def _valid_entry(out_dir: Path, item: Item, expected: dict) -> dict | None:
     """The item's entry when its recording is done and verifies, else None."""
-    from simbench.bench import sha256_file
-
     entry_path, rec = out_dir / item.entry_rel_path, out_dir / item.rel_path
     if not entry_path.is_file() or not rec.is_file():
         return None
@@ -102,8 +101,10 @@ def _valid_entry(out_dir: Path, item: Item, expected: dict) -> dict | None:
     return entry
 
 
-def generate_item(out_dir: str, item: Item, version: str) -> dict:
+def generate_item(out_dir: str, item: Item, version: str, render: Callable[..., None] | None = None) -> dict:
     """Make one item unless it is done and verifies; runs in a worker.
+
+    ``render`` is the renderer function (default: ``item.renderer`` looked up in this process).
 
     Returns
     -------
@@ -112,7 +113,7 @@ def generate_item(out_dir: str, item: Item, version: str) -> dict:
     """
     import simbench
     from rimproc.errors import InputError
-    from simbench.bench import StageFailure, render_scene, sha256_file
+    from simbench.bench.stages import StageFailure
 
     out = Path(out_dir)
     expected = _expected(item, version)
@@ -125,7 +126,7 @@ def generate_item(out_dir: str, item: Item, version: str) -> dict:
     try:
         with atomic_output(rec) as tmp:
             tmp.unlink()  # the renderer creates it (atomically itself); we rename it into place
-            render_scene(Path(item.scene), tmp, item.seed, item.frames, item.renderer)
+            (render or get_renderer(item.renderer))(Path(item.scene), tmp, seed=item.seed, frames=item.frames)
             if not tmp.is_file():
                 raise StageFailure("the renderer wrote no file")
             digest, size = sha256_file(tmp), tmp.stat().st_size
@@ -155,8 +156,8 @@ class GenerateRun:
     failed: list[str]
 
 
-def generate_dataset(suite_path, seeds: list[int], out_dir, executor: str = "processes", workers: int | None = None,
-                     scheduler: str | None = None, progress: Callable[[str, dict], None] | None = None) -> GenerateRun:
+def generate_dataset(suite_path, seeds: list[int], out_dir, executor: Executor | None = None,
+                     progress: Callable[[str, dict], None] | None = None) -> GenerateRun:
     """Render every (scene, seed) of a suite into ``out_dir``, resuming a previous run.
 
     Parameters
@@ -164,8 +165,10 @@ def generate_dataset(suite_path, seeds: list[int], out_dir, executor: str = "pro
     suite_path : path-like
     seeds : list of int
     out_dir : path-like
-    executor, workers, scheduler
-        As :func:`simbench.bench.run_graph` (local processes by default, or Dask).
+    executor : rimproc.executor.Executor, optional
+        Where the items render (default local processes, one a CPU; or Dask).
+    progress : callable, optional
+        ``progress(key, result)`` as each item finishes.
 
     Returns
     -------
@@ -173,12 +176,9 @@ def generate_dataset(suite_path, seeds: list[int], out_dir, executor: str = "pro
         ``manifest.json`` lists every item that is done (this run or before).
     """
     import simbench
-    from simbench.bench import Task, code_version, load_suite, renderer_available, run_graph
 
     suite = load_suite(suite_path)
-    why = renderer_available(suite.renderer)
-    if why:
-        raise input_error(suite.path, f"cannot generate: {why}")
+    render = get_renderer(suite.renderer)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     for stale in out.glob("*/.*.tmp"):  # left by a killed run (one run per dataset directory at a time)
@@ -187,11 +187,8 @@ def generate_dataset(suite_path, seeds: list[int], out_dir, executor: str = "pro
     items = plan_items(suite, seeds)
     if not items:
         raise input_error(suite.path, "no scene to render (entries given as 'recording' are not rendered)")
-    tasks = {f"item/{it.scene_name}/{it.seed}": Task(f"item/{it.scene_name}/{it.seed}", "call",
-                                                     {"fn": "simbench.generate:generate_item",
-                                                      "kwargs": {"out_dir": str(out), "item": it, "version": version}})
-             for it in items}
-    results = run_graph(tasks, executor, workers, scheduler, progress)
+    tasks = [Task(f"item/{it.scene_name}/{it.seed}", generate_item, (str(out), it, version, render)) for it in items]
+    results = run_tasks(tasks, executor, progress, on_error=lambda key, exc: _crashed(tasks, key, exc, version))
     entries = [r["entry"] for r in results.values() if r["status"] in ("done", "skipped")]
     entries.sort(key=lambda e: (e["scene"], e["seed"]))
     manifest = {"format": MANIFEST_FORMAT, "suite": suite.name, "software_version": simbench.__version__,
@@ -204,6 +201,14 @@ def generate_dataset(suite_path, seeds: list[int], out_dir, executor: str = "pro
                        sum(r["status"] == "skipped" for r in results.values()), failed)
 
 
+def _crashed(tasks: list[Task], key: str, exc: BaseException, version: str) -> dict:
+    """The result of an item whose worker failed outright (not an input problem of its own)."""
+    item = next(t.args[1] for t in tasks if t.key == key)
+    text = str(exc).strip().splitlines()
+    return {"status": "failed", "entry": _expected(item, version),
+            "reason": f"worker failed: {type(exc).__name__}: {text[0] if text else ''}"}
+
+
 def verify_dataset(out_dir) -> list[str]:
     """Problems with a dataset: every manifest item's file must exist with its size and sha256.
 
@@ -212,8 +217,6 @@ def verify_dataset(out_dir) -> list[str]:
     list of str
         One line per problem; empty when every checksum verifies.
     """
-    from simbench.bench import sha256_file
-
     out = Path(out_dir)
     path = out / "manifest.json"
     if not path.is_file():

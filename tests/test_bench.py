@@ -12,14 +12,19 @@ import pytest
 import yaml
 
 from rimproc.errors import InputError
+from rimproc.executor import Executor
 from rimproc.io import RecordingWriter
 from rimproc.model import Intrinsics, SensorInfo
 from simbench import bench
+from simbench.bench import cache as bench_cache
 from simbench.cli import main as simbench_main
+from simbench.renderers import get_renderer, register_renderer
 
 from tests.support import wall_renderer as synth
 
-RENDERER = "tests.support.wall_renderer:render"
+RENDERER = "wall"
+register_renderer(RENDERER, synth.render)  # the analytic wall, registered in this process
+SERIAL = Executor("serial")
 DECODE_KEYS = {"rms_error_m", "mean_error_m", "median_abs_error_m", "valid_fraction", "wrapped_fraction",
                "precision_m", "num_frames"}
 
@@ -37,12 +42,19 @@ def tiny(tmp_path):
     synth.write_scene(tmp_path / "far.yaml", distance_m=5.5, width=16, height=12, frames=6, amplitude_dn=800)
     return _write_suite(tmp_path, [
         {"name": "near", "scene": "wall.yaml", "seed": 0, "stages": ["decode"]},
-        {"name": "far", "scene": "far.yaml", "seed": 3, "stages": ["decode", "distance", "tracking"]},
+        {"name": "far", "scene": "far.yaml", "seed": 3, "stages": ["decode"]},
     ])
 
 
-def _no_rimproc_stages(stage: str) -> str | None:
-    return None if stage == "decode" else f"`rimproc {stage}` is not part of this build"
+@pytest.fixture
+def with_failing_stage(tmp_path):
+    """``far`` also asks for a distance calibration, which a single wall (no reference distances) cannot give."""
+    synth.write_scene(tmp_path / "wall.yaml", distance_m=2.0, width=16, height=12, frames=6, noise_dn=25)
+    synth.write_scene(tmp_path / "far.yaml", distance_m=5.5, width=16, height=12, frames=6, amplitude_dn=800)
+    return _write_suite(tmp_path, [
+        {"name": "near", "scene": "wall.yaml", "seed": 0, "stages": ["decode"]},
+        {"name": "far", "scene": "far.yaml", "seed": 3, "stages": ["decode", "distance"]},
+    ])
 
 
 def _without_timing(results: dict) -> dict:
@@ -67,6 +79,7 @@ def _without_timing(results: dict) -> dict:
     ([{"scene": "wall.yaml", "seed": 4, "holdout_seed": 4}], {}, "holdout_seed must differ"),
     ([], {}, "non-empty list"),
     ([{"scene": "wall.yaml"}], {"colour": 2}, "unknown key(s) ['colour']"),
+    ([{"scene": "wall.yaml"}], {"renderer": "no_such_renderer"}, "'no_such_renderer' is not a registered renderer"),
 ])
 def test_bad_suites_are_refused_in_one_line(tmp_path, scenes, top, needle):
     synth.write_scene(tmp_path / "wall.yaml")
@@ -84,24 +97,48 @@ def test_suite_not_yaml(tmp_path):
         bench.load_suite(path)
 
 
-def test_suite_defaults(tiny):
-    suite = bench.load_suite(tiny)
+def test_suite_defaults(tmp_path):
+    synth.write_scene(tmp_path / "wall.yaml")
+    synth.write_scene(tmp_path / "far.yaml")
+    path = _write_suite(tmp_path, [{"name": "near", "scene": "wall.yaml"},
+                                   {"name": "far", "scene": "far.yaml", "seed": 3, "stages": ["decode", "distance"]}])
+    suite = bench.load_suite(path)
     near, far = suite.scenes
-    assert near.frames == 4 and near.holdout_seed == bench.HOLDOUT_SEED_OFFSET
+    assert near.frames == 4 and near.holdout_seed == bench.HOLDOUT_SEED_OFFSET and near.stages == ("decode",)
     assert far.methods == bench.TRACKING_METHODS and far.needs_holdout and not near.needs_holdout
-    assert far.scene == (tiny.parent / "far.yaml").resolve()
+    assert far.scene == (tmp_path / "far.yaml").resolve() and suite.renderer == RENDERER
+    path.write_text(path.read_text().replace("renderer: wall\n", ""))
+    assert bench.load_suite(path).renderer == "simbench"  # the default renderer
+
+
+def test_renderer_registry():
+    assert get_renderer(RENDERER) is synth.render and get_renderer() is get_renderer("simbench")
+    with pytest.raises(KeyError):
+        get_renderer("no_such_renderer")
+    with pytest.raises(TypeError):
+        register_renderer("broken", "tests.support.wall_renderer:render")  # a function, not a name of one
 
 
 # -- graph and cache -------------------------------------------------------------------------------
-def test_graph_renders_only_what_available_stages_read(tiny, tmp_path):
-    suite = bench.load_suite(tiny)
-    tasks = bench.build_graph(suite, tmp_path / "o", tmp_path / "c", "v", _no_rimproc_stages)
-    assert set(tasks) == {"render/near/0", "render/far/3", "stage/near/decode", "stage/far/decode",
-                          "stage/far/distance", "stage/far/tracking/condensation", "stage/far/tracking/threshold"}
-    assert tasks["stage/far/distance"].kind == "absent" and not tasks["stage/far/distance"].deps
-    everything = bench.build_graph(suite, tmp_path / "o", tmp_path / "c", "v", lambda s: None)
-    assert everything["stage/far/distance"].deps == ("render/far/3", "render/far/1003")
-    assert everything["stage/far/tracking/threshold"].params["method"] == "threshold"
+def test_graph_renders_what_the_stages_read(tmp_path):
+    for name in ("wall", "tl", "people"):
+        synth.write_scene(tmp_path / f"{name}.yaml")
+    suite = bench.load_suite(_write_suite(tmp_path, [
+        {"name": "wall", "scene": "wall.yaml", "seed": 2},
+        {"name": "tl", "scene": "tl.yaml", "seed": 3, "stages": ["decode", "distance"], "wall": "wall"},
+        {"name": "people", "scene": "people.yaml", "stages": ["tracking"], "calibration_from": "tl"}]))
+    tasks = bench.build_graph(suite, tmp_path / "o", tmp_path / "c", "v")
+    assert set(tasks) == {"render/wall/2", "render/tl/3", "render/tl/1003", "render/people/0", "stage/wall/decode",
+                          "stage/tl/decode", "stage/tl/distance", "stage/people/tracking/condensation",
+                          "stage/people/tracking/threshold"}
+    assert tasks["stage/tl/distance"].deps == ("render/tl/3", "render/tl/1003", "render/wall/2")
+    assert dict(tasks["stage/tl/distance"].args[0].roles) == {"rec": "render/tl/3", "holdout": "render/tl/1003",
+                                                              "wall": "render/wall/2"}
+    threshold = tasks["stage/people/tracking/threshold"]
+    assert threshold.args[0].method == "threshold" and threshold.deps == ("render/people/0", "stage/tl/distance")
+    assert tasks["render/tl/3"].args[0].render is synth.render  # the function itself goes to the workers
+    # the long poles first: distance before tracking before decode
+    assert tasks["stage/tl/distance"].priority < threshold.priority < tasks["stage/tl/decode"].priority
 
 
 def test_cache_key_depends_on_content_seed_frames_and_code(tmp_path):
@@ -121,35 +158,36 @@ def test_code_version_ignores_the_bench_modules(monkeypatch):
 
     v = bench.code_version()
     assert v.startswith(simbench.__version__ + "+") and v == bench.code_version()
-    monkeypatch.setattr(bench, "_NOT_RENDER_CODE", set())  # hashing the bench's own modules changes it
+    monkeypatch.setattr(bench_cache, "_NOT_RENDER_CODE", set())  # hashing the bench's own modules changes it
     assert bench.code_version() != v
 
 
 def test_second_run_reuses_the_cache_and_gives_the_same_results(tiny, tmp_path):
-    first = bench.run_bench(tiny, tmp_path / "o1", executor="serial", cache_dir=tmp_path / "c", report=False,
-                            unavailable=_no_rimproc_stages)
+    first = bench.run_bench(tiny, tmp_path / "o1", executor=SERIAL, cache_dir=tmp_path / "c", report=False)
     assert not any(r["cached"] for r in first.run_info["renders"].values())
-    second = bench.run_bench(tiny, tmp_path / "o2", executor="serial", cache_dir=tmp_path / "c", report=False,
-                             unavailable=_no_rimproc_stages)
+    second = bench.run_bench(tiny, tmp_path / "o2", executor=SERIAL, cache_dir=tmp_path / "c", report=False)
     assert all(r["cached"] for r in second.run_info["renders"].values())
     assert _without_timing(first.results) == _without_timing(second.results)
 
 
 # -- results ---------------------------------------------------------------------------------------
-def test_results_have_the_keys_and_honest_absences(tiny, tmp_path):
-    run = bench.run_bench(tiny, tmp_path / "out", executor="serial", cache_dir=tmp_path / "c",
-                          unavailable=_no_rimproc_stages)
+def test_results_have_the_keys_and_a_failed_stage_its_reason(with_failing_stage, tmp_path):
+    run = bench.run_bench(with_failing_stage, tmp_path / "out", executor=SERIAL, cache_dir=tmp_path / "c")
     doc = json.loads((tmp_path / "out" / "results.json").read_text())
-    assert doc == json.loads(json.dumps(bench._json_safe(run.results)))
+    assert doc == json.loads(json.dumps(bench.baseline._json_safe(run.results)))
     near, far = doc["scenes"]["near"], doc["scenes"]["far"]
+    assert set(near) == {"scene", "seed", "frames", "stages", "timing", "recording", "decode", "timing_steps"}
     assert set(near["decode"]) == DECODE_KEYS and near["decode"]["num_frames"] == 4
-    assert {"render_s", "decode_s"} <= set(near["timing"])
-    assert far["stages"]["distance"] == {"status": "not available", "reason": "`rimproc distance` is not part of this build"}
-    assert far["stages"]["tracking/condensation"]["status"] == "not available"
-    assert "distance" not in far and "tracking" not in far
-    assert run.run_info["failures"] == [] and run.regressions == []
+    assert {"render_s", "decode_s"} <= set(near["timing"]) and near["recording"] == {"status": "ok"}
+    assert near["stages"]["decode"] == {"status": "ok", "artifacts": {"maps": "work/near/decode/decode_maps.npz"}}
+    assert set(far["timing"]) == {"render_s", "render_holdout_s", "decode_s"}
+    dist = far["stages"]["distance"]
+    assert dist["status"] == "failed" and "\n" not in dist["reason"]
+    assert "<far seed 3>" in dist["reason"] and str(tmp_path / "c") not in dist["reason"]  # no cache paths
+    assert "distance" not in far
+    assert run.run_info["failures"] == [f"far/distance: {dist['reason']}"] and run.regressions == []
     html = (tmp_path / "out" / "report.html").read_text()
-    assert html.count("data:image/png;base64,") >= 5 and "not available" in html and "<script" not in html
+    assert html.count("data:image/png;base64,") >= 5 and "failed" in html and "<script" not in html
 
 
 def test_decode_scores_match_the_noise_model(tmp_path):
@@ -157,7 +195,7 @@ def test_decode_scores_match_the_noise_model(tmp_path):
     synth.write_scene(tmp_path / "w.yaml", distance_m=3.0, width=40, height=30, frames=12, amplitude_dn=1200,
                       noise_dn=30)
     suite = _write_suite(tmp_path, [{"scene": "w.yaml", "frames": 12}])
-    run = bench.run_bench(suite, tmp_path / "o", executor="serial", cache_dir=tmp_path / "c", report=False)
+    run = bench.run_bench(suite, tmp_path / "o", executor=SERIAL, cache_dir=tmp_path / "c", report=False)
     sec = run.results["scenes"]["w"]["decode"]
     sigma = 299_792_458.0 / synth.MODULATION_HZ / (4 * np.pi) * 30 / (np.sqrt(2) * 1200)
     n = 40 * 30 * 12
@@ -185,8 +223,7 @@ def _bench_cli(suite, out, *extra):
                           "--cache-dir", str(out.parent / "cache"), *extra])
 
 
-def test_baseline_update_pass_and_regression(tiny, tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(bench, "stage_unavailable", _no_rimproc_stages)
+def test_baseline_update_pass_and_regression(tiny, tmp_path, capsys):
     base = tmp_path / "baseline.json"
     assert _bench_cli(tiny, tmp_path / "o1", "--baseline", str(base), "--update-baseline", "--no-report") == 0
     doc = json.loads(base.read_text())
@@ -259,13 +296,13 @@ def test_bad_baselines_are_refused(tmp_path, text, needle):
 def test_local_processes_and_a_dask_cluster_agree(tiny, tmp_path, monkeypatch):
     # worker processes must import the synthetic renderer: put the repository root on their path
     monkeypatch.setenv("PYTHONPATH", str(Path(synth.__file__).parents[2]) + ":" + ":".join(sys.path))
-    procs = bench.run_bench(tiny, tmp_path / "p", executor="processes", workers=2, cache_dir=tmp_path / "cp",
+    procs = bench.run_bench(tiny, tmp_path / "p", executor=Executor("processes", 2), cache_dir=tmp_path / "cp",
                             report=False)
     from distributed import LocalCluster
 
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
                       silence_logs=40) as cluster:  # a running cluster, reached by its address (--scheduler)
-        dask = bench.run_bench(tiny, tmp_path / "d", executor="dask", scheduler=cluster.scheduler_address,
+        dask = bench.run_bench(tiny, tmp_path / "d", executor=Executor("dask", scheduler=cluster.scheduler_address),
                                cache_dir=tmp_path / "cd", report=False)
     assert not any(r["cached"] for r in procs.run_info["renders"].values())
     assert not any(r["cached"] for r in dask.run_info["renders"].values())
@@ -275,30 +312,12 @@ def test_local_processes_and_a_dask_cluster_agree(tiny, tmp_path, monkeypatch):
     assert a["scenes"]["near"]["decode"]["rms_error_m"] > 0
 
 
-# -- stage adapters: rimproc commands in process ---------------------------------------------------
-def test_command_availability_is_looked_up_in_the_registries():
-    assert bench.rimproc_command(("decode",)) is None
-    assert "not part of this build" in bench.rimproc_command(("frobnicate",))
-    assert bench.renderer_available("tests.support.wall_renderer:render") is None
-    assert "cannot be imported" in bench.renderer_available("no_such_module_xyz:render")
-
-
-def test_run_rimproc_in_process_and_its_failures(tmp_path):
-    src = tmp_path / "w.yaml"
-    synth.write_scene(src, frames=2)
-    synth.render(src, tmp_path / "r.h5", seed=0)
-    bench.run_rimproc(["decode", str(tmp_path / "r.h5"), "-o", str(tmp_path / "d.h5")])
-    assert (tmp_path / "d.h5").is_file()
-    with pytest.raises(bench.StageFailure) as exc:
-        bench.run_rimproc(["decode", str(tmp_path / "missing.h5"), "-o", str(tmp_path / "e.h5")])
-    assert "exited 2" in str(exc.value) and "missing.h5" in str(exc.value) and "\n" not in str(exc.value)
-
-
+# -- stages ----------------------------------------------------------------------------------------
 def test_decode_error_is_taken_modulo_the_unambiguous_range(tmp_path):
     # a wall at 9 m (beyond c / (2 f_mod) = 7.49 m) decodes to 9 - 7.49 m: wrapped, not 7.49 m wrong
     synth.write_scene(tmp_path / "far.yaml", distance_m=9.0, width=10, height=8, frames=4, noise_dn=20)
     suite = _write_suite(tmp_path, [{"scene": "far.yaml"}])
-    sec = bench.run_bench(suite, tmp_path / "o", executor="serial", cache_dir=tmp_path / "c",
+    sec = bench.run_bench(suite, tmp_path / "o", executor=SERIAL, cache_dir=tmp_path / "c",
                           report=False).results["scenes"]["far"]["decode"]
     sigma = 299_792_458.0 / synth.MODULATION_HZ / (4 * np.pi) * 20 / (np.sqrt(2) * 2000)
     assert sec["wrapped_fraction"] == 1.0
@@ -330,5 +349,5 @@ def test_a_recording_entry_with_a_calibration_stage_is_scored_on_itself(tmp_path
         w.append(time_s=[0.0, 0.1], frames={"raw": np.full((2, 4, 6, 8), 1000, np.uint16)})
     suite = bench.load_suite(_write_suite(tmp_path, [{"name": "real", "recording": "real.h5",
                                                       "stages": ["warmup"]}]))
-    tasks = bench.build_graph(suite, tmp_path / "o", tmp_path / "c", "v", unavailable=lambda s: None)
+    tasks = bench.build_graph(suite, tmp_path / "o", tmp_path / "c", "v")
     assert set(tasks["stage/real/warmup"].deps) == {"render/real/0"}  # the recording is also the held-out one

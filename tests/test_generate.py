@@ -16,9 +16,18 @@ import yaml
 from rimproc.errors import InputError
 from rimproc.io import open_recording
 from simbench import generate as gen
+from rimproc.executor import Executor
 from simbench.bench import sha256_file
 from simbench.cli import main as simbench_main
+from simbench.renderers import register_renderer
 from tests.support import wall_renderer as synth
+
+register_renderer("wall", synth.render)  # the analytic wall, registered in this process
+SERIAL = Executor("serial")
+#: ``simbench generate`` in another process, with the analytic wall renderer registered there first
+GENERATE_WITH_WALL = ("import sys; from simbench.renderers import register_renderer; "
+                      "from tests.support.wall_renderer import render; register_renderer('wall', render); "
+                      "from simbench.cli import main; sys.exit(main(['generate', *sys.argv[1:]]))")
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -26,7 +35,7 @@ REPO = Path(__file__).resolve().parents[1]
 def _suite(tmp_path: Path, delay_s: float = 0.0) -> Path:
     synth.write_scene(tmp_path / "wall.yaml", distance_m=2.0, width=12, height=8, frames=4, delay_s=delay_s)
     synth.write_scene(tmp_path / "far.yaml", distance_m=4.0, width=12, height=8, frames=4, delay_s=delay_s)
-    doc = {"name": "ds", "renderer": "tests.support.wall_renderer:render",
+    doc = {"name": "ds", "renderer": "wall",
            "scenes": [{"name": "wall", "scene": "wall.yaml"}, {"name": "far", "scene": "far.yaml", "frames": 3}]}
     (tmp_path / "suite.yaml").write_text(yaml.safe_dump(doc))
     return tmp_path / "suite.yaml"
@@ -44,7 +53,7 @@ def test_bad_seeds(text):
 
 
 def test_manifest_lists_every_item_with_verifying_checksums(tmp_path):
-    res = gen.generate_dataset(_suite(tmp_path), [0, 1, 2], tmp_path / "ds", executor="serial")
+    res = gen.generate_dataset(_suite(tmp_path), [0, 1, 2], tmp_path / "ds", executor=SERIAL)
     assert (res.done, res.skipped, res.failed) == (6, 0, [])
     man = json.loads(res.manifest_path.read_text())
     assert man["suite"] == "ds" and man["seeds"] == [0, 2] and man["software_version"]
@@ -62,18 +71,18 @@ def test_manifest_lists_every_item_with_verifying_checksums(tmp_path):
 
 def test_rerun_redoes_only_what_does_not_verify(tmp_path):
     suite = _suite(tmp_path)
-    gen.generate_dataset(suite, [0, 1], tmp_path / "ds", executor="serial")
+    gen.generate_dataset(suite, [0, 1], tmp_path / "ds", executor=SERIAL)
     victim = tmp_path / "ds" / "wall" / "wall_seed00001.h5"
     data = bytearray(victim.read_bytes())
     data[-10] ^= 0xFF
     victim.write_bytes(bytes(data))
     assert gen.verify_dataset(tmp_path / "ds") == [f"{victim}: checksum does not match the manifest"]
     (tmp_path / "ds" / ".manifest" / "far" / "00000.json").unlink()  # entry lost: the item is not done
-    res = gen.generate_dataset(suite, [0, 1], tmp_path / "ds", executor="serial")
+    res = gen.generate_dataset(suite, [0, 1], tmp_path / "ds", executor=SERIAL)
     assert (res.done, res.skipped) == (2, 2)
     assert gen.verify_dataset(tmp_path / "ds") == []
     synth.write_scene(tmp_path / "far.yaml", distance_m=4.5, width=12, height=8, frames=4)  # scene changed
-    res = gen.generate_dataset(suite, [0, 1], tmp_path / "ds", executor="serial")
+    res = gen.generate_dataset(suite, [0, 1], tmp_path / "ds", executor=SERIAL)
     assert (res.done, res.skipped) == (2, 2)
 
 
@@ -81,7 +90,7 @@ def test_killed_half_way_then_rerun_completes_without_redoing(tmp_path):
     suite = _suite(tmp_path, delay_s=0.06)  # ~0.25 s an item
     out = tmp_path / "ds"
     env = {**os.environ, "PYTHONPATH": f"{REPO}:{os.environ.get('PYTHONPATH', '')}"}
-    proc = subprocess.Popen([sys.executable, "-m", "simbench.cli", "generate", str(suite), "--seeds", "0-5",
+    proc = subprocess.Popen([sys.executable, "-c", GENERATE_WITH_WALL, str(suite), "--seeds", "0-5",
                              "-o", str(out), "--jobs", "0", "--quiet"], env=env, cwd=tmp_path,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     entries = out / ".manifest"
@@ -96,7 +105,7 @@ def test_killed_half_way_then_rerun_completes_without_redoing(tmp_path):
     assert 4 <= len(done_before) < 12 and not (out / "manifest.json").exists()
     assert len(recs_before) >= len(done_before)  # an item's file lands before its entry
 
-    res = gen.generate_dataset(suite, list(range(6)), out, executor="serial")
+    res = gen.generate_dataset(suite, list(range(6)), out, executor=SERIAL)
     assert res.skipped == len(done_before) and res.done == 12 - len(done_before) and not res.failed
     for p, t in done_before.items():  # finished items untouched
         assert p.stat().st_mtime_ns == t

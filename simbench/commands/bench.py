@@ -1,15 +1,14 @@
 """simbench bench [SUITE.yaml] -o REPORT_DIR [--baseline FILE] [--update-baseline] [--workers N | --scheduler ADDR]
 
 Render the suite's scenes (cached by scene content, seed, frames and code
-version), run the rimproc stage each scene names (decode; distance, warm-up and
+version), run the rimproc stages each scene names (decode; distance, warm-up and
 geometry calibration scored on held-out data; tracking with both methods),
 score against ground truth, write REPORT_DIR/results.json and a self-contained
 REPORT_DIR/report.html, and compare with the baseline.
 
 Exit 0 when every metric is within its tolerance of the baseline, 1 listing
-every regression (or failed stage), 2 on bad input. A stage whose rimproc
-command is not part of this build is reported as "not available" and does not
-fail the bench. By default the task graph runs on local processes (--jobs);
+every regression (or failed stage), 2 on bad input. By default the task graph
+runs on local processes (--jobs);
 --workers N starts a dask.distributed LocalCluster, --scheduler ADDR uses a
 running Dask cluster.
 """
@@ -65,26 +64,32 @@ def _baseline_for(suite_path: Path, explicit: Path | None) -> Path | None:
         return cand
 
 
-def run(args: argparse.Namespace) -> int:
-    from simbench.bench import run_bench
-    from simbench.report import summary_table
+def executor_from_args(args: argparse.Namespace):
+    """The executor of ``--workers N`` (Dask LocalCluster), ``--scheduler ADDR``, ``--jobs N`` (0: in process)."""
+    from rimproc.executor import Executor
 
-    suite = args.suite or default_suite()
-    if not suite.is_file():
-        raise input_error(suite, "no such suite file")
     for opt in ("workers", "jobs"):
         v = getattr(args, opt)
         if v is not None and v < (1 if opt == "workers" else 0):
             raise input_error(None, f"--{opt} must be >= {1 if opt == 'workers' else 0}, got {v}")
+    if args.workers or args.scheduler:
+        return Executor("dask", args.workers, args.scheduler)
+    if args.jobs == 0:
+        return Executor("serial")
+    return Executor("processes", args.jobs)
+
+
+def run(args: argparse.Namespace) -> int:
+    from simbench.bench import run_bench
+    from simbench.bench.report import summary_table
+
+    suite = args.suite or default_suite()
+    if not suite.is_file():
+        raise input_error(suite, "no such suite file")
+    executor = executor_from_args(args)
     baseline = _baseline_for(suite, args.baseline)
     if args.update_baseline and baseline is None:
         baseline = suite.parent / "baseline.json"
-    if args.workers or args.scheduler:
-        executor, workers = "dask", args.workers
-    elif args.jobs == 0:
-        executor, workers = "serial", None
-    else:
-        executor, workers = "processes", args.jobs
 
     progress = None
     if not args.quiet:
@@ -94,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"  {key:<50s} {result['status']}{extra}{reason}", file=sys.stderr, flush=True)
 
     run_ = run_bench(suite, args.output, baseline_path=baseline, update_baseline=args.update_baseline,
-                     executor=executor, workers=workers, scheduler=args.scheduler, cache_dir=args.cache_dir,
+                     executor=executor, cache_dir=args.cache_dir,
                      report=not args.no_report, progress=progress)
     print(summary_table(run_.results))
     failures = run_.run_info["failures"]

@@ -15,7 +15,6 @@ import argparse
 import sys
 from pathlib import Path
 
-from rimproc.errors import input_error
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -31,25 +30,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from simbench.commands.bench import executor_from_args
     from simbench.generate import generate_dataset, parse_seeds
 
     seeds = parse_seeds(args.seeds)
-    for opt in ("workers", "jobs"):
-        v = getattr(args, opt)
-        if v is not None and v < (1 if opt == "workers" else 0):
-            raise input_error(None, f"--{opt} must be >= {1 if opt == 'workers' else 0}, got {v}")
-    if args.workers or args.scheduler:
-        executor, workers = "dask", args.workers
-    elif args.jobs == 0:
-        executor, workers = "serial", None
-    else:
-        executor, workers = "processes", args.jobs
+    executor = executor_from_args(args)
     bar = None
     progress = None
     if not args.quiet and sys.stderr.isatty():
         from tqdm import tqdm
 
-        from simbench.bench import load_suite
+        from simbench.bench.suite import load_suite
         from simbench.generate import plan_items
 
         bar = tqdm(total=len(plan_items(load_suite(args.suite), seeds)), unit="rec", file=sys.stderr)
@@ -58,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
             bar.set_postfix_str(f"{key.split('/', 1)[1]} {result['status']}", refresh=False)
             bar.update(1)
     try:
-        res = generate_dataset(args.suite, seeds, args.output, executor, workers, args.scheduler, progress)
+        res = generate_dataset(args.suite, seeds, args.output, executor, progress)
     finally:
         if bar is not None:
             bar.close()

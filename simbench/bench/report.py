@@ -143,7 +143,7 @@ def _truth(rec_path, name):
 
 def _calibration_array(cal_path, *needles):
     """First array of a calibration's sidecar whose name contains every needle."""
-    from rimproc.calibfile import read_calibration
+    from rimproc.calibration import read_calibration
     from rimproc.errors import InputError
 
     if cal_path is None or not Path(cal_path).is_file():
@@ -466,7 +466,7 @@ def write_report(out_dir, results: dict, run_info: Mapping, baseline: dict | Non
         Where the truth plots read from.
     """
     from rimproc.io import atomic_output
-    from simbench.bench import flatten_metrics
+    from simbench.bench.baseline import flatten_metrics
 
     out_dir = Path(out_dir)
     recordings = recordings or {}
