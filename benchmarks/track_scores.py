@@ -6,7 +6,7 @@ people at 25 Hz.
 Prints a table and, as its last line, one JSON object
 ``{scene: {method: tracking section}}``.
 
-Usage: python benchmarks/track_scores.py [REC.h5 ...] [--calibration CAL.yaml]
+Usage: python -m benchmarks.track_scores [REC.h5 ...] [--calibration CAL.yaml]
 (rendered scenes: ``simbench render scenes/walk_one.yaml -o walk_one.h5`` first)
 """
 
@@ -18,10 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rimproc.io import open_recording
-from rimproc.score.tracking import score_tracking
-from rimproc.track.multi import TrackerParams
-from rimproc.track.runner import track_recording, write_tracks
+from rimproc import TrackParams, score_tracking, track_recording, write_tracks
 from tests.support.synthetic import SyntheticPerson, SyntheticRoom, straight_walk, write_recording
 
 
@@ -38,23 +35,13 @@ def scenes():
     return out
 
 
-def evaluate(path: Path, work: Path, intr=None, dist=None, calibration=None) -> dict:
-    """Scores of both methods on one recording; ``calibration`` a CAL.yaml whose distance section is applied."""
+def evaluate(path: Path, work: Path, calibration=None) -> dict:
+    """Scores of both methods on one recording, tracked with ``calibration`` (a CAL.yaml) when given."""
     res = {}
     for method in ("threshold", "condensation"):
-        with open_recording(path) as rec:
-            correction = None
-            if calibration is not None:
-                from rimproc.calibfile import read_calibration
-                from rimproc.correct import load_correction, time_since_power_on_s
-
-                if any(read_calibration(calibration).data.get(k) for k in ("distance", "warmup")):
-                    correction = (load_correction(calibration, (rec.height, rec.width)), time_since_power_on_s(rec))
-            rows, _ = track_recording(rec, TrackerParams(method=method), np.random.default_rng(0), intr, dist,
-                                      correction=correction)
-            out = work / f"{path.stem}_{method}"
-            write_tracks(rows, out)
-            res[method] = score_tracking(rec, out)
+        tracks = track_recording(path, calibration, TrackParams(method=method))
+        out = write_tracks(tracks, work / f"{path.stem}_{method}", plots=False)
+        res[method] = score_tracking(path, out)
     return res
 
 
@@ -66,15 +53,6 @@ def main() -> None:
     ap.add_argument("--calibration", metavar="CAL.yaml",
                     help="intrinsics and distortion to track with; its distance section corrects the frames")
     args = ap.parse_args()
-    intr = dist = None
-    if args.calibration:
-        from rimproc.calibfile import read_calibration
-        from rimproc.model import Distortion, Intrinsics
-
-        cal = read_calibration(args.calibration)
-        if "intrinsics" in cal.data:
-            intr = Intrinsics.from_mapping(cal.data["intrinsics"])
-            dist = Distortion.from_mapping(cal.data.get("distortion") or {})
     results = {}
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
@@ -85,7 +63,7 @@ def main() -> None:
                 write_recording(p, SyntheticRoom(), people, rate, np.random.default_rng(7))
                 paths.append(p)
         for p in paths:
-            results[p.stem] = evaluate(p, work, intr, dist, args.calibration)
+            results[p.stem] = evaluate(p, work, args.calibration)
     keys = ("mota", "idf1", "hota", "id_switches", "trajectory_rmse_m")
     print(f"{'scene':18s} {'method':13s} " + " ".join(f"{k:>17s}" for k in keys))
     for scene, r in results.items():

@@ -43,7 +43,7 @@ from rimproc.calib.warmup import WarmupModel
 from rimproc.errors import input_error
 
 __all__ = ["CorrectionTables", "load_correction", "correction_from_calibration", "correct_distance",
-           "correct_distance_reference", "correct_intensity", "time_since_power_on_s"]
+           "correct_distance_reference", "correct_intensity", "time_since_power_on_s", "power_on_times"]
 
 
 @dataclass(frozen=True)
@@ -98,49 +98,58 @@ class CorrectionTables:
                    float(unwrap), float(u))
 
 
-def load_correction(calibration_path, shape: tuple[int, int] | None = None) -> CorrectionTables:
-    """Read a calibration file's ``distance`` and ``warmup`` sections into :class:`CorrectionTables`.
+def load_correction(calibration, shape: tuple[int, int] | None = None) -> CorrectionTables:
+    """The ``distance`` and ``warmup`` models of a calibration (path or object) as :class:`CorrectionTables`.
 
     Raises
     ------
     InputError
-        No such file, neither section present, malformed sections, or an FPN map
+        No such file, neither model present, malformed sections, or an FPN map
         whose shape differs from ``shape`` (H, W).
     """
-    from rimproc.calibfile import read_calibration
-    return correction_from_calibration(read_calibration(calibration_path), shape)
+    from rimproc.calibration import Calibration
+    cal = calibration if isinstance(calibration, Calibration) else Calibration.read(calibration)
+    return correction_from_calibration(cal, shape)
 
 
 def correction_from_calibration(cal, shape: tuple[int, int] | None = None) -> CorrectionTables:
-    """:func:`load_correction` of an already read :class:`~rimproc.calibfile.CalibrationFile`."""
-    calibration_path = cal.path
-    dsec, wsec = cal.section("distance"), cal.section("warmup")
-    if dsec is None and wsec is None:
-        raise input_error(calibration_path, "has neither a distance nor a warmup section")
-    dist = DistanceCalibration.from_section(dsec, cal.arrays, calibration_path) if dsec else None
-    warm = WarmupModel.from_section(wsec, calibration_path) if wsec else None
+    """:func:`load_correction` of a :class:`~rimproc.calibration.Calibration`."""
+    if not cal.has_correction:
+        raise input_error(cal.path, "has neither a distance nor a warmup section")
+    dist = cal.distance
     if dist is not None and shape is not None and tuple(dist.fpn_m.shape) != tuple(shape):
-        raise input_error(calibration_path, f"FPN map is {dist.fpn_m.shape[1]}x{dist.fpn_m.shape[0]} pixels, "
-                                            f"the recording {shape[1]}x{shape[0]}")
-    return CorrectionTables.build(dist, warm)
+        raise input_error(cal.path, f"FPN map is {dist.fpn_m.shape[1]}x{dist.fpn_m.shape[0]} pixels, "
+                                    f"the recording {shape[1]}x{shape[0]}")
+    return CorrectionTables.build(dist, cal.warmup)
+
+
+def power_on_times(rec, first_frame_s: float | None = None):
+    """Time since power-on [s] of each frame, and where it came from; ``(None, reason)`` when unknown.
+
+    In order: ``first_frame_s`` (the first frame's; later frames follow
+    ``time_s``); ``/meta/time_since_power_on_s`` (per frame, as the simulator
+    and importers that know it write it); the root attribute
+    ``time_since_power_on_s`` (the first frame's).
+    """
+    t = rec.time_s - rec.time_s[0] if rec.num_frames else rec.time_s
+    if first_frame_s is not None:
+        return t + float(first_frame_s), "given"
+    if rec.has_meta("time_since_power_on_s"):
+        t_on = np.asarray(rec.read("meta/time_since_power_on_s"), dtype=float)
+        if t_on.shape != (rec.num_frames,) or not np.all(np.isfinite(t_on)):
+            raise input_error(rec.path, "/meta/time_since_power_on_s must hold one finite time a frame")
+        return t_on, "meta/time_since_power_on_s"
+    if "time_since_power_on_s" in rec.attrs:
+        return t + float(rec.attrs["time_since_power_on_s"]), "attribute time_since_power_on_s"
+    return None, "unknown"
 
 
 def time_since_power_on_s(rec, override_s: float | None = None) -> np.ndarray | None:
-    """Time since power-on [s] of each frame of a recording, or None when unknown.
+    """Time since power-on [s] of each frame of a recording, or None when unknown ("assume warmed up").
 
-    In order: ``override_s`` (that of the first frame, later frames follow
-    ``time_s``); the root attribute ``time_since_power_on_s`` (same meaning);
-    the simulator's ``/truth/time_since_power_on_s`` (an experimental condition
-    of the run, not a measurement). None means "assume warmed up".
+    See :func:`power_on_times` for the order of the sources.
     """
-    t = rec.time_s - rec.time_s[0] if rec.num_frames else rec.time_s
-    if override_s is not None:
-        return t + float(override_s)
-    if "time_since_power_on_s" in rec.attrs:
-        return t + float(rec.attrs["time_since_power_on_s"])
-    if rec.has_truth and "time_since_power_on_s" in rec.truth:
-        return np.asarray(rec.read("truth/time_since_power_on_s"), dtype=float)
-    return None
+    return power_on_times(rec, override_s)[0]
 
 
 def _check(distance_m, amplitude, time_s):

@@ -284,6 +284,40 @@ class Recording:
         """Whether ground truth is present."""
         return "truth" in self._h5
 
+    @property
+    def meta(self) -> h5py.Group | None:
+        """The ``/meta`` group (acquisition metadata processing may use), or None."""
+        return self._get("meta")
+
+    def has_meta(self, name: str) -> bool:
+        """Whether ``/meta/<name>`` exists (``time_since_power_on_s``, ``reference_distance_m``, ...)."""
+        return "meta" in self._h5 and name in self._h5["meta"]
+
+    def summary(self) -> dict:
+        """What ``rimproc info`` shows, as plain JSON-ready values (None for what is unknown)."""
+        import math
+
+        def known(v):
+            v = float(v)
+            return v if math.isfinite(v) else None
+
+        t = self.time_s
+        out = {"file": str(self.path), "sensor": self.sensor.sensor, "width": self.width, "height": self.height,
+               "frames": self.num_frames,
+               "time_span_s": [float(t[0]), float(t[-1])] if self.num_frames else [],
+               "modulation_hz": known(self.sensor.modulation_hz), "frame_rate_hz": known(self.sensor.frame_rate_hz),
+               "source": str(self.attrs.get("source", "")),
+               "datasets": {n: list(self._h5[n].shape) for n in self.datasets()},
+               "camera": self.sensor.intrinsics.as_dict() if self.sensor.intrinsics else None,
+               "camera_source": str(self._h5["camera"].attrs.get("source", "nominal")) if "camera" in self._h5 else None,
+               "meta": sorted(self._h5["meta"]) if "meta" in self._h5 else [],
+               "truth": self.has_truth}
+        for key in ("scene", "scene_kind", "seed"):
+            if key in self.attrs:
+                v = self.attrs[key]
+                out[key] = v.item() if hasattr(v, "item") else v
+        return out
+
     def datasets(self) -> list[str]:
         """Every dataset path in the file, sorted."""
         names: list[str] = []
@@ -419,6 +453,10 @@ def _validate(path: Path, h5: h5py.File) -> None:
             h5[name][n - 1]
 
 
+#: Groups a derived recording carries over from its input unchanged.
+_CARRIED_GROUPS = ("meta", "truth")
+
+
 def derive_recording(rec: Recording, path, frame_fn, *, keep: tuple[str, ...] = ("raw",), batch: int = 64,
                      attrs: Mapping | None = None, progress: bool = False, desc: str = "frames") -> Path:
     """Write a new recording computed block by block from ``rec``, carrying its truth along.
@@ -444,7 +482,7 @@ def derive_recording(rec: Recording, path, frame_fn, *, keep: tuple[str, ...] = 
     -------
     Path
         The output path. The input's ``/camera``, root attributes and every
-        ``/truth`` dataset (per-frame ones block by block) are copied.
+        ``/meta`` and ``/truth`` dataset (per-frame ones block by block) are copied.
     """
     from tqdm import tqdm
 
@@ -453,24 +491,25 @@ def derive_recording(rec: Recording, path, frame_fn, *, keep: tuple[str, ...] = 
                   if k not in ("format", "format_version", "sensor", "width", "height", "modulation_hz",
                                "integration_time_s", "frame_rate_hz", "created")}
     root_attrs.update(attrs or {})
-    per_frame_truth: list[str] = []
-    static_truth: list[str] = []
-    if rec.truth is not None:
-        def visit(name, obj):
+    per_frame_carried: list[str] = []
+    static_carried: list[str] = []
+    carried_groups = [g for g in _CARRIED_GROUPS if g in h5 and isinstance(h5[g], h5py.Group)]
+    for group in carried_groups:
+        def visit(name, obj, group=group):
             if isinstance(obj, h5py.Dataset):
-                (per_frame_truth if obj.attrs.get("per_frame", False) else static_truth).append("truth/" + name)
-        rec.truth.visititems(visit)
+                (per_frame_carried if obj.attrs.get("per_frame", False) else static_carried).append(f"{group}/{name}")
+        h5[group].visititems(visit)
     inputs = [n for n in _FRAME_DATASETS if n in h5]
     with RecordingWriter(path, rec.sensor, attrs=root_attrs) as w:
-        if rec.truth is not None:
-            def copy_group_attrs(name, obj):
+        for group in carried_groups:
+            def copy_group_attrs(name, obj, group=group):
                 if isinstance(obj, h5py.Group) and len(obj.attrs):
-                    w.set_attrs("truth/" + name, {k: obj.attrs[k] for k in obj.attrs})
-            if len(rec.truth.attrs):
-                w.set_attrs("truth", {k: rec.truth.attrs[k] for k in rec.truth.attrs})
-            rec.truth.visititems(copy_group_attrs)
-            for name in static_truth:
-                w.write(name, rec.read(name), attrs={k: h5[name].attrs[k] for k in h5[name].attrs})
+                    w.set_attrs(f"{group}/{name}", {k: obj.attrs[k] for k in obj.attrs})
+            if len(h5[group].attrs):
+                w.set_attrs(group, {k: h5[group].attrs[k] for k in h5[group].attrs})
+            h5[group].visititems(copy_group_attrs)
+        for name in static_carried:
+            w.write(name, rec.read(name), attrs={k: h5[name].attrs[k] for k in h5[name].attrs})
         bar = tqdm(total=rec.num_frames, desc=desc, unit="frame", disable=not progress)
         for start in range(0, rec.num_frames, batch):
             sl = slice(start, min(start + batch, rec.num_frames))
@@ -479,9 +518,10 @@ def derive_recording(rec: Recording, path, frame_fn, *, keep: tuple[str, ...] = 
             for n in keep:
                 if n in blocks and n not in frames:
                     frames[n] = blocks[n]
-            for name in per_frame_truth:
+            for name in per_frame_carried:
                 frames[name] = rec.read(name, sl)
             w.append(rec.time_s[sl], frames)
             bar.update(sl.stop - sl.start)
         bar.close()
     return Path(path)
+

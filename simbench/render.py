@@ -642,9 +642,13 @@ def render_scene(scene: Scene, out_path, frames: int | None = None, seed: int | 
                   "truth/instance": tr["instance"][None].astype(np.uint16),
                   "truth/reflectance": tr["reflectance"][None].astype(np.float32),
                   "truth/camera_pose": plan.T_world_cam[i][None],
-                  "truth/time_since_power_on_s": plan.time_since_power_on_s[i:i + 1]}
+                  "truth/time_since_power_on_s": plan.time_since_power_on_s[i:i + 1],
+                  # acquisition metadata: what an experimenter knows of a real recording (processing reads these)
+                  "meta/camera_pose": plan.T_world_cam[i][None],
+                  "meta/time_since_power_on_s": plan.time_since_power_on_s[i:i + 1]}
             if plan.reference_distance_m is not None:
                 fr["truth/reference_distance_m"] = plan.reference_distance_m[i:i + 1]
+                fr["meta/reference_distance_m"] = plan.reference_distance_m[i:i + 1]
             if r.humans:
                 fr["truth/people/position_m"] = tr["people_position_m"][None]
                 fr["truth/people/box_px"] = tr["people_box_px"][None]
@@ -653,5 +657,6 @@ def render_scene(scene: Scene, out_path, frames: int | None = None, seed: int | 
                 fr["truth/targets/center_px"] = tr["targets_center_px"][None]
                 fr["truth/targets/visible"] = tr["targets_visible"][None]
                 fr["truth/station"] = plan.step[i:i + 1]
+                fr["meta/station"] = plan.step[i:i + 1]
             w.append(time_s=plan.time_s[i:i + 1], frames=fr)
     return Path(out_path)

@@ -49,7 +49,7 @@ def write_ledfield(path, net, rng, frames_per_station=3, leds=True, raw=False):
                 k = np.arange(4).reshape(1, 4, 1, 1)
                 taps = inten[:, None] + 400.0 * np.cos(phase[:, None] + k * np.pi / 2)
                 frames = {"raw": np.clip(np.round(taps), 0, 65535).astype(np.uint16)}
-            frames["truth/station"] = np.full(frames_per_station, s, dtype=np.int32)
+            frames["meta/station"] = np.full(frames_per_station, s, dtype=np.int32)
             wr.append(times, frames)
         i, d = net.intrinsics, net.distortion
         wr.set_attrs("truth/sensor", {"fx": i.fx, "fy": i.fy, "cx": i.cx, "cy": i.cy, "skew": i.skew,

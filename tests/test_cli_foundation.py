@@ -75,8 +75,8 @@ def test_zero_batch_is_exit_2_not_an_internal_error(tmp_path, capsys):
     _rec(src)
     assert main(["decode", str(src), "-o", str(tmp_path / "o.h5"), "--batch", "0"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "--batch must be at least 1" in err[0]
+    assert len(err) == 1 and "batch must be at least 1" in err[0]
     assert main(["correct", str(src), "--calibration", str(tmp_path / "c.yaml"), "-o", str(tmp_path / "o.h5"),
                  "--batch", "0"]) == 2
-    assert "--batch must be at least 1" in capsys.readouterr().err
+    assert "batch must be at least 1" in capsys.readouterr().err
     assert not (tmp_path / "o.h5").exists()

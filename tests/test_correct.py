@@ -73,7 +73,7 @@ def walls(tmp_path_factory):
 
 
 def test_correct_command_and_no_added_noise(walls, tmp_path):
-    from rimproc.calibfile import write_calibration_sections
+    from rimproc.calibration import write_calibration_sections
     s, wall, d = walls
     rng = np.random.default_rng(9)
     cal = _calibration("bspline", rng, shape=(24, 32))
@@ -101,7 +101,7 @@ def test_correct_command_and_no_added_noise(walls, tmp_path):
 
 
 def test_correct_bad_inputs(walls, tmp_path, capsys):
-    from rimproc.calibfile import write_calibration_sections
+    from rimproc.calibration import write_calibration_sections
     s, wall, d = walls
     cal = _calibration("lut", np.random.default_rng(1), shape=(10, 10))
     sec, arrays = cal.to_section()
@@ -111,7 +111,7 @@ def test_correct_bad_inputs(walls, tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "10x10" in err[0] and "32x24" in err[0]
     empty = tmp_path / "e.yaml"
-    write_calibration_sections(empty, {"intrinsics": {"fx": 1}})
+    write_calibration_sections(empty, {"intrinsics": {"fx": 1.0, "fy": 1.0, "cx": 0.0, "cy": 0.0}})
     assert _cli(["correct", str(wall), "--calibration", str(empty), "-o", str(tmp_path / "o.h5")]) == 2
     assert "neither a distance nor a warmup" in capsys.readouterr().err
     assert not (tmp_path / "o.h5").exists()

@@ -132,7 +132,7 @@ def reduced_trackline(tmp_path_factory):
 
 
 def _fit_to_file(path, out):
-    from rimproc.calibfile import write_calibration_sections
+    from rimproc.calibration import write_calibration_sections
     with open_recording(path) as rec:
         data = aggregate_trackline(rec, rec.read("truth/reference_distance_m"),
                                    ray_z(rec.width, rec.height, rec.sensor.intrinsics, rec.sensor.distortion))
@@ -177,9 +177,9 @@ def test_held_out_trackline_scores(reduced_trackline):
 
 
 def test_score_is_none_without_truth_or_distance_section(reduced_trackline, tmp_path):
-    from rimproc.calibfile import write_calibration_sections
+    from rimproc.calibration import write_calibration_sections
     s, fit, held, d = reduced_trackline
-    write_calibration_sections(tmp_path / "w.yaml", {"warmup": {"x": 1}})
+    write_calibration_sections(tmp_path / "w.yaml", {"intrinsics": {"fx": 1.0, "fy": 1.0, "cx": 0.0, "cy": 0.0}})
     assert score_distance(held, tmp_path / "w.yaml") is None
 
 
@@ -208,8 +208,8 @@ def test_score_command_with_calibration_writes_the_distance_section(reduced_trac
     assert scores["distance"] == json.loads(json.dumps(score_distance(held, tmp_path / "cal.yaml")))
     assert "warmup" not in scores and "geometry" not in scores
     # a calibration with nothing that applies to this recording is refused in one line
-    from rimproc.calibfile import write_calibration_sections
-    write_calibration_sections(tmp_path / "g.yaml", {"intrinsics": {"fx": 1.0}})
+    from rimproc.calibration import write_calibration_sections
+    write_calibration_sections(tmp_path / "g.yaml", {"intrinsics": {"fx": 1.0, "fy": 1.0, "cx": 0.0, "cy": 0.0}})
     capsys.readouterr()
     assert main(["score", str(held), "--calibration", str(tmp_path / "g.yaml"), "-o", str(tmp_path / "x.json")]) == 2
     err = capsys.readouterr().err.strip().splitlines()

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from rimproc.calibfile import read_calibration
+from rimproc.calibration import read_calibration
 from rimproc.cli import build_parser, run_cli
 from tests.support.distance_synth import SynthSensor, write_trackline, write_wall
 
@@ -39,7 +39,7 @@ def test_truth_and_real_data_paths_agree(recs, tmp_path):
     ca, cb = read_calibration(a), read_calibration(b)
     sa, sb = ca.section("distance"), cb.section("distance")
     assert sa["selected"] == sb["selected"]
-    assert sa["reference_source"] == "truth/reference_distance_m" and sb["reference_source"] == str(csv)
+    assert sa["reference_source"] == "meta/reference_distance_m" and sb["reference_source"] == str(csv)
     np.testing.assert_allclose(cb.arrays["distance_fpn_m"], ca.arrays["distance_fpn_m"], atol=1e-5)
     assert ca.data["image_size"] == [32, 24] and ca.data["provenance"][-1]["stage"] == "calibrate distance"
     for name in ("distance_error.png", "fpn_map.png"):
@@ -96,7 +96,7 @@ def test_bad_inputs(recs, tmp_path, capsys):
 
 
 def test_calibrated_intrinsics_give_the_ranges(recs, tmp_path):
-    from rimproc.calibfile import write_calibration_sections
+    from rimproc.calibration import write_calibration_sections
     d, sim, real, csv, wall, other = recs
     s = SynthSensor(width=32, height=24)
     c = tmp_path / "c.yaml"
@@ -106,6 +106,7 @@ def test_calibrated_intrinsics_give_the_ranges(recs, tmp_path):
     cal = read_calibration(c)
     assert cal.section("distance")["range_source"] == "plane d/z, calibration intrinsics"
     assert cal.section("intrinsics")["fx"] == s.intrinsics.fx          # other sections kept
-    b = tmp_path / "b.yaml"
-    assert _cli(["calibrate", "distance", str(sim), "-o", str(b), "--ranges", "truth", "--quiet"] + MODELS) == 0
+    b = tmp_path / "b.yaml"    # the recording's own /camera holds the same model here: the same fit
+    assert _cli(["calibrate", "distance", str(sim), "-o", str(b), "--quiet"] + MODELS) == 0
+    assert read_calibration(b).section("distance")["range_source"] == "plane d/z, recording /camera intrinsics"
     np.testing.assert_allclose(cal.arrays["distance_fpn_m"], read_calibration(b).arrays["distance_fpn_m"], atol=1e-5)

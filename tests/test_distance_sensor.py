@@ -11,7 +11,7 @@ import pytest
 
 from rimproc.calib.distance import wrap_residual_m
 from rimproc.calib.trackline import read_frames, step_slices
-from rimproc.calibfile import read_calibration
+from rimproc.calibration import read_calibration
 from rimproc.cli import build_parser, run_cli
 from rimproc.io import open_recording
 from rimproc.score.distance import score_distance

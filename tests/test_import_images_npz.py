@@ -162,7 +162,7 @@ def test_bad_npz(tmp_path, capsys):
 
 
 def test_zdepth_npz_with_calibration_file(tmp_path):
-    from rimproc.calibfile import write_calibration_sections
+    from rimproc.calibration import write_calibration_sections
     sc = make_scene(frames=3)
     cal = tmp_path / "cal.yaml"
     write_calibration_sections(cal, {"intrinsics": sc.intr.as_dict(),

@@ -154,7 +154,7 @@ def test_a_person_who_sits_down_keeps_one_identity(tmp_path, method):
     from rimproc.io import open_recording
     from rimproc.score.tracking import score_tracking
     from rimproc.track.multi import TrackerParams
-    from rimproc.track.runner import track_recording, write_tracks
+    from rimproc.track.runner import run_tracker, write_track_files
 
     n_walk, n_sit, n_stay = 12, 5, 13
     walk = straight_walk((-1.6, 4.3), (0.2, 4.0), n_walk)
@@ -165,8 +165,8 @@ def test_a_person_who_sits_down_keeps_one_identity(tmp_path, method):
     path = tmp_path / "sit.h5"
     write_recording(path, SyntheticRoom(), [SyntheticPerson(1, centre, axes)], 5.0, np.random.default_rng(1))
     with open_recording(path) as rec:
-        rows, _ = track_recording(rec, TrackerParams(method=method), np.random.default_rng(0))
-        write_tracks(rows, tmp_path / "t")
+        rows, _ = run_tracker(rec, TrackerParams(method=method), np.random.default_rng(0))
+        write_track_files(rows, tmp_path / "t")
         s = score_tracking(rec, tmp_path / "t")
     assert {r.id for r in rows} == {1}  # one identity, through the sit and while sitting still
     assert s["id_switches"] == 0 and s["mota"] >= 0.9 and s["idf1"] >= 0.9
@@ -176,7 +176,7 @@ def test_a_person_who_sits_down_keeps_one_identity(tmp_path, method):
 def test_track_a_raw_recording_without_truth_with_a_calibration_file(tmp_path):
     """Real-recording path: /raw only (decoded on the fly), no truth or pose, intrinsics from CAL.yaml,
     background from the first (empty) frames; positions come out in the camera frame."""
-    from rimproc.calibfile import write_calibration_sections
+    from rimproc.calibration import write_calibration_sections
     from rimproc.cli import COMMANDS, build_parser, run_cli
     from rimproc.io import RecordingWriter
     from rimproc.model import SPEED_OF_LIGHT_M_S, Distortion

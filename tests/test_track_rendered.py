@@ -27,7 +27,7 @@ from rimproc.model import Distortion, Intrinsics
 from rimproc.score.tracking import score_tracking
 from rimproc.track.background import background_from_frames
 from rimproc.track.multi import MultiTracker, TrackerParams
-from rimproc.track.runner import read_distance, track_recording, write_tracks
+from rimproc.track.runner import read_distance, run_tracker, write_track_files
 
 ROOT = Path(__file__).resolve().parents[1]
 FRAMES = 15
@@ -87,9 +87,9 @@ def test_walker_3d_error_within_noise_bound(walk, method):
     params = TrackerParams(method=method)
     with open_recording(rec_path) as rec:
         intr, dist = _true_camera(rec)
-        rows, _ = track_recording(rec, params, np.random.default_rng(0), intr, dist)
+        rows, _ = run_tracker(rec, params, np.random.default_rng(0), intr, dist)
         out = work / method
-        write_tracks(rows, out)
+        write_track_files(rows, out)
         scores = score_tracking(rec, out)
         sigma_r, sigma_med = _noise_bound_m(rec)
         model = _model_rmse_m(rec, intr, dist, TrackerParams(method="threshold", smooth_accel_m_s2=None))

@@ -71,14 +71,14 @@ def test_warmup_command_and_held_out_score(warmups, tmp_path):
     assert sc["stable_after_s_true"] == pytest.approx(true, rel=0.01)
     assert abs(sc["stable_after_s_est"] - sc["stable_after_s_true"]) <= 0.10 * sc["stable_after_s_true"]
     assert sc["drift_residual_rms_m"] <= 0.002
-    from rimproc.calibfile import read_calibration
+    from rimproc.calibration import read_calibration
     sec = read_calibration(cal).section("warmup")
-    assert sec["time_source"] == "truth/time_since_power_on_s"
+    assert sec["time_source"] == "meta/time_since_power_on_s"
     assert sec["intensity"]["tau_s"] == pytest.approx(s.drift_tau_s, rel=0.05)
 
 
 def test_warmup_adds_to_an_existing_calibration(warmups, tmp_path):
-    from rimproc.calibfile import read_calibration, write_calibration_sections
+    from rimproc.calibration import read_calibration, write_calibration_sections
     s, a, b, d = warmups
     cal = tmp_path / "cal.yaml"
     write_calibration_sections(cal, {"intrinsics": {"fx": 1.0, "fy": 1.0, "cx": 0.0, "cy": 0.0, "skew": 0.0}})

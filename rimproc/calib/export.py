@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rimproc.calibfile import CalibrationFile
+from rimproc.calibration import Calibration
 from rimproc.errors import input_error
 from rimproc.io import atomic_output
 
@@ -15,28 +15,24 @@ __all__ = ["FORMATS", "camera_model", "export_opencv", "export_ros", "export_cal
 FORMATS = ("opencv", "ros")
 
 
-def camera_model(cal: CalibrationFile) -> tuple[tuple[int, int], np.ndarray, np.ndarray, str]:
-    """(image size (W, H), K (3, 3), distortion (5,) k1 k2 p1 p2 k3, sensor name) of a calibration file.
+def camera_model(cal: Calibration) -> tuple[tuple[int, int], np.ndarray, np.ndarray, str]:
+    """(image size (W, H), K (3, 3), distortion, sensor name) of a calibration.
+
+    The distortion is OpenCV's order: ``k1 k2 p1 p2 k3`` (5), or with the
+    rational model's ``k4 k5 k6`` (8) when any of those is non-zero.
 
     Raises
     ------
     InputError
-        When the file lacks image_size, intrinsics or distortion numbers.
+        When the calibration lacks image_size or intrinsics.
     """
-    d = cal.data
-    try:
-        w, h = (int(v) for v in d["image_size"])
-        i = d["intrinsics"]
-        K = np.array([[float(i["fx"]), float(i.get("skew", 0.0)), float(i["cx"])],
-                      [0.0, float(i["fy"]), float(i["cy"])], [0.0, 0.0, 1.0]])
-        dist = d.get("distortion") or {}
-        D = np.array([float(dist.get(k, 0.0)) for k in ("k1", "k2", "p1", "p2", "k3")])
-    except (KeyError, TypeError, ValueError):
-        raise input_error(cal.path, "needs image_size [W, H] and intrinsics {fx, fy, cx, cy} to export") from None
-    return (w, h), K, D, str(d.get("sensor", "camera"))
+    cam = cal.camera
+    if cam is None or cam.image_size is None:
+        raise input_error(cal.path, "needs image_size [W, H] and intrinsics {fx, fy, cx, cy} to export")
+    return tuple(cam.image_size), cam.intrinsics.matrix(), cam.distortion.opencv(), str(cal.sensor or "camera")
 
 
-def export_opencv(cal: CalibrationFile, path) -> Path:
+def export_opencv(cal: Calibration, path) -> Path:
     """Write OpenCV FileStorage YAML (camera_matrix, distortion_coefficients, image_width/height)."""
     import cv2
 
@@ -47,13 +43,13 @@ def export_opencv(cal: CalibrationFile, path) -> Path:
         fs.write("image_width", w)
         fs.write("image_height", h)
         fs.write("camera_matrix", K)
-        fs.write("distortion_coefficients", D.reshape(1, 5))
+        fs.write("distortion_coefficients", D.reshape(1, -1))
         fs.release()
     return path
 
 
-def export_ros(cal: CalibrationFile, path) -> Path:
-    """Write a ROS ``camera_info`` YAML (camera_calibration_parsers layout, plumb_bob model)."""
+def export_ros(cal: Calibration, path) -> Path:
+    """Write a ROS ``camera_info`` YAML (camera_calibration_parsers layout; plumb_bob, or rational_polynomial with k4..k6)."""
     import yaml
 
     (w, h), K, D, name = camera_model(cal)
@@ -63,8 +59,8 @@ def export_ros(cal: CalibrationFile, path) -> Path:
         "image_height": h,
         "camera_name": name,
         "camera_matrix": {"rows": 3, "cols": 3, "data": [float(v) for v in K.ravel()]},
-        "distortion_model": "plumb_bob",
-        "distortion_coefficients": {"rows": 1, "cols": 5, "data": [float(v) for v in D]},
+        "distortion_model": "rational_polynomial" if D.size == 8 else "plumb_bob",
+        "distortion_coefficients": {"rows": 1, "cols": int(D.size), "data": [float(v) for v in D]},
         "rectification_matrix": {"rows": 3, "cols": 3, "data": [float(v) for v in np.eye(3).ravel()]},
         "projection_matrix": {"rows": 3, "cols": 4, "data": [float(v) for v in P.ravel()]},
     }
@@ -74,7 +70,7 @@ def export_ros(cal: CalibrationFile, path) -> Path:
     return path
 
 
-def export_calibration(cal: CalibrationFile, fmt: str, path) -> Path:
+def export_calibration(cal: Calibration, fmt: str, path) -> Path:
     """Export ``cal`` in format ``fmt`` (one of FORMATS) to ``path``."""
     if fmt == "opencv":
         return export_opencv(cal, path)

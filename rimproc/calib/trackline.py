@@ -16,13 +16,11 @@ from rimproc.calib.distance import StepData, WallData, unambiguous_range_m, wrap
 from rimproc.errors import input_error
 
 __all__ = ["read_frames", "frames_from_blocks", "step_slices", "ray_z", "aggregate_trackline", "aggregate_wall",
-           "OUTLIER_MIN_M", "ON_TARGET_TOLERANCE_M"]
+           "OUTLIER_MIN_M", "range_edges"]
 
 #: Points farther than this [m] (or 8 MAD) from their step's median error are dropped.
 OUTLIER_MIN_M = 0.5
-#: With truth, a pixel is on the target when truth range and plane range agree within this [m].
-ON_TARGET_TOLERANCE_M = 0.05
-#: With truth ranges, a pixel whose range second difference exceeds this [m] is at an edge (mixed pixel).
+#: A pixel whose mean reading's second difference exceeds this [m] is at an edge (mixed pixel).
 EDGE_JUMP_M = 0.05
 #: Pixels whose expected range is within this of the unambiguous range are left out [m] (their noisy
 #: readings wrap to ~0 m, and the few that remain poorly determine the model's end).
@@ -84,29 +82,25 @@ def ray_z(width: int, height: int, intrinsics, distortion) -> np.ndarray:
     return pixel_rays(width, height, intrinsics, distortion)[:, :, 0, 2]
 
 
-def _step_stats(rec, sl: slice, expected_m: np.ndarray | None, modulation_hz: float):
+def _step_stats(rec, sl: slice, expected_m: np.ndarray, modulation_hz: float):
     """Per-pixel mean error, its variance, count, mean ln amplitude and mean expected range of a step.
 
-    ``expected_m`` (H, W): the plane's range ``d / z``; None: the recording's
-    /truth/range_m frame by frame (pixels at a range edge of more than
-    ``EDGE_JUMP_M`` to a neighbour are left out: mixed pixels).
+    ``expected_m`` (H, W): the plane's range ``d / z``. Pixels at a range edge
+    of the step's own mean reading (a second difference above
+    ``EDGE_JUMP_M``: mixed pixels at the target's rim) are left out; what
+    else is off the target goes with the outliers of :func:`aggregate_trackline`.
     """
     dist, amp, _ = read_frames(rec, sl.start, sl.stop)
-    has_truth = rec.has_truth and "range_m" in rec.truth
-    truth = rec.read("truth/range_m", sl).astype(float) if has_truth else None
-    if expected_m is None:
-        exp = truth
-        ok = np.isfinite(truth) & ~range_edges(truth)
-    else:
-        exp = np.broadcast_to(expected_m[None], dist.shape)
-        ok = np.ones(dist.shape, bool)
-        if truth is not None:
-            ok &= np.isfinite(truth) & (np.abs(truth - exp) < ON_TARGET_TOLERANCE_M)
+    exp = np.broadcast_to(expected_m[None], dist.shape)
     err = wrap_residual_m(dist.astype(float) - exp, modulation_hz)
-    ok &= np.isfinite(err)
+    ok = np.isfinite(err)
+    with warnings.catch_warnings():           # all-NaN pixels give NaN means, which is what we want
+        warnings.simplefilter("ignore", RuntimeWarning)
+        measured = np.nanmedian(np.where(ok, exp + err, np.nan), axis=0)
+    ok &= ~range_edges(measured)[None]
     err = np.where(ok, err, np.nan)
     n = ok.sum(axis=0)
-    with warnings.catch_warnings():           # all-NaN pixels give NaN means, which is what we want
+    with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         mean = np.nanmean(err, axis=0)
         var = np.nanvar(err, axis=0, ddof=1) if sl.stop - sl.start > 2 else np.full(mean.shape, np.nan)
@@ -157,7 +151,7 @@ def _weights(var: np.ndarray, n: np.ndarray) -> np.ndarray:
     return n.astype(float)
 
 
-def aggregate_trackline(rec, reference_m: np.ndarray, z_map: np.ndarray | None, progress=None) -> StepData:
+def aggregate_trackline(rec, reference_m: np.ndarray, z_map: np.ndarray, progress=None) -> StepData:
     """Average each track-line step per pixel.
 
     Parameters
@@ -165,10 +159,8 @@ def aggregate_trackline(rec, reference_m: np.ndarray, z_map: np.ndarray | None, 
     rec : Recording
     reference_m : (T,) float
         Perpendicular reference distance of each frame [m].
-    z_map : (H, W) float or None
-        Ray z components (see :func:`ray_z`); None: per-pixel ranges from the
-        recording's /truth/range_m (simulated recordings without a geometric
-        calibration: the truth plays the calibrated rays).
+    z_map : (H, W) float
+        Ray z components of the camera model (see :func:`ray_z`).
     progress : callable, optional
         Called with the number of frames done after each step.
 
@@ -181,8 +173,8 @@ def aggregate_trackline(rec, reference_m: np.ndarray, z_map: np.ndarray | None, 
     Per step: expected range ``r_p = d / z_p``; error ``e = wrap(D - r_p)``
     averaged over the step's frames; weight ``n / s^2`` with ``s^2`` the
     per-pixel sample variance (floored at a quarter of the step median). Left
-    out: invalid pixels, pixels off the target (with truth: truth range and
-    plane range disagree by more than ``ON_TARGET_TOLERANCE_M``), pixels
+    out: invalid pixels, pixels at a range edge of the step's mean reading
+    (mixed pixels at the target's rim), pixels
     within ``WRAP_MARGIN_M`` of the unambiguous range, and points farther than
     ``max(OUTLIER_MIN_M, 8 MAD)`` from the step's median error.
     """
@@ -195,7 +187,7 @@ def aggregate_trackline(rec, reference_m: np.ndarray, z_map: np.ndarray | None, 
     for s, sl in enumerate(step_slices(reference_m)):
         d = float(reference_m[sl.start])
         refs.append(d)
-        mean, var, n, la, expected = _step_stats(rec, sl, d / z_map if z_map is not None else None, mod)
+        mean, var, n, la, expected = _step_stats(rec, sl, d / z_map, mod)
         wts = _weights(var, n)
         ok = np.isfinite(mean) & (n > 0) & np.isfinite(expected) & (expected < u - WRAP_MARGIN_M)
         if ok.any():
@@ -221,18 +213,15 @@ def aggregate_trackline(rec, reference_m: np.ndarray, z_map: np.ndarray | None, 
                     cat["weight"], cat["log_amplitude"] if has_amp else None, np.asarray(refs), (h, w))
 
 
-def aggregate_wall(rec, distance_m: float | None, z_map: np.ndarray | None) -> WallData:
-    """Average a wall recording at perpendicular distance ``distance_m`` per pixel.
-
-    With ``z_map`` None the per-pixel ranges come from /truth/range_m (see
-    :func:`aggregate_trackline`).
+def aggregate_wall(rec, distance_m: float, z_map: np.ndarray) -> WallData:
+    """Average a wall recording at perpendicular distance ``distance_m`` per pixel (rays ``z_map``).
 
     Raises
     ------
     InputError
         When no pixel has a valid reading.
     """
-    plane = distance_m / z_map if z_map is not None else None
+    plane = distance_m / z_map
     mean, var, n, la, expected = _step_stats(rec, slice(0, rec.num_frames), plane, rec.sensor.modulation_hz)
     if not np.isfinite(mean).any():
         raise input_error(rec.path, "the wall recording has no valid distance readings")

@@ -4,9 +4,9 @@ Fits ``y(t) = offset + amplitude * exp(-t / tau)`` in the time since power-on
 to the common-mode distance and intensity of a static scene recorded from
 power-on, and the time after which the remaining distance drift stays below
 2 mm ("stable after"). Adds the ``warmup`` section to CAL.yaml (created when
-absent). Time since power-on: /truth/time_since_power_on_s when the recording
-has it, else ``time_s`` minus its first value plus ``--time-since-power-on``
-(default 0: the recording starts at power-on).
+absent). Time since power-on: ``--time-since-power-on`` (of the first frame),
+else /meta/time_since_power_on_s, else the root attribute of that name, else
+``time_s`` minus its first value (the recording starts at power-on).
 
 When CAL.yaml already holds a distance calibration (run ``rimproc calibrate
 distance`` first), the drift is fitted to ``D - g(D) - F - h``: the drift is a
@@ -25,57 +25,26 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("-o", "--output", required=True, help="calibration YAML to create or update")
     parser.add_argument("--plots", help="directory for the figure (drift curve with the model)")
     parser.add_argument("--time-since-power-on", type=float, default=None,
-                        help="time since power-on of the first frame [s] (default: truth, else 0)")
+                        help="time since power-on of the first frame [s] (default: /meta, else 0)")
     parser.add_argument("--threshold-m", type=float, default=0.002,
                         help="remaining drift that counts as stable [m] (default 0.002)")
-    parser.add_argument("--quiet", action="store_true", help="no progress output")
+    parser.add_argument("--quiet", action="store_true", help="no summary line")
 
 
 def run(args: argparse.Namespace) -> int:
     """Fit and write the warm-up model."""
-    from pathlib import Path
+    from rimproc.calibration import Calibration
+    from rimproc.commands._outputs import refuse_overwriting_inputs
+    from rimproc.stages.warmup import WarmupOptions, calibrate_warmup
 
-    import numpy as np
-
-    from rimproc.calib.trackline import read_frames
-    from rimproc.calib.warmup import drift_series, fit_warmup
-    from rimproc.calibfile import read_calibration, write_calibration_sections
-    from rimproc.correct import correct_distance, correction_from_calibration
-    from rimproc.errors import input_error
-    from rimproc.io import open_recording
-
-    with open_recording(args.recording) as rec:
-        if rec.num_frames < 8:
-            raise input_error(args.recording, f"has {rec.num_frames} frames; a warm-up fit needs at least 8")
-        if args.time_since_power_on is not None or not (rec.has_truth and "time_since_power_on_s" in rec.truth):
-            t = rec.time_s - rec.time_s[0] + (args.time_since_power_on or 0.0)
-            t_source = "time_s"
-        else:
-            t = np.asarray(rec.read("truth/time_since_power_on_s"), dtype=float)
-            t_source = "truth/time_since_power_on_s"
-        dist, amp, inten = read_frames(rec, 0, rec.num_frames)
-        linearised = False
-        existing = read_calibration(args.output) if Path(args.output).exists() else None
-        if existing is not None and existing.section("distance") is not None:
-            tables = correction_from_calibration(existing, (rec.height, rec.width))
-            dist = correct_distance(dist, amp, None, tables)  # no time: the warm-up step is skipped
-            linearised = True
-        try:
-            series, inten_series = drift_series(dist, inten)
-        except ValueError:
-            raise input_error(args.recording, "no pixel has a valid distance in every frame") from None
-        try:
-            model = fit_warmup(t, series, inten_series, threshold_m=args.threshold_m)
-        except (ValueError, RuntimeError) as exc:
-            raise input_error(args.recording, f"the warm-up model does not fit this recording ({exc})") from None
-        sensor, size = rec.sensor.sensor, [rec.width, rec.height]
-    section = model.as_section()
-    section.update({"time_source": t_source, "duration_s": float(t[-1] - t[0]), "frames": int(t.size),
-                    "fitted_on": "distance corrected by the distance section" if linearised else "raw distance"})
-    write_calibration_sections(args.output, {"warmup": section},
-                               provenance={"stage": "calibrate warmup", "inputs": [str(args.recording)],
-                                           "sensor": sensor, "image_size": size})
+    refuse_overwriting_inputs(args.output, args.recording)
+    existing = Calibration.read_or_empty(args.output)
+    fit = calibrate_warmup(args.recording, existing,
+                           options=WarmupOptions(args.time_since_power_on, args.threshold_m))
+    existing.merged(fit.calibration).write(args.output)
     if args.plots:
-        from rimproc.plots_distance import plot_warmup
-        plot_warmup(args.plots, t, series, inten_series, model)
+        fit.write_plots(args.plots)
+    if not args.quiet:
+        print(f"warm-up tau {fit.model.distance.tau_s:.0f} s, stable after {fit.model.stable_after_s:.0f} s "
+              f"-> {args.output}")
     return 0

@@ -3,11 +3,11 @@
 Writes a recording whose /distance is corrected, in this order: warm-up
 transient (by time since power-on), cyclic error, per-pixel offset (FPN),
 reflectivity term; /amplitude is kept and /intensity has its warm-up
-transient removed; /camera and /truth are copied. Distances come from
+transient removed; /camera, /meta and /truth are copied. Distances come from
 /distance, or from decoding /raw. Time since power-on: ``--time-since-power-on``
-(of the first frame), else the root attribute ``time_since_power_on_s``, else
-/truth/time_since_power_on_s, else the sensor is taken as warmed up (no warm-up
-step).
+(of the first frame), else /meta/time_since_power_on_s, else the root
+attribute ``time_since_power_on_s``, else the sensor is taken as warmed up (no
+warm-up step). A calibration for another image size or sensor is refused.
 """
 
 from __future__ import annotations
@@ -24,38 +24,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="time since power-on of the first frame [s]")
     parser.add_argument("--keep-raw", action="store_true", help="copy /raw into the output")
     parser.add_argument("--batch", type=int, default=64, help="frames corrected at a time (default 64)")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--created", metavar="ISO", help="the output's 'created' attribute (reproducible bytes)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar, no summary line")
 
 
 def run(args: argparse.Namespace) -> int:
-    """Correct the recording block by block."""
-    from rimproc.calib.trackline import frames_from_blocks
-    from rimproc.correct import correct_distance, correct_intensity, load_correction, time_since_power_on_s
-    from rimproc.errors import input_error
-    from rimproc.io import derive_recording, open_recording
+    """Correct the recording."""
+    from rimproc.commands._outputs import refuse_overwriting_inputs
     from rimproc.progress import progress_wanted
+    from rimproc.stages.correct import CorrectOptions, correct_recording
 
-    if args.batch < 1:
-        raise input_error(None, f"--batch must be at least 1, got {args.batch}")
-    with open_recording(args.recording) as rec:
-        if "corrected_with" in rec.attrs:
-            raise input_error(args.recording, f"is already corrected (with {rec.attrs['corrected_with']}); "
-                                              f"correct the original recording")
-        tables = load_correction(args.calibration, (rec.height, rec.width))
-        t_on = time_since_power_on_s(rec, args.time_since_power_on)
-
-        def block(start, blocks):
-            n = next(iter(blocks.values())).shape[0]
-            dist, amp, inten = frames_from_blocks(blocks, rec.sensor.modulation_hz)
-            t = t_on[start:start + n] if t_on is not None else None
-            out = {"distance": correct_distance(dist, amp, t, tables)}
-            if amp is not None:
-                out["amplitude"] = amp
-            if inten is not None:
-                out["intensity"] = correct_intensity(inten, t, tables)
-            return out
-
-        derive_recording(rec, args.output, block, keep=("raw",) if args.keep_raw else (), batch=args.batch,
-                         attrs={"corrected_with": str(args.calibration)},
-                         progress=progress_wanted(args.quiet), desc="correct")
+    refuse_overwriting_inputs(args.output, args.recording, args.calibration)
+    out = correct_recording(args.recording, args.calibration, args.output,
+                            options=CorrectOptions(args.time_since_power_on, args.keep_raw, args.batch),
+                            created=args.created, progress=progress_wanted(args.quiet))
+    if not args.quiet:
+        print(f"wrote {out}")
     return 0

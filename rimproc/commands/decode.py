@@ -2,7 +2,7 @@
 
 Writes a recording with /distance [m] (NaN where invalid: saturated or below
 the amplitude threshold), /amplitude and /intensity (offset B) decoded from
-/raw with the seed paper's eq. (1)-(2), keeping /raw, /camera and /truth.
+/raw with the seed paper's eq. (1)-(2), keeping /raw, /camera, /meta and /truth.
 """
 
 from __future__ import annotations
@@ -18,26 +18,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="pixels with amplitude below this [DN] are invalid (default 5)")
     parser.add_argument("--no-raw", action="store_true", help="do not copy /raw into the output")
     parser.add_argument("--batch", type=int, default=64, help="frames decoded at a time (default 64)")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--created", metavar="ISO", help="the output's 'created' attribute (reproducible bytes)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar, no summary line")
 
 
 def run(args: argparse.Namespace) -> int:
-    """Decode the recording frame block by frame block."""
-    from rimproc.decode import DecodeParams, decode
-    from rimproc.errors import input_error
-    from rimproc.io import derive_recording, open_recording
+    """Decode the recording."""
+    from rimproc.commands._outputs import refuse_overwriting_inputs
     from rimproc.progress import progress_wanted
+    from rimproc.stages.decode import DecodeOptions, decode_recording
 
-    if args.batch < 1:
-        raise input_error(None, f"--batch must be at least 1, got {args.batch}")
-    with open_recording(args.recording) as rec:
-        if rec.raw is None:
-            raise input_error(args.recording, "has no /raw taps to decode (depth-only recording)")
-        params = DecodeParams(modulation_hz=rec.sensor.modulation_hz, min_amplitude=args.min_amplitude)
-        def decode_block(start, blocks):
-            out = decode(blocks["raw"], params)
-            return {"distance": out.distance_m, "amplitude": out.amplitude, "intensity": out.offset}
-
-        derive_recording(rec, args.output, decode_block, keep=() if args.no_raw else ("raw",),
-                         batch=args.batch, progress=progress_wanted(args.quiet), desc="decode")
+    refuse_overwriting_inputs(args.output, args.recording)
+    out = decode_recording(args.recording, args.output,
+                           options=DecodeOptions(args.min_amplitude, not args.no_raw, args.batch),
+                           created=args.created, progress=progress_wanted(args.quiet))
+    if not args.quiet:
+        print(f"wrote {out}")
     return 0

@@ -87,17 +87,12 @@ def _camera_args(args):
 
     intr = dist = None
     if args.calibration:
-        from rimproc.calibfile import read_calibration
+        from rimproc.calibration import Calibration
 
-        cal = read_calibration(args.calibration)
-        sec = cal.section("intrinsics")
-        if sec is None:
+        cal = Calibration.read(args.calibration)
+        if cal.camera is None:
             raise input_error(args.calibration, "has no intrinsics section")
-        try:
-            intr = Intrinsics.from_mapping(sec)
-            dist = Distortion.from_mapping(cal.section("distortion") or {})
-        except (KeyError, TypeError, ValueError):
-            raise input_error(args.calibration, "intrinsics need fx, fy, cx, cy numbers") from None
+        intr, dist = cal.camera.intrinsics, cal.camera.distortion
     if args.intrinsics:
         v = parse_floats(args.intrinsics, "--intrinsics", (4, 5))
         intr = Intrinsics(*v)

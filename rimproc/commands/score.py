@@ -29,29 +29,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("-o", "--output", metavar="SCORES.json", required=True, help="scores file to write")
 
 
-def _calibration_sections(rec, calibration) -> dict:
-    """Each calibration section (distance, warmup, geometry) that applies to ``rec``."""
-    from rimproc.calibfile import read_calibration
-    from rimproc.score.distance import score_distance
-    from rimproc.score.geometry import score_geometry
-    from rimproc.score.warmup import score_warmup
-
-    read_calibration(calibration)  # refuse a bad file before any work
-    out = {}
-    for name, scorer in (("distance", score_distance), ("warmup", score_warmup), ("geometry", score_geometry)):
-        section = scorer(rec, calibration)
-        if section is not None:
-            out[name] = section
-    return out
-
-
 def run(args: argparse.Namespace) -> int:
     """Compute the scores and write SCORES.json (merged into an existing file's other sections)."""
-    import json
     from pathlib import Path
 
     from rimproc.errors import input_error
-    from rimproc.io import atomic_output
 
     sections: dict = {}
     if args.mot_gt or args.mot_tracks:
@@ -69,32 +51,17 @@ def run(args: argparse.Namespace) -> int:
             raise input_error(None, "give --tracks TRACKS_DIR or --calibration CAL.yaml to score a recording")
         if args.tracks and not (Path(args.tracks) / "tracks.csv").exists():
             raise input_error(args.tracks, "has no tracks.csv (run 'rimproc track' first)")
-        from rimproc.io import open_recording
+        if args.tracks:
+            from rimproc.score.tracking import score_tracking
 
-        with open_recording(args.recording) as rec:
-            if not rec.has_truth:
-                raise input_error(args.recording, "has no ground truth (/truth) to score against")
-            if args.tracks:
-                from rimproc.score.tracking import score_tracking
+            sections["tracking"] = score_tracking(args.recording, args.tracks)
+        if args.calibration:
+            from rimproc.score.calibration import score_calibration
 
-                sections["tracking"] = score_tracking(rec, args.tracks)
-            if args.calibration:
-                sections.update(_calibration_sections(rec, args.calibration))
-                if not sections:
-                    raise input_error(args.recording, f"nothing to score: its truth fits no section of "
-                                                      f"{args.calibration} (distance, warmup, geometry)")
-    out = Path(args.output)
-    scores = {}
-    if out.exists():
-        try:
-            scores = json.loads(out.read_text())
-        except (OSError, ValueError):
-            raise input_error(out, "exists but is not a JSON scores file") from None
-        if not isinstance(scores, dict):
-            raise input_error(out, "exists but is not a JSON object")
-    scores.update(sections)
-    with atomic_output(out) as tmp:
-        Path(tmp).write_text(json.dumps(scores, indent=2) + "\n")
+            sections.update(score_calibration(args.recording, args.calibration))
+    from rimproc.score.scores_file import write_scores
+
+    write_scores(args.output, sections)
     for name, sec in sections.items():
         print(f"{name}: " + ", ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}"
                                       for k, v in sec.items() if not isinstance(v, (dict, list))))

@@ -1,1 +1,1 @@
-"""score of rimproc."""
+"""Scores against ground truth: the only part of rimproc that reads ``/truth``."""

@@ -38,7 +38,7 @@ def score_distance(recording, calibration_file, progress=None) -> dict | None:
     ----------
     recording : path-like or Recording
         With ``/truth/range_m`` and ``/truth/reference_distance_m``.
-    calibration_file : path-like
+    calibration_file : path-like or Calibration
         With a ``distance`` section (a ``warmup`` section is applied when present).
     progress : callable, optional
         Called with the number of frames done.
@@ -52,11 +52,11 @@ def score_distance(recording, calibration_file, progress=None) -> dict | None:
     """
     from rimproc.calib.distance import unambiguous_range_m, wrap_residual_m
     from rimproc.calib.trackline import read_frames, step_slices
-    from rimproc.calibfile import read_calibration
+    from rimproc.calibration import Calibration
     from rimproc.correct import correct_distance, correction_from_calibration, time_since_power_on_s
     from rimproc.io import as_recording
 
-    cal = read_calibration(calibration_file)
+    cal = Calibration.coerce(calibration_file)
     if cal.section("distance") is None:
         return None
     with as_recording(recording) as rec:

@@ -33,7 +33,7 @@ def score_geometry(recording, calibration_file) -> dict | None:
     ----------
     recording : path or rimproc.io.Recording
         Recording with ``/truth/targets`` and the true camera in ``/truth/sensor`` attributes.
-    calibration_file : path or rimproc.calibfile.CalibrationFile
+    calibration_file : path-like or Calibration
         Output of ``rimproc calibrate geometry`` (its ``geometry`` section).
 
     Returns
@@ -44,10 +44,10 @@ def score_geometry(recording, calibration_file) -> dict | None:
         (plus ``range_augmented`` when the calibration has one); None when the
         recording has no ``/truth/targets``.
     """
-    from rimproc.calibfile import CalibrationFile, read_calibration
+    from rimproc.calibration import Calibration
     from rimproc.io import Recording, open_recording
 
-    cal = calibration_file if isinstance(calibration_file, CalibrationFile) else read_calibration(calibration_file)
+    cal = Calibration.coerce(calibration_file)
     own = not isinstance(recording, Recording)
     rec = open_recording(recording) if own else recording
     try:
@@ -64,7 +64,7 @@ def score_geometry(recording, calibration_file) -> dict | None:
             rec.close()
     geo = cal.section("geometry")
     if geo is None:
-        raise input_error(Path(cal.path), "has no geometry section (run rimproc calibrate geometry)")
+        raise input_error(cal.path, "has no geometry section (run rimproc calibrate geometry)")
     out = _entries(geo, truth, cal.path)
     if isinstance(geo.get("opencv"), dict):
         out["opencv"] = _entries(geo["opencv"], truth, cal.path)

@@ -175,15 +175,23 @@ def truth_frames(recording) -> tuple[dict, dict]:
     return gt, gpos
 
 
+def _tracks_arrays(tracks) -> tuple[np.ndarray, dict]:
+    """MOTChallenge rows and ``{(frame, id): frame_name}`` of a :class:`rimproc.Tracks` (frames 1-based)."""
+    rows = np.array([[r.frame + 1, r.id, r.box_px[0], r.box_px[1], r.box_px[2] - r.box_px[0] + 1,
+                      r.box_px[3] - r.box_px[1] + 1, r.confidence, *r.position_m] for r in tracks.rows],
+                    dtype=float).reshape(-1, 10)
+    return rows, {(r.frame + 1, r.id): r.frame_name for r in tracks.rows}
+
+
 def score_tracking(recording, tracks_dir) -> dict:
-    """The ``tracking`` section for a recording with truth and a TRACKS_DIR from ``rimproc track``.
+    """The ``tracking`` section for a recording with truth and tracks.
 
     Parameters
     ----------
-    recording : rimproc.io.Recording
-    tracks_dir : path-like
-        Holds ``tracks.csv`` (MOTChallenge, x, y, z in the world frame) and
-        ``trajectories_3d.csv``.
+    recording : path-like or rimproc.io.Recording
+    tracks_dir : path-like or rimproc.Tracks
+        A TRACKS_DIR from ``rimproc track`` (``tracks.csv``, MOTChallenge, x, y, z
+        in the world frame, and ``trajectories_3d.csv``), or the tracks themselves.
 
     Returns
     -------
@@ -192,12 +200,23 @@ def score_tracking(recording, tracks_dir) -> dict:
         trajectory_rmse_m`` (3D error against ``people/position_m`` over the
         matched frames).
     """
+    from rimproc.io import as_recording
+
+    with as_recording(recording) as rec:
+        return _score_tracking(rec, tracks_dir)
+
+
+def _score_tracking(recording, tracks_dir) -> dict:
     from rimproc.track.runner import read_mot
 
-    tracks_dir = Path(tracks_dir)
-    path = tracks_dir / "tracks.csv"
-    rows = read_mot(path)
-    frame_names = _frame_names(tracks_dir / "trajectories_3d.csv")
+    if hasattr(tracks_dir, "rows"):
+        rows, frame_names = _tracks_arrays(tracks_dir)
+        path = Path(str(getattr(tracks_dir, "recording", "tracks")))
+    else:
+        tracks_dir = Path(tracks_dir)
+        path = tracks_dir / "tracks.csv"
+        rows = read_mot(path)
+        frame_names = _frame_names(tracks_dir / "trajectories_3d.csv")
     if rows.size and rows[:, 0].max() > recording.num_frames:
         raise input_error(path, f"frame {int(rows[:, 0].max())} beyond the recording's {recording.num_frames}")
     trk = mot_frames_from_array(rows, is_gt=False)

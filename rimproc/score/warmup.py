@@ -26,7 +26,7 @@ def score_warmup(recording, calibration_file) -> dict | None:
     ----------
     recording : path-like or Recording
         With ``/truth/sensor/drift_m`` and ``/truth/time_since_power_on_s``.
-    calibration_file : path-like
+    calibration_file : path-like or Calibration
         With a ``warmup`` section.
 
     Returns
@@ -37,15 +37,14 @@ def score_warmup(recording, calibration_file) -> dict | None:
         another kind than ``warmup`` when the recording says its kind).
     """
     from rimproc.calib.trackline import read_frames
-    from rimproc.calib.warmup import WarmupModel, drift_series, stable_after_from_curve
-    from rimproc.calibfile import read_calibration
+    from rimproc.calib.warmup import drift_series, stable_after_from_curve
+    from rimproc.calibration import Calibration
     from rimproc.io import as_recording
 
-    cal = read_calibration(calibration_file)
-    sec = cal.section("warmup")
-    if sec is None:
+    cal = Calibration.coerce(calibration_file)
+    model = cal.warmup
+    if model is None:
         return None
-    model = WarmupModel.from_section(sec, calibration_file)
     with as_recording(recording) as rec:
         kind = rec.attrs.get("scene_kind")
         if kind is not None and kind != "warmup":

@@ -26,7 +26,7 @@ from rimproc.model import Distortion, Intrinsics
 from rimproc.track.background import Background, OnlineBackground, background_from_frames
 from rimproc.track.multi import MultiTracker, TrackerParams
 
-__all__ = ["TrackRow", "read_distance", "track_recording", "write_tracks", "read_mot"]
+__all__ = ["TrackRow", "read_distance", "run_tracker", "write_track_files", "read_mot", "camera_pose"]
 
 
 @dataclass(frozen=True)
@@ -110,7 +110,18 @@ def _background(rec: Recording, params: TrackerParams, first_frames: int | None,
     return background_from_frames(frames, params.background)
 
 
-def track_recording(rec: Recording, params: TrackerParams, rng: np.random.Generator,
+def camera_pose(rec: Recording) -> np.ndarray | None:
+    """The camera pose ``T_world_cam`` of each frame, (T, 4, 4), from ``/meta/camera_pose``; None when unknown."""
+    if rec.has_meta("camera_pose"):
+        pose = np.asarray(rec.read("meta/camera_pose"), dtype=float)
+        if pose.shape != (rec.num_frames, 4, 4):
+            raise input_error(rec.path, f"/meta/camera_pose has shape {pose.shape}, expected "
+                                        f"{(rec.num_frames, 4, 4)}")
+        return pose
+    return None
+
+
+def run_tracker(rec: Recording, params: TrackerParams, rng: np.random.Generator,
                     intrinsics: Intrinsics | None = None, distortion: Distortion | None = None,
                     T_world_cam: np.ndarray | None = None, background_frames: int | None = None,
                     progress: Callable | None = None, correction=None) -> tuple[list[TrackRow], Background]:
@@ -124,8 +135,8 @@ def track_recording(rec: Recording, params: TrackerParams, rng: np.random.Genera
     intrinsics, distortion : optional
         Calibrated camera model; default the recording's ``/camera``.
     T_world_cam : (4, 4) or (T, 4, 4) float, optional
-        Camera pose; default ``/truth/camera_pose`` when present, else
-        positions stay in the camera frame.
+        Camera pose; default ``/meta/camera_pose`` when present (see
+        :func:`camera_pose`), else positions stay in the camera frame.
     background_frames : int, optional
         Build the background online from the first N frames (an empty scene)
         instead of the seed's mean and variance over the whole sequence.
@@ -144,8 +155,8 @@ def track_recording(rec: Recording, params: TrackerParams, rng: np.random.Genera
     dist = distortion or rec.sensor.distortion
     if T_world_cam is not None:
         T_world_cam = np.asarray(T_world_cam, float)
-    elif rec.truth is not None and "camera_pose" in rec.truth:
-        T_world_cam = rec.read("truth/camera_pose")
+    else:
+        T_world_cam = camera_pose(rec)
     background = _background(rec, params, background_frames, correction)
     tracker = MultiTracker(background, intr, dist, params, rng)
     rows: list[TrackRow] = []
@@ -185,7 +196,7 @@ def smooth_rows(rows: list[TrackRow], accel_sigma_m_s2: float, meas_sigma_m: flo
     return out
 
 
-def write_tracks(rows: list[TrackRow], tracks_dir: Path, params: TrackerParams | None = None) -> dict[str, Path]:
+def write_track_files(rows: list[TrackRow], tracks_dir: Path, params: TrackerParams | None = None) -> dict[str, Path]:
     """Write ``tracks.csv`` (MOTChallenge) and ``trajectories_3d.csv``; returns their paths."""
     tracks_dir = Path(tracks_dir)
     tracks_dir.mkdir(parents=True, exist_ok=True)

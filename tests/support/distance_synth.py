@@ -109,8 +109,8 @@ def write_trackline(path, sensor: SynthSensor, distances_m, frames_per_step, see
                     frames["intensity"] = inten[None]
                 if with_truth:
                     frames.update({"truth/range_m": rng_m[None].astype(np.float32),
-                                   "truth/reference_distance_m": np.array([d]),
-                                   "truth/time_since_power_on_s": np.array([t]),
+                                   "truth/reference_distance_m": np.array([d]), "meta/reference_distance_m": np.array([d]),
+                                   "truth/time_since_power_on_s": np.array([t]), "meta/time_since_power_on_s": np.array([t]),
                                    "truth/reflectance": refl[None].astype(np.float32)})
                 w.append(time_s=[t], frames=frames)
                 t += 0.05
@@ -132,8 +132,8 @@ def write_wall(path, sensor: SynthSensor, distance_m, frames, seed, time0_s=10_0
             fr = {"distance": dist[None], "amplitude": amp[None], "intensity": inten[None]}
             if with_truth:
                 fr.update({"truth/range_m": rng_m[None].astype(np.float32),
-                           "truth/reference_distance_m": np.array([distance_m]),
-                           "truth/time_since_power_on_s": np.array([t]),
+                           "truth/reference_distance_m": np.array([distance_m]), "meta/reference_distance_m": np.array([distance_m]),
+                           "truth/time_since_power_on_s": np.array([t]), "meta/time_since_power_on_s": np.array([t]),
                            "truth/reflectance": refl[None].astype(np.float32)})
             w.append(time_s=[t], frames=fr)
         if with_truth:

@@ -51,8 +51,8 @@ def write_plane_recording(path, sensor, distances_m, frames_per_step: int, seed:
                 fr = {"raw": simulate_taps(s, t, sensor, rng)[None]}
                 if truth:
                     fr.update({"truth/range_m": r[None].astype(np.float32),
-                               "truth/reference_distance_m": np.array([d]),
-                               "truth/time_since_power_on_s": np.array([t]),
+                               "truth/reference_distance_m": np.array([d]), "meta/reference_distance_m": np.array([d]),
+                               "truth/time_since_power_on_s": np.array([t]), "meta/time_since_power_on_s": np.array([t]),
                                "truth/reflectance": rho[None].astype(np.float32)})
                 w.append([t], fr)
                 t += dt_s

@@ -182,6 +182,7 @@ def write_recording(path, room: SyntheticRoom, people: list[SyntheticPerson], fr
     with RecordingWriter(path, room.sensor(frame_rate_hz), attrs={"source": "synthetic", "seed": 0}) as w:
         w.append(time_s, {"distance": data["distance"], "truth/range_m": data["range_m"],
                           "truth/instance": data["instance"], "truth/camera_pose": data["camera_pose"],
+                          "meta/camera_pose": data["camera_pose"],
                           "truth/people/position_m": data["position_m"], "truth/people/box_px": data["box_px"],
                           "truth/people/visible": data["visible"]})
         w.write("truth/people/ids", np.array([p.id for p in people], dtype=np.int64))

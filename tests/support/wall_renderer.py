@@ -53,6 +53,7 @@ def render(scene, out, seed: int = 0, frames: int | None = None) -> None:
             if spec.get("delay_s"):
                 time.sleep(float(spec["delay_s"]))
         wr.write("truth/reference_distance_m", np.full(n, d_m))
+        wr.write("meta/reference_distance_m", np.full(n, d_m))
 
 
 def write_scene(path: Path, **spec) -> Path:

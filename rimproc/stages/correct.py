@@ -1,0 +1,90 @@
+"""Stage: apply a distance calibration (warm-up, cyclic error, FPN, reflectivity) to a recording."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from rimproc.errors import input_error
+from rimproc.calibration import Calibration
+from rimproc.io import as_recording
+
+__all__ = ["CorrectOptions", "correct_recording"]
+
+
+@dataclass(frozen=True)
+class CorrectOptions:
+    """Options of :func:`correct_recording`.
+
+    Attributes
+    ----------
+    time_since_power_on_s : float or None
+        Time since power-on of the first frame [s]; default
+        ``/meta/time_since_power_on_s``, else the root attribute of that name,
+        else the sensor is taken as warmed up (no warm-up step).
+    keep_raw : bool
+        Copy ``/raw`` into the output.
+    batch : int
+        Frames corrected at a time.
+    """
+
+    time_since_power_on_s: float | None = None
+    keep_raw: bool = False
+    batch: int = 64
+
+
+def correct_recording(recording, calibration, output, *, options: CorrectOptions | None = None,
+                      created: str | None = None, progress: bool = False) -> Path:
+    """Write a recording whose ``/distance`` is corrected by ``calibration``.
+
+    Parameters
+    ----------
+    recording : path-like or Recording
+        Input (``/distance``, or ``/raw`` decoded on the fly).
+    calibration : Calibration or path-like
+        With a ``distance`` and/or ``warmup`` section, for this recording's sensor and size.
+    output : path-like
+        Output recording (atomic). ``/amplitude`` is kept, ``/intensity`` has its
+        warm-up transient removed, ``/camera``, ``/meta`` and ``/truth`` are carried.
+    options : CorrectOptions, optional
+    created : str, optional
+        Root ``created`` attribute (ISO 8601) of the output; default now.
+    progress : bool
+
+    Returns
+    -------
+    Path
+        ``output``.
+    """
+    from rimproc.calib.trackline import frames_from_blocks
+    from rimproc.correct import correct_distance, correct_intensity, correction_from_calibration, power_on_times
+    from rimproc.io import derive_recording
+
+    opts = options or CorrectOptions()
+    if opts.batch < 1:
+        raise input_error(None, f"batch must be at least 1, got {opts.batch}")
+    cal = Calibration.coerce(calibration)
+    with as_recording(recording) as rec:
+        if "corrected_with" in rec.attrs:
+            raise input_error(rec.path, f"is already corrected (with {rec.attrs['corrected_with']}); "
+                                        f"correct the original recording")
+        cal.check_recording(rec)
+        tables = correction_from_calibration(cal, (rec.height, rec.width))
+        t_on, _ = power_on_times(rec, opts.time_since_power_on_s)
+
+        def block(start, blocks):
+            n = next(iter(blocks.values())).shape[0]
+            dist, amp, inten = frames_from_blocks(blocks, rec.sensor.modulation_hz)
+            t = t_on[start:start + n] if t_on is not None else None
+            out = {"distance": correct_distance(dist, amp, t, tables)}
+            if amp is not None:
+                out["amplitude"] = amp
+            if inten is not None:
+                out["intensity"] = correct_intensity(inten, t, tables)
+            return out
+
+        attrs = {"corrected_with": str(cal.path) if cal.path else "calibration"}
+        if created:
+            attrs["created"] = created
+        return derive_recording(rec, output, block, keep=("raw",) if opts.keep_raw else (), batch=opts.batch,
+                                attrs=attrs, progress=progress, desc="correct")
