@@ -90,7 +90,7 @@ def _ideal_error_rms(rec) -> float:
 
 def _frame_noise_rms(rec) -> float:
     """Centroid noise of a station's mean image, from the difference of its single-frame centroids."""
-    from rimproc.calib.targets import _station_images
+    from rimproc.calib.targets.recording import _station_images
 
     station = station_of_frames(rec)
     diffs = []
@@ -174,7 +174,8 @@ def test_full_field_meets_the_done_when_figures(tmp_path):
 
 def test_flat_field_from_the_station_backgrounds_is_the_sensors_prnu(reduced):
     from rimproc.calib.flatfield import estimate_flat_field
-    from rimproc.calib.targets import TargetParams, _station_images, background_subtracted
+    from rimproc.calib.targets import TargetParams, background_subtracted
+    from rimproc.calib.targets.recording import _station_images
     from simbench.render import build_sensor
     from simbench.scene import load_scene
     from simbench.sensor import prnu_map

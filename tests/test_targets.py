@@ -133,3 +133,27 @@ def test_faint_stray_spots_are_ignored(net):
     found = extract_station(img + stray)
     assert found is not None
     np.testing.assert_allclose(np.array([found[i] for i in IDS]), uv, atol=0.1)
+
+
+def test_station_of_frames_reads_the_acquisition_metadata_never_the_truth(tmp_path):
+    """Stations from frames_per_station, else /meta/station, else one a frame; /truth/station is ignored."""
+    from rimproc.calib.targets import station_of_frames
+    from rimproc.io import RecordingWriter, open_recording
+    from rimproc.model import SensorInfo
+
+    sensor = SensorInfo("SR2", 8, 6, 20e6, 2e-3, 10.0, None)
+
+    def write(name, attrs, frames):
+        path = tmp_path / name
+        with RecordingWriter(path, sensor, attrs=attrs) as w:
+            w.append(np.arange(6) * 0.1, {"distance": np.ones((6, 6, 8), np.float32), **frames})
+        return path
+
+    meta = {"meta/station": np.array([0, 0, 1, 1, 2, 2], np.int32)}
+    truth = {"truth/station": np.array([5, 5, 5, 6, 6, 6], np.int32)}
+    cases = [(write("fps.h5", {"frames_per_station": 3}, meta), [0, 0, 0, 1, 1, 1]),
+             (write("meta.h5", {}, {**meta, **truth}), [0, 0, 1, 1, 2, 2]),
+             (write("truth.h5", {}, truth), [0, 1, 2, 3, 4, 5])]
+    for path, expected in cases:
+        with open_recording(path) as rec:
+            assert list(station_of_frames(rec)) == expected, path.name

@@ -1,0 +1,126 @@
+"""Which blob is which LED: the board's grid found by its outline, oriented by the cue LED."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rimproc.calib.targets.board import LedBoard
+from rimproc.calib.targets.detection import TargetParams
+
+__all__ = ["identify_board"]
+
+
+def _hull(pts: np.ndarray) -> np.ndarray:
+    """Indices of the convex-hull vertices of ``pts`` (M, 2), in hull order."""
+    import cv2
+
+    return cv2.convexHull(pts.astype(np.float32).reshape(-1, 1, 2), returnPoints=False).ravel()
+
+
+def _quad_corners(pts: np.ndarray) -> np.ndarray | None:
+    """The 4 convex-hull vertices with the sharpest turns (the grid's corners), in hull order.
+
+    Edge LEDs on the hull turn by a few degrees (lens distortion bends the grid's
+    sides), the corners by about 90 degrees.
+    """
+    idx = _hull(pts)
+    if len(idx) < 4:
+        return None
+    h = pts[idx].astype(float)
+    a = h - np.roll(h, 1, axis=0)
+    b = np.roll(h, -1, axis=0) - h
+    turn = np.abs(np.arctan2(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0], np.sum(a * b, axis=1)))
+    keep = np.sort(np.argsort(turn)[-4:])
+    return h[keep]
+
+
+def identify_board(centroid_px: np.ndarray, board: LedBoard | None = None,
+                   params: TargetParams = TargetParams()) -> dict[str, np.ndarray] | None:
+    """Label image blobs with the board's LED ids using the grid and the cue LED.
+
+    Parameters
+    ----------
+    centroid_px : (M, 2) float
+        Blob centroids [px]; exactly the grid LEDs plus the cue are expected.
+    board : LedBoard, optional
+        Default :meth:`LedBoard.default`.
+    params : TargetParams
+        ``grid_tolerance`` is used.
+
+    Returns
+    -------
+    dict id -> (2,) float, or None
+        Centroid of each grid LED and of the cue (id ``board.cue_id``); None
+        when the blobs do not form the board (wrong count, no consistent grid,
+        or the cue does not fix the labelling uniquely).
+
+    Notes
+    -----
+    For each blob taken as the cue, the remaining blobs' convex hull gives the
+    grid's 4 corners; for each of the 8 assignments of these corners to the
+    grid corners (4 rotations, 2 mirror senses) a homography maps the image to
+    grid coordinates; it is accepted when every LED falls within
+    ``grid_tolerance`` pitches of a distinct node, refined on all nodes, and
+    when it maps the candidate cue onto the board's cue position. The cue's
+    place is asymmetric, so exactly one assignment survives.
+    """
+    import cv2
+
+    board = board or LedBoard.default()
+    pts = np.asarray(centroid_px, dtype=float).reshape(-1, 2)
+    n_grid = board.rows * board.cols
+    if len(pts) != n_grid + 1:
+        return None
+    # grid coordinates (col, row) of each board LED and the cue
+    gc = np.column_stack([board.points_m[:, 0] / board.pitch_m + (board.cols - 1) / 2.0,
+                          (board.rows - 1) / 2.0 - board.points_m[:, 1] / board.pitch_m])
+    cue_g = np.array([board.cue_point_m[0] / board.pitch_m + (board.cols - 1) / 2.0,
+                      (board.rows - 1) / 2.0 - board.cue_point_m[1] / board.pitch_m])
+    corners_g = np.array([[0, 0], [board.cols - 1, 0], [board.cols - 1, board.rows - 1],
+                          [0, board.rows - 1]], dtype=float)
+    node_index = {(int(round(c)), int(round(r))): k for k, (c, r) in enumerate(gc)}
+    tol = params.grid_tolerance
+    found = []
+    for ci in _hull(pts):  # the cue lies outside the grid, so on the hull of all blobs
+        rest_idx = np.delete(np.arange(len(pts)), ci)
+        rest = pts[rest_idx]
+        quad = _quad_corners(rest)
+        if quad is None:
+            continue
+        for mirror in (False, True):
+            q = quad[::-1] if mirror else quad
+            for rot in range(4):
+                src = np.roll(q, rot, axis=0)
+                H, _ = cv2.findHomography(src, corners_g, 0)
+                if H is None:
+                    continue
+                g = cv2.perspectiveTransform(rest.reshape(-1, 1, 2), H).reshape(-1, 2)
+                nodes = np.round(g)
+                if np.max(np.abs(g - nodes)) > tol:
+                    continue
+                keys = [(int(a), int(b)) for a, b in nodes]
+                if len(set(keys)) != n_grid or any(k not in node_index for k in keys):
+                    continue
+                order = np.array([node_index[k] for k in keys])
+                H2, _ = cv2.findHomography(rest, gc[order], 0)
+                if H2 is None:
+                    continue
+                g2 = cv2.perspectiveTransform(pts[[ci]].reshape(-1, 1, 2), H2).reshape(2)
+                if np.linalg.norm(g2 - cue_g) > 2 * tol:
+                    continue
+                if params.front_only:
+                    # the LEDs shine to the front only, so the image is never the board's mirror:
+                    # grid (col right, row down) and image (u right, v down) keep their orientation
+                    at = {int(o): k for k, o in enumerate(order)}
+                    o0 = rest[at[node_index[(0, 0)]]]
+                    oc = rest[at[node_index[(board.cols - 1, 0)]]] - o0
+                    orow = rest[at[node_index[(0, board.rows - 1)]]] - o0
+                    if oc[0] * orow[1] - oc[1] * orow[0] <= 0:
+                        continue
+                found.append((ci, rest_idx, order))
+    if len({(c, tuple(o)) for c, _, o in found}) != 1:
+        return None
+    ci, rest_idx, order = found[0]
+    out = {board.ids[order[k]]: pts[rest_idx[k]] for k in range(n_grid)}
+    out[board.cue_id] = pts[ci]
+    return out

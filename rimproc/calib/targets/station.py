@@ -1,0 +1,268 @@
+"""The board's LEDs in one station: found on the plain centroids, then refined by the chosen spot model."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from rimproc.calib.targets.board import LedBoard
+from rimproc.calib.targets.detection import (TargetParams, background_subtracted, detect_blobs, refine_centroids,
+                                             spot_sigma_px)
+from rimproc.calib.targets.identification import identify_board
+
+__all__ = ["extract_station", "StationSpots", "find_station", "choose_spot_model", "refine_station"]
+
+
+def extract_station(images: np.ndarray, board: LedBoard | None = None,
+                    params: TargetParams = TargetParams(), spot_model: str | None = None) -> dict[str, np.ndarray] | None:
+    """LED centroids of one station: mean of its frames, then :func:`detect_blobs` and :func:`identify_board`.
+
+    When there are more spots than LEDs and they do not form the board, the
+    brightest ``K + 1`` are tried (stray reflections are fainter than the LEDs).
+
+    Parameters
+    ----------
+    images : (F, H, W) or (H, W) float
+        Intensity frames of the station (averaged before thresholding: sqrt(F) less noise).
+    board : LedBoard, optional
+    params : TargetParams
+    spot_model : {"disc", "gaussian", "centroid"}, optional
+        How the centroids are refined (see :func:`choose_spot_model`); default:
+        chosen from this station's own spots.
+
+    Returns
+    -------
+    dict id -> (2,) float or None
+    """
+    imgs = np.asarray(images, dtype=float)
+    mean = imgs if imgs.ndim == 2 else np.nanmean(imgs, axis=0)
+    board = board or LedBoard.default()
+    spots = find_station(mean, board, params)
+    if spots is None or not params.refine:
+        return None if spots is None else spots.centroid_px
+    return refine_station(mean, spots, spot_model or choose_spot_model([spots], params), params)
+
+
+@dataclass(frozen=True)
+class StationSpots:
+    """The board's LEDs found in one station's image.
+
+    Attributes
+    ----------
+    centroid_px : dict id -> (2,) float
+        Plain intensity-weighted centroids (u, v) [px].
+    flux : dict id -> float
+        Background-subtracted light of each spot.
+    flatness : float
+        Median ``flux / (2 pi peak sqrt(det C))`` of the spots (1 for a
+        Gaussian, 2 for a flat disc; see :attr:`Blobs.spread_px2`).
+    sigma_px : float
+        Median ``sqrt(flux / (2 pi peak))`` (a Gaussian's sigma) [px].
+    """
+
+    centroid_px: dict
+    flux: dict
+    flatness: float
+    sigma_px: float
+
+
+def find_station(mean: np.ndarray, board: LedBoard | None = None,
+                 params: TargetParams = TargetParams()) -> StationSpots | None:
+    """Plain centroids of the board's LEDs in a station's mean image, and the shape of their spots.
+
+    Returns
+    -------
+    StationSpots or None
+        None when the blobs do not form the board.
+    """
+    import dataclasses
+
+    board = board or LedBoard.default()
+    blobs = detect_blobs(mean, dataclasses.replace(params, refine=False))
+    found = identify_board(blobs.centroid_px, board, params)
+    keep = np.arange(len(blobs.flux))
+    n_leds = board.rows * board.cols + 1
+    if found is None and len(blobs.flux) > n_leds:
+        # stray light (reflections, a lamp, residuals along the scene's edges) is fainter
+        # than the LEDs: retry with the brightest spots (by peak: extended residuals add up)
+        keep = np.argsort(blobs.peak)[::-1][:n_leds]
+        found = identify_board(blobs.centroid_px[keep], board, params)
+    if found is None:
+        return None
+    row_of = {tuple(c): k for k, c in zip(keep, blobs.centroid_px[keep])}
+    rows = np.array([row_of[tuple(found[i])] for i in found])
+    flatness = float(np.median(blobs.flux[rows] / (blobs.peak[rows] * 2.0 * np.pi * blobs.spread_px2[rows])))
+    sigma_px = float(np.median(np.sqrt(blobs.flux[rows] / (2.0 * np.pi * np.maximum(blobs.peak[rows], 1e-12)))))
+    return StationSpots(found, {i: float(blobs.flux[r]) for i, r in zip(found, rows)}, flatness, sigma_px)
+
+
+def choose_spot_model(stations, params: TargetParams = TargetParams()) -> str:
+    """The spot model of a camera's LED images, from the shapes of its stations' spots.
+
+    Parameters
+    ----------
+    stations : sequence of StationSpots
+        From :func:`find_station`, one per station.
+    params : TargetParams
+
+    Returns
+    -------
+    {"disc", "gaussian", "centroid"}
+        "disc" when the spots are flat (median flatness of the stations
+        with the larger half of the spots above ``refine_max_flatness``) and
+        ``disc_fit`` is on: the LEDs are imaged
+        sharply and each is fitted by its pixel-coverage model; "centroid"
+        when they are flat (no disc fit) or about a pixel small (median sigma
+        below ``refine_min_sigma_px``): a Gaussian window would lock them to
+        the pixel grid; "gaussian" otherwise (blurred spots: the windowed,
+        deblended centroid of :func:`refine_centroids`).
+
+    Notes
+    -----
+    The optics are the same at every station, so the choice is made once for
+    the recording: a far station's spots of a pixel or two look as Gaussian
+    as they look flat (flatness 1.08-1.22 on the rendered SR-2 field's far stations), the
+    near ones tell (1.41-1.66).
+    """
+    flat = np.array([st.flatness for st in stations], dtype=float)
+    sig = np.array([st.sigma_px for st in stations], dtype=float)
+    sigma = float(np.median(sig))
+    # the shape shows on the larger spots: a pixelised 1-px disc looks as Gaussian as it looks flat
+    flatness = float(np.median(flat[sig >= sigma]))
+    if flatness > params.refine_max_flatness:
+        return "disc" if params.disc_fit else "centroid"
+    return "centroid" if sigma < params.refine_min_sigma_px else "gaussian"
+
+
+def refine_station(mean: np.ndarray, spots: StationSpots, spot_model: str,
+                   params: TargetParams = TargetParams(), with_sigma: bool = False):
+    """Refined LED centres of a station (see :func:`choose_spot_model` for ``spot_model``).
+
+    Parameters
+    ----------
+    mean, spots, spot_model, params
+        The station's mean image, its spots, the recording's spot model.
+    with_sigma : bool
+        Also return each centre's standard deviation as its own fit
+        estimates it (the disc fit's, see
+        :func:`rimproc.calib.disc_fit.fit_disc`); NaN where there is no such
+        estimate (centroids, Gaussian windows, discs the fit refused).
+
+    Returns
+    -------
+    centres : dict id -> (2,) float
+    sigma_px : dict id -> float
+        Only with ``with_sigma``: ``sqrt(trace(C) / 2)`` of the centre's covariance [px].
+    """
+    ids = list(spots.centroid_px)
+    unknown = {i: float("nan") for i in ids}
+    if spot_model == "centroid":
+        return (spots.centroid_px, unknown) if with_sigma else spots.centroid_px
+    if spot_model not in ("disc", "gaussian"):
+        raise ValueError(f"unknown spot model {spot_model!r}")
+    cents = np.array([spots.centroid_px[i] for i in ids])
+    diff, noise = background_subtracted(mean, params)
+    lit = diff > params.k_sigma * noise
+    if spot_model == "disc":
+        centres, sigma = _disc_centres(mean, lit, cents, params)
+        centres = dict(zip(ids, centres))
+        return (centres, dict(zip(ids, sigma))) if with_sigma else centres
+    # refine the board's LEDs only: their own spot width, their own neighbours deblended
+    fluxes = np.array([spots.flux[i] for i in ids])
+    spot_sigma = spot_sigma_px(diff, cents, fluxes)
+    if params.threshold == "tophat":
+        # the opening bulges between close wide spots: the windowed centroid gets a smooth
+        # background interpolated from the pixels away from every spot instead
+        diff = mean - _masked_background(mean, lit, int(np.ceil(3.0 * spot_sigma)), params.background_px / 3.0)
+    cents, _ = refine_centroids(diff, cents, fluxes)
+    return (dict(zip(ids, cents)), unknown) if with_sigma else dict(zip(ids, cents))
+
+
+def _disc_centres(mean: np.ndarray, spots: np.ndarray, cents: np.ndarray,
+                  params: TargetParams) -> tuple[np.ndarray, np.ndarray]:
+    """Centres (K, 2) of sharply imaged LED discs by :func:`rimproc.calib.disc_fit.fit_disc` (centroid
+    where it fails), and their standard deviations (K,) as the fits estimate them (NaN for a centroid).
+
+    Parameters
+    ----------
+    mean : (H, W) float
+        Station image.
+    spots : (H, W) bool
+        Pixels above the detection threshold (left out of the background).
+    cents : (K, 2) float
+        The LEDs' centroids [px].
+    params : TargetParams
+
+    Notes
+    -----
+    The background is interpolated from the pixels away from every spot
+    (:func:`_masked_background`); each fit sees a square patch around its
+    centroid, wider than the spot by two pixels, with the pixels nearer to
+    another LED's centroid than to its own left out.
+    """
+    from rimproc.calib.disc_fit import DiscFitParams, fit_disc
+
+    h, w = mean.shape
+    diff = mean - _masked_background(mean, spots, 2, params.background_px / 3.0)
+    out = cents.copy()
+    sigma = np.full(len(cents), np.nan)
+    for k, (u, v) in enumerate(cents):
+        iu, iv = int(round(u)), int(round(v))
+        # spot extent from the thresholded pixels next to the centroid
+        r_lit = 0
+        for r in range(1, 12):
+            sq = spots[max(iv - r, 0):iv + r + 1, max(iu - r, 0):iu + r + 1]
+            inner = spots[max(iv - r + 1, 0):iv + r, max(iu - r + 1, 0):iu + r]
+            if sq.sum() == inner.sum():  # no lit pixel on the square's border
+                break
+            r_lit = r
+        half = r_lit + 2
+        v0, v1, u0, u1 = max(iv - half, 0), min(iv + half + 1, h), max(iu - half, 0), min(iu + half + 1, w)
+        vv, uu = np.mgrid[v0:v1, u0:u1]
+        d_own = (uu - u) ** 2 + (vv - v) ** 2
+        others = np.delete(cents, k, axis=0)
+        d_other = np.min((uu[..., None] - others[:, 0]) ** 2 + (vv[..., None] - others[:, 1]) ** 2, axis=-1)
+        own = d_own < d_other
+        patch = diff[v0:v1, u0:u1]
+        wgt = np.where(own, np.clip(patch, 0.0, None), 0.0)
+        total = wgt.sum()
+        if total <= 0:
+            continue
+        cu, cv = (wgt * uu).sum() / total, (wgt * vv).sum() / total
+        duv = np.stack([uu - cu, vv - cv])
+        mom = np.einsum("ixy,jxy,xy->ij", duv, duv, wgt) / total
+        fit, cov = fit_disc(patch, (v0, u0), (cu, cv), mom, total, mask=own, with_covariance=True)
+        if fit is not None and np.linalg.norm(fit - cents[k]) <= DiscFitParams().max_shift_px:
+            out[k] = fit
+            sigma[k] = float(np.sqrt(np.trace(cov) / 2.0))
+    return out, sigma
+
+
+def _masked_background(img: np.ndarray, spots: np.ndarray, grow_px: int, smooth_px: float) -> np.ndarray:
+    """Smooth background of ``img`` interpolated from the pixels away from every spot.
+
+    Notes
+    -----
+    Normalised convolution: ``b = G * (m I) / G * m`` with ``m`` the indicator
+    of the pixels outside the spots grown by ``grow_px`` and ``G`` a Gaussian
+    of ``smooth_px`` (3 and 9 times wider where the spots leave less than 5 %
+    of that neighbourhood; the median of all free pixels beyond).
+    Unlike the opening, it does not rise between close spots (far, tilted
+    views put them 5 px apart), which would pull the outer LEDs' centroids
+    inwards and shrink the imaged board (a focal-length bias).
+    """
+    from scipy import ndimage
+
+    m = ~ndimage.binary_dilation(spots, structure=np.ones((3, 3)), iterations=max(int(grow_px), 1))
+    if not m.any():
+        return np.full_like(img, np.median(img))
+    out = np.full_like(img, float(np.median(img[m])))
+    todo = np.ones(img.shape, dtype=bool)
+    for g in (float(smooth_px), 3.0 * float(smooth_px), 9.0 * float(smooth_px)):
+        num = ndimage.gaussian_filter(np.where(m, img, 0.0), g, mode="nearest")
+        den = ndimage.gaussian_filter(m.astype(float), g, mode="nearest")
+        ok = todo & (den > 0.05)
+        out[ok] = num[ok] / den[ok]
+        todo &= ~ok
+    return out
