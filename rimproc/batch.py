@@ -7,16 +7,17 @@ written last. A rerun skips inputs whose folder holds a matching stamp, and
 removes the temporary folders an interrupted run left behind, so a batch
 killed at any moment leaves no partial output. A failing input is recorded
 in ``summary.json`` with its one-line reason and never stops the others.
-Inputs run in separate processes (``concurrent.futures``) or as tasks on a
-Dask cluster (``dask.distributed.Client``; the output folder must then be on
-a file system the workers share).
+Each stage is a rimproc library call (:mod:`rimproc.batch_stages`). Inputs
+run on the shared executor (:mod:`rimproc.executor`): local worker processes
+(an input whose process dies is retried once in a fresh pool, then recorded
+as failed), or tasks on a Dask cluster (the output folder must then be on a
+file system the workers share).
 """
 
 from __future__ import annotations
 
 import contextlib
 import hashlib
-import io
 import json
 import os
 import shutil
@@ -26,8 +27,10 @@ from dataclasses import dataclass, replace
 from datetime import datetime, timezone
 from pathlib import Path
 
-from rimproc.batch_pipeline import Pipeline, check_input, cli_parser, file_digest, load_pipeline, stage_argv
+from rimproc.batch_pipeline import Pipeline, Stage, check_input, file_digest, load_pipeline
+from rimproc.batch_stages import StageIO
 from rimproc.errors import InputError, input_error
+from rimproc.executor import Executor, Task, run_tasks
 from rimproc.progress import progress_bar
 
 __all__ = ["Job", "check_job", "run_job", "run_batch", "input_digest", "output_names", "STAMP", "SUMMARY"]
@@ -73,43 +76,25 @@ def output_names(inputs: list[str]) -> list[str]:
     return names
 
 
-def _run_command(argv: list[str]) -> tuple[int, str, str]:
-    """Run ``rimproc <argv>`` in this process as :func:`rimproc.cli.run_cli` would.
-
-    Returns (exit code, one-line message, traceback of an internal failure).
-    The message comes from the exception itself rather than from captured
-    stderr, so jobs sharing a process (Dask worker threads) cannot mix them up.
-    """
+def _run_stage(stage: Stage, io: StageIO) -> list:
+    """Run one stage's library function; :class:`_StageFailed` with one line (and a traceback if internal)."""
     import traceback
 
-    err = io.StringIO()
     try:
-        with contextlib.redirect_stderr(err):
-            args = cli_parser().parse_args(argv)
-    except SystemExit as exc:         # usage error (the pipeline was validated, so rare)
-        lines = [ln for ln in err.getvalue().splitlines() if ln.strip()]
-        return (exc.code if isinstance(exc.code, int) else 2), (lines[-1] if lines else "usage error"), ""
-    try:
-        with contextlib.redirect_stdout(io.StringIO()):     # a stage's own report lines stay out of the batch's
-            code = int(args._run(args) or 0)
+        return stage.spec.run(io, stage.kwargs())
     except InputError as exc:
-        return 2, str(exc), ""
+        raise _StageFailed(f"stage {stage.name}: {exc}", 2) from None
     except Exception as exc:          # internal failure of the stage
         text = str(exc).strip().splitlines()
-        return 1, f"{type(exc).__name__}: {text[0] if text else ''}", traceback.format_exc(limit=8)
-    return code, "" if code == 0 else f"exit code {code}", ""
-
-
-def _has_truth(recording: str) -> bool:
-    from rimproc.io import open_recording
-
-    with open_recording(recording) as rec:
-        return bool(rec.has_truth)
+        raise _StageFailed(f"internal error in stage {stage.name}: {type(exc).__name__}: {text[0] if text else ''}",
+                           1, traceback.format_exc(limit=8)) from None
 
 
 def _has_truth_or_fail(recording: str, stage: str) -> bool:
+    from rimproc.score.truth import has_ground_truth
+
     try:
-        return _has_truth(recording)
+        return has_ground_truth(recording)
     except InputError as exc:
         raise _StageFailed(f"stage {stage}: {exc}", 2) from None
 
@@ -174,18 +159,16 @@ def run_job(job: Job) -> dict:
     outputs: list[str] = []
     try:
         for stage in job.pipeline.stages:
-            if stage.spec.command == ("score",) and not _has_truth_or_fail(ctx["recording"], stage.name):
+            if stage.spec.produces == "scores" and not _has_truth_or_fail(ctx["recording"], stage.name):
                 stages[stage.name] = "skipped: no ground truth"
                 continue
-            argv = stage_argv(stage, ctx, tmp)
             ts = time.monotonic()
-            code, message, trace = _run_command(argv)
-            if code != 0:
-                kind = "internal error in " if code == 1 else ""
-                raise _StageFailed(f"{kind}stage {stage.name}: {message}", code, trace)
+            extra = _run_stage(stage, StageIO(ctx["input"], ctx["recording"], ctx["calibration"], ctx["tracks"],
+                                              tmp / stage.output))
             stages[stage.name] = round(time.monotonic() - ts, 3)
-            if stage.output not in outputs:
-                outputs.append(stage.output)
+            for name in [stage.output, *extra]:
+                if name not in outputs:
+                    outputs.append(name)
             if stage.spec.produces in ("recording", "calibration", "tracks"):
                 ctx[stage.spec.produces] = str(tmp / stage.output)
         info = {"input": job.input, "input_sha256": digest, "pipeline": str(job.pipeline.path),
@@ -331,82 +314,27 @@ def _run_batch_locked(inputs, pipeline: Pipeline, out_dir: Path, workers, schedu
                                                              scheduler, nworkers), indent=2))
         bar.update(1)
 
-    def crashed(i: int, exc: BaseException) -> dict:
-        return {"input": jobs[i].input, "output": str(out_dir / jobs[i].name), "status": "error", "exit_code": 1,
+    def crashed(key: str, exc: BaseException) -> dict:
+        job = jobs[int(key)]
+        return {"input": job.input, "output": str(out_dir / job.name), "status": "error", "exit_code": 1,
                 "error": f"worker failed: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"}
 
     # inputs that are bad or already done are settled here, without starting any worker
-    pending: list[int] = []
+    tasks: list[Task] = []
     for i, job in enumerate(jobs):
         early, digest = check_job(job)
         if early is None:
             jobs[i] = replace(job, input_sha256=digest)
-            pending.append(i)
+            tasks.append(Task(str(i), run_job, (jobs[i],)))
         else:
             record(i, early)
+    executor = Executor("dask", scheduler=scheduler) if scheduler else \
+        Executor("processes", min(nworkers, len(tasks) or 1))
     try:
-        if pending and scheduler:
-            _run_dask([jobs[i] for i in pending], scheduler, lambda k, r: record(pending[k], r),
-                      lambda k, e: crashed(pending[k], e))
-        elif pending:
-            _run_local([jobs[i] for i in pending], min(nworkers, len(pending)), lambda k, r: record(pending[k], r),
-                       lambda k, e: crashed(pending[k], e))
+        if tasks:
+            run_tasks(tasks, executor, progress=lambda key, res: record(int(key), res), on_error=crashed)
     finally:
         bar.close()
     summary = _summary(pipeline, out_dir, results, len(jobs), started, scheduler, nworkers)
     _write_atomic(out_dir / SUMMARY, json.dumps(summary, indent=2))
     return summary
-
-
-def _run_local(jobs: list[Job], workers: int, record, crashed) -> None:
-    """Run jobs in worker processes; if a worker process dies, the unfinished jobs go to a fresh pool.
-
-    A job that was unfinished when a pool broke twice is recorded as failed,
-    so one input that kills its process cannot take the others with it.
-    """
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-    from concurrent.futures.process import BrokenProcessPool
-
-    ctx = multiprocessing.get_context("spawn")
-    pending = list(range(len(jobs)))
-    breaks = {i: 0 for i in pending}
-    while pending:
-        retry: list[int] = []
-        with ProcessPoolExecutor(max_workers=min(workers, len(pending)), mp_context=ctx) as pool:
-            futures = {pool.submit(run_job, jobs[i]): i for i in pending}
-            for fut in as_completed(futures):
-                i = futures[fut]
-                try:
-                    res = fut.result()
-                except BrokenProcessPool as exc:
-                    breaks[i] += 1
-                    if breaks[i] < 2:
-                        retry.append(i)
-                        continue
-                    res = crashed(i, exc)
-                except Exception as exc:
-                    res = crashed(i, exc)
-                record(i, res)
-        pending = sorted(retry)
-
-
-def _run_dask(jobs: list[Job], scheduler: str, record, crashed) -> None:
-    from dask.distributed import Client, as_completed
-
-    try:
-        client = Client(scheduler, timeout="15s")
-    except (OSError, TimeoutError, ValueError) as exc:
-        raise InputError(f"--scheduler {scheduler}: cannot connect ({type(exc).__name__}: {exc})") from None
-    try:
-        futures = {client.submit(run_job, job, pure=False, key=f"rimproc-batch-{job.name}-{uuid.uuid4().hex[:8]}"): i
-                   for i, job in enumerate(jobs)}
-        for fut in as_completed(list(futures)):
-            i = futures[fut]
-            try:
-                res = fut.result()
-            except Exception as exc:
-                res = crashed(i, exc)
-            record(i, res)
-    finally:
-        client.close()

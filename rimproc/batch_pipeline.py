@@ -1,4 +1,4 @@
-"""Batch pipelines: the stage table, PIPE.yaml parsing and validation, and each stage's command line.
+"""Batch pipelines: PIPE.yaml parsing and validation against the stage table.
 
 A pipeline file lists stages in order, each a name or a one-key mapping of
 name to options::
@@ -11,79 +11,44 @@ name to options::
       - track: {method: condensation}
       - score
 
-Every stage runs an existing ``rimproc`` command in-process; the stage table
-says which command, what it reads (the current recording, the calibration
-and tracks made by earlier stages) and what it writes into the input's
-output folder. Options become ``--option value`` arguments of that command
-(underscores become dashes, ``true`` a bare flag); a string option naming an
-existing file relative to the pipeline file (or else to the current
-folder) is made absolute. A stage whose
-command this installation lacks, an unknown option, or a stage whose inputs
-no earlier stage provides is refused before anything runs.
+Every stage is a rimproc library call (:mod:`rimproc.batch_stages`): the
+stage table says which function, what it reads (the current recording, the
+calibration and tracks made by earlier stages) and what it writes into the
+input's output folder, and which options it takes. A string option naming an
+existing file relative to the pipeline file (or else to the current folder)
+is made absolute. An unknown stage or option, an option of the wrong type, a
+missing file, or a stage whose inputs no earlier stage provides is refused
+before anything runs, in one line naming the file, the stage and the problem.
 """
 
 from __future__ import annotations
 
-import contextlib
-import functools
 import hashlib
-import io
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
-from rimproc.errors import input_error
+from rimproc.batch_stages import STAGES, Option, StageSpec
+from rimproc.errors import InputError, input_error
 
-__all__ = ["StageSpec", "STAGES", "Stage", "Pipeline", "load_pipeline", "stage_argv", "cli_parser",
-           "command_exists", "accepts_option", "needs_recording_input", "check_input", "file_digest"]
-
-
-@dataclass(frozen=True)
-class StageSpec:
-    """One row of the stage table.
-
-    Attributes
-    ----------
-    command : tuple of str
-        The ``rimproc`` command words (``("calibrate", "distance")``).
-    produces : str
-        ``recording`` (becomes the current recording), ``calibration``, ``tracks`` or ``scores``.
-    output : str
-        File or folder name written in the input's output folder.
-    reads : tuple of str
-        What the stage needs: ``input`` (the batch input itself), ``recording``
-        (the input or an earlier stage's), and ``calibration`` / ``tracks``
-        (an option of that name or an earlier stage's output; ``"a or b"`` for
-        either). The track stage also uses an earlier calibration when there is one.
-    """
-
-    command: tuple[str, ...]
-    produces: str
-    output: str
-    reads: tuple[str, ...] = ("recording",)
-
-
-#: The stages a pipeline may name.
-STAGES: dict[str, StageSpec] = {
-    "import": StageSpec(("import",), "recording", "recording.h5", ("input",)),
-    "decode": StageSpec(("decode",), "recording", "decoded.h5"),
-    "correct": StageSpec(("correct",), "recording", "corrected.h5", ("recording", "calibration")),
-    "calibrate distance": StageSpec(("calibrate", "distance"), "calibration", "calibration.yaml"),
-    "calibrate warmup": StageSpec(("calibrate", "warmup"), "calibration", "calibration.yaml"),
-    "calibrate geometry": StageSpec(("calibrate", "geometry"), "calibration", "calibration.yaml"),
-    "track": StageSpec(("track",), "tracks", "tracks"),
-    "score": StageSpec(("score",), "scores", "scores.json", ("recording", "tracks or calibration")),
-}
+__all__ = ["StageSpec", "STAGES", "Stage", "Pipeline", "load_pipeline", "needs_recording_input", "check_input",
+           "file_digest", "option_value"]
 
 
 @dataclass(frozen=True)
 class Stage:
-    """A validated pipeline stage: its name, table row and command-line options."""
+    """A validated pipeline stage: its name, table row, options as written (paths resolved) and as typed values."""
 
     name: str
     spec: StageSpec
     options: tuple[tuple[str, object], ...] = ()
     output: str = ""
+    values: tuple[tuple[str, object], ...] = ()
+
+    def kwargs(self) -> dict[str, Any]:
+        """The typed option values, as the stage function takes them."""
+        return dict(self.values)
 
 
 @dataclass(frozen=True)
@@ -99,100 +64,6 @@ class Pipeline:
     def stage_list(self) -> list[dict]:
         """The stages as ``[{name: options}]`` (for the summary)."""
         return [{s.name: dict(s.options)} for s in self.stages]
-
-
-@functools.lru_cache(maxsize=1)
-def cli_parser():
-    """The ``rimproc`` argument parser (built once per process and cached)."""
-    from rimproc.cli import build_parser
-
-    return build_parser()
-
-
-def _subparser(parser, words: tuple[str, ...]):
-    """The argparse sub-parser for command words, or None when the command does not exist."""
-    import argparse
-
-    p = parser
-    for w in words:
-        subs = [a for a in p._actions if isinstance(a, argparse._SubParsersAction)]
-        if not subs or w not in subs[0].choices:
-            return None
-        p = subs[0].choices[w]
-    return p
-
-
-def command_exists(words: tuple[str, ...]) -> bool:
-    """Whether ``rimproc <words>`` is a command of this installation."""
-    return _subparser(cli_parser(), words) is not None
-
-
-def accepts_option(words: tuple[str, ...], option: str) -> bool:
-    """Whether the command ``rimproc <words>`` takes ``option`` (e.g. ``--quiet``)."""
-    p = _subparser(cli_parser(), words)
-    return p is not None and option in p._option_string_actions
-
-
-def _option_args(options: tuple[tuple[str, object], ...], skip: tuple[str, ...] = ()) -> list[str]:
-    args: list[str] = []
-    for key, value in options:
-        if key in skip or value is None or value is False:
-            continue
-        flag = "--" + key.replace("_", "-")
-        if value is True:
-            args.append(flag)
-        elif isinstance(value, (list, tuple)):
-            args += [flag] + [str(v) for v in value]
-        else:
-            args.append(f"{flag}={value}")
-    return args
-
-
-def stage_argv(stage: Stage, ctx: dict, out_dir: Path, quiet: bool = True) -> list[str]:
-    """The ``rimproc`` argument list that runs ``stage``.
-
-    Parameters
-    ----------
-    stage : Stage
-    ctx : dict
-        What earlier stages made: ``input``, ``recording``, ``calibration``, ``tracks`` (paths or None).
-    out_dir : Path
-        The folder the stage writes into.
-    quiet : bool
-        Pass ``--quiet`` when the command takes it.
-    """
-    spec = stage.spec
-    opts = dict(stage.options)
-    out = str(out_dir / stage.output)
-    words = list(spec.command)
-    if spec.command == ("import",):
-        argv = ["import", str(opts["kind"]), str(ctx["input"]), "-o", out] + _option_args(stage.options, ("kind",))
-    elif spec.command == ("correct",):
-        cal = opts.get("calibration") or ctx.get("calibration")
-        argv = ["correct", str(ctx["recording"]), "--calibration", str(cal), "-o", out] + \
-            _option_args(stage.options, ("calibration",))
-    elif spec.command == ("track",):
-        cal = opts.get("calibration") or ctx.get("calibration")
-        argv = ["track", str(ctx["recording"])] + (["--calibration", str(cal)] if cal else []) + ["-o", out] + \
-            _option_args(stage.options, ("calibration",))
-    elif spec.command == ("score",):
-        # what to score: an option names it; else this pipeline's tracks, else its calibration
-        if opts.get("tracks"):
-            ref = ["--tracks", str(opts["tracks"])]
-        elif opts.get("calibration"):
-            ref = ["--calibration", str(opts["calibration"])]
-        elif ctx.get("tracks"):
-            ref = ["--tracks", str(ctx["tracks"])]
-        else:
-            ref = ["--calibration", str(ctx.get("calibration"))]
-        argv = ["score", str(ctx["recording"])] + ref + ["-o", out] + \
-            _option_args(stage.options, ("tracks", "calibration"))
-    else:
-        argv = words + [str(ctx["recording"]), "-o", out] + _option_args(stage.options)
-    words = ("import", str(opts["kind"])) if spec.command == ("import",) else spec.command
-    if quiet and accepts_option(words, "--quiet") and "--quiet" not in argv:
-        argv.append("--quiet")
-    return argv
 
 
 def _parse_stage_item(item, index: int, path: Path) -> tuple[str, dict]:
@@ -221,18 +92,90 @@ def _resolve(value, base: Path):
     return value
 
 
-def _check_argv(stage: Stage, ctx: dict, path: Path, index: int) -> None:
-    """Parse the stage's command line with stand-in paths; refuse unknown options in one line."""
-    argv = stage_argv(stage, ctx, Path("OUT"), quiet=True)
-    err = io.StringIO()
-    with contextlib.redirect_stderr(err):
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def option_value(name: str, option: Option, value):
+    """The typed value of one option, or ValueError saying what it must be."""
+    kind = option.kind
+    if kind == "bool":
+        if not isinstance(value, bool):
+            raise ValueError(f"option {name!r} must be true or false, got {value!r}")
+        return value
+    if kind == "int":
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ValueError(f"option {name!r} must be an integer, got {value!r}")
+        return value
+    if kind == "float":
+        if not _is_number(value):
+            raise ValueError(f"option {name!r} must be a number, got {value!r}")
+        return float(value)
+    if kind == "numbers":
+        return _numbers(name, value)
+    if kind == "scale":
+        return _scale(name, value)
+    if not isinstance(value, str) or not value:
+        raise ValueError(f"option {name!r} must be a non-empty string, got {value!r}")
+    if option.choices and value not in option.choices:
+        raise ValueError(f"option {name!r} must be one of {', '.join(option.choices)}, got {value!r}")
+    if kind == "path" and not Path(value).exists():
+        raise ValueError(f"option {name!r}: no such file or folder {value!r}")
+    return value
+
+
+def _numbers(name: str, value) -> tuple[float, ...]:
+    items = value.split(",") if isinstance(value, str) else value
+    try:
+        if not isinstance(items, list) or any(isinstance(v, bool) for v in items):
+            raise ValueError
+        return tuple(float(v) for v in items if not (isinstance(v, str) and not v.strip()))
+    except (TypeError, ValueError):
+        raise ValueError(f"option {name!r} must be numbers (a list or a comma-separated string), "
+                         f"got {value!r}") from None
+
+
+def _scale(name: str, value) -> float:
+    from rimproc.importers.common import parse_scale
+
+    if _is_number(value) and value > 0:
+        return float(value)
+    if isinstance(value, str):
         try:
-            cli_parser().parse_args(argv)
-        except SystemExit:
-            msg = err.getvalue().strip().splitlines()
-            detail = msg[-1] if msg else "invalid options"
-            detail = detail.split(": error: ", 1)[-1] if ": error: " in detail else detail.split(": ", 1)[-1]
-            raise input_error(path, f"stage {index + 1} ({stage.name}): {detail}") from None
+            return parse_scale(value)
+        except InputError as exc:
+            raise ValueError(f"option {name!r}: {exc}") from None
+    raise ValueError(f"option {name!r} must be a positive number, a fraction or 'tum', got {value!r}")
+
+
+def _check_options(name: str, spec: StageSpec, opts: dict, path: Path, index: int) -> tuple:
+    """The typed values of a stage's options; refuses unknown, missing and ill-typed ones in one line."""
+    where = f"stage {index + 1} ({name})"
+    if spec.variant_of is not None:
+        kinds = list(spec.variants)
+        if spec.variant_of not in opts:
+            raise input_error(path, f"{where}: needs the option {spec.variant_of!r} "
+                                    f"({', '.join(kinds[:-1])} or {kinds[-1]})")
+        if opts[spec.variant_of] not in kinds:
+            raise input_error(path, f"{where}: option {spec.variant_of!r} must be one of {', '.join(kinds)}, "
+                                    f"got {opts[spec.variant_of]!r}")
+    allowed = spec.options_for(opts)
+    for key in opts:
+        if key not in allowed:
+            raise input_error(path, f"{where}: unknown option {key!r} "
+                                    f"(options: {', '.join(sorted(allowed)) or 'none'})")
+    for key, option in allowed.items():
+        if option.required and key not in opts:
+            raise input_error(path, f"{where}: needs the option {key!r}")
+    values = []
+    for key, value in opts.items():
+        if value is None:
+            continue
+        try:
+            values.append((key, option_value(key, allowed[key], value)))
+        except ValueError as exc:
+            raise input_error(path, f"{where}: {exc}") from None
+    return tuple(values)
 
 
 def file_digest(path: Path) -> str:
@@ -250,8 +193,8 @@ def load_pipeline(path) -> Pipeline:
     ------
     InputError
         One line naming the file, the stage and the problem: unreadable YAML,
-        unknown stage, a stage whose command does not exist in this
-        installation, unknown options, or inputs no earlier stage provides.
+        unknown stage, unknown, missing or ill-typed options, files the
+        options name that do not exist, or inputs no earlier stage provides.
     """
     from rimproc.yamlfile import load_yaml_file
 
@@ -262,29 +205,23 @@ def load_pipeline(path) -> Pipeline:
     unknown = sorted(set(data) - {"stages", "description"})
     if unknown:
         raise input_error(path, f"unknown top-level key {unknown[0]!r} (expected 'stages', 'description')")
-    base = path.parent
     stages: list[Stage] = []
     used_outputs: set[str] = set()
     have = {"input": True, "recording": False, "calibration": False, "tracks": False}
-    ctx = {"input": "INPUT", "recording": "REC.h5", "calibration": None, "tracks": None}
     extra_files: list[str] = []
     for i, item in enumerate(data["stages"]):
         name, opts = _parse_stage_item(item, i, path)
         if name not in STAGES:
             raise input_error(path, f"stage {i + 1}: unknown stage {name!r} (known: {', '.join(STAGES)})")
         spec = STAGES[name]
-        if not command_exists(spec.command):
-            raise input_error(path, f"stage {i + 1}: stage {name!r} needs the command "
-                                    f"'rimproc {' '.join(spec.command)}', which this installation does not have")
-        opts = {str(k): _resolve(v, base) for k, v in opts.items()}
+        if i > 0 and "input" in spec.reads:
+            raise input_error(path, f"stage {i + 1} ({name}): {name} can only be the first stage")
+        opts = {str(k): _resolve(v, path.parent) for k, v in opts.items()}
+        values = _check_options(name, spec, opts, path, i)
         for v in opts.values():
             for item_v in (v if isinstance(v, list) else [v]):
                 if isinstance(item_v, str) and Path(item_v).is_absolute() and Path(item_v).is_file():
                     extra_files.append(item_v)
-        if spec.command == ("import",) and "kind" not in opts:
-            raise input_error(path, f"stage {i + 1} (import): needs the option 'kind' (rosbag, k4a, images or npz)")
-        if i > 0 and spec.command == ("import",):
-            raise input_error(path, f"stage {i + 1} (import): import can only be the first stage")
         for need in spec.reads:
             if need in ("input", "recording"):
                 continue
@@ -298,12 +235,8 @@ def load_pipeline(path) -> Pipeline:
             stem, dot, ext = output.partition(".")
             output = f"{stem}_{i + 1}{dot}{ext}"
         used_outputs.add(output)
-        stage = Stage(name, spec, tuple(opts.items()), output)
-        _check_argv(stage, ctx, path, i)
-        stages.append(stage)
+        stages.append(Stage(name, spec, tuple(opts.items()), output, values))
         have[spec.produces] = True
-        if spec.produces in ("recording", "calibration", "tracks"):
-            ctx[spec.produces] = f"OUT/{output}"
     canon = json.dumps({"stages": [[s.name, [list(kv) for kv in s.options], s.output] for s in stages],
                         "files": {f: file_digest(Path(f)) for f in sorted(set(extra_files))}},
                        sort_keys=True, default=str)
@@ -313,7 +246,7 @@ def load_pipeline(path) -> Pipeline:
 
 def needs_recording_input(pipeline: Pipeline) -> bool:
     """Whether the inputs must be recordings (no import stage first)."""
-    return pipeline.stages[0].spec.command != ("import",)
+    return "input" not in pipeline.stages[0].spec.reads
 
 
 def check_input(pipeline: Pipeline, path: Path) -> None:
@@ -322,4 +255,3 @@ def check_input(pipeline: Pipeline, path: Path) -> None:
         raise input_error(path, "no such file or folder")
     if needs_recording_input(pipeline) and not (path.is_file() and path.suffix in (".h5", ".hdf5")):
         raise input_error(path, "is not a recording (.h5); start the pipeline with an import stage")
-

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rimproc.batch_pipeline import STAGES, command_exists
+from rimproc.batch_pipeline import STAGES
 from rimproc.cli import main
 from rimproc.io import open_recording
 from tests.support.bags import TOPIC_D, write_bag
@@ -158,8 +158,8 @@ def test_sigkill_midway_then_rerun_completes(tmp_path):
 
 
 @pytest.mark.parametrize("name", list(STAGES))
-def test_stage_table_matches_the_installed_commands(tmp_path, capsys, name):
-    """A stage whose command exists validates; one whose command is absent is refused with one line."""
+def test_every_stage_of_the_table_validates(tmp_path, capsys, name):
+    """A stage given what it needs is accepted; the batch then runs and reports the missing input per input."""
     extra = {"import": "{kind: npz}", "correct": "{calibration: cal.yaml}", "score": "{tracks: tr}"}
     (tmp_path / "cal.yaml").write_text("sensor: x\n")
     (tmp_path / "tr").mkdir()
@@ -167,17 +167,20 @@ def test_stage_table_matches_the_installed_commands(tmp_path, capsys, name):
     rec = tmp_path / "missing.h5"
     code = main(["batch", str(rec), "--pipeline", str(pipe), "-o", str(tmp_path / "o"), "--quiet"])
     err = capsys.readouterr().err.strip()
-    if command_exists(STAGES[name].command):
-        assert "which this installation does not have" not in err
-    else:
-        assert code == 2 and len(err.splitlines()) == 1
-        assert f"needs the command 'rimproc {' '.join(STAGES[name].command)}'" in err
-        assert not (tmp_path / "o").exists()
+    assert code == 2 and "p.yaml" not in err and "missing.h5: no such file or folder" in err
+    assert _summary(tmp_path / "o")["counts"] == {"inputs": 1, "done": 1, "ok": 0, "resumed": 0, "error": 1}
 
 
 @pytest.mark.parametrize("text, message", [
     ("stages:\n  - frobnicate\n", "unknown stage 'frobnicate'"),
-    ("stages:\n  - decode: {no_such_option: 3}\n", "stage 1 (decode): unrecognized arguments: --no-such-option=3"),
+    ("stages:\n  - decode: {no_such_option: 3}\n",
+     "stage 1 (decode): unknown option 'no_such_option' (options: batch, min_amplitude, no_raw)"),
+    ("stages:\n  - decode: {min_amplitude: high}\n", "stage 1 (decode): option 'min_amplitude' must be a number"),
+    ("stages:\n  - track: {method: kalman}\n", "option 'method' must be one of condensation, threshold"),
+    ("stages:\n  - correct: {calibration: nope.yaml}\n", "option 'calibration': no such file or folder"),
+    ("stages:\n  - import: {kind: rosbag}\n", "stage 1 (import): needs the option 'distance_topic'"),
+    ("stages:\n  - import: {kind: rosbag, distance_topic: /d, scale: 2}\n", "unknown option 'scale'"),
+    ("stages:\n  - import: {kind: tar}\n", "option 'kind' must be one of rosbag, k4a, images, npz"),
     ("stages:\n  - import: {distance_topic: /x}\n", "needs the option 'kind'"),
     ("stages:\n  - decode\n  - import: {kind: npz}\n", "import can only be the first stage"),
     ("stages: []\n", "non-empty 'stages' list"),
@@ -194,16 +197,12 @@ def test_bad_pipelines_are_refused_before_running(tmp_path, capsys, text, messag
 
 
 def test_score_needs_tracks_or_a_calibration(tmp_path, capsys):
-    if not command_exists(("score",)):
-        pytest.skip("rimproc score is not in this installation yet")
     pipe = _pipe(tmp_path / "p.yaml", "stages:\n  - decode\n  - score\n")
     assert main(["batch", str(tmp_path / "a.h5"), "--pipeline", str(pipe), "-o", str(tmp_path / "o")]) == 2
     assert "stage 2 (score): needs tracks or calibration" in capsys.readouterr().err
 
 
 def test_correct_needs_a_calibration(tmp_path, capsys):
-    if not command_exists(("correct",)):
-        pytest.skip("rimproc correct is not in this installation yet")
     pipe = _pipe(tmp_path / "p.yaml", "stages:\n  - correct\n")
     assert main(["batch", str(tmp_path / "a.h5"), "--pipeline", str(pipe), "-o", str(tmp_path / "o")]) == 2
     assert "stage 1 (correct): needs calibration (the option 'calibration', or an earlier stage" in \
@@ -305,24 +304,29 @@ def test_second_batch_on_the_same_output_folder_is_refused(tmp_path, capsys):
     assert main(["batch", str(bags[0]), "--pipeline", str(_import_pipe(tmp_path)), "-o", str(out), "--quiet"]) == 0
 
 
-def test_stage_command_lines():
-    """How each stage's command line is built from the pipeline context and its options."""
-    from pathlib import Path as P
-    from rimproc.batch_pipeline import STAGES, Stage, stage_argv
-    ctx = {"input": "in.bag", "recording": "rec.h5", "calibration": "own.yaml", "tracks": "tr"}
-    out = P("OUT")
+def test_stage_options_become_the_library_arguments(tmp_path, monkeypatch):
+    """How a stage's PIPE.yaml options and the pipeline context reach the rimproc function it calls."""
+    import rimproc.stages.decode
+    import rimproc.stages.track
+    from rimproc.batch_pipeline import load_pipeline
+    from rimproc.batch_stages import StageIO
 
-    def argv(name, **opts):
-        return stage_argv(Stage(name, STAGES[name], tuple(opts.items()), STAGES[name].output), ctx, out, quiet=False)
-
-    assert argv("import", kind="rosbag", distance_topic="/d", radial=True) == \
-        ["import", "rosbag", "in.bag", "-o", "OUT/recording.h5", "--distance-topic=/d", "--radial"]
-    assert argv("decode", min_amplitude=-1) == ["decode", "rec.h5", "-o", "OUT/decoded.h5", "--min-amplitude=-1"]
-    assert argv("correct") == ["correct", "rec.h5", "--calibration", "own.yaml", "-o", "OUT/corrected.h5"]
-    assert argv("correct", calibration="c.yaml")[3] == "c.yaml"
-    assert argv("calibrate distance", wall="w.h5", no_reflectivity=True, plots=False) == \
-        ["calibrate", "distance", "rec.h5", "-o", "OUT/calibration.yaml", "--wall=w.h5", "--no-reflectivity"]
-    assert argv("track", method="threshold") == ["track", "rec.h5", "--calibration", "own.yaml", "-o", "OUT/tracks",
-                                                 "--method=threshold"]
-    assert argv("score")[2:4] == ["--tracks", "tr"]
-    assert argv("score", calibration="c.yaml")[2:4] == ["--calibration", "c.yaml"]
+    calls = {}
+    monkeypatch.setattr(rimproc.stages.decode, "decode_recording",
+                        lambda rec, out, options: calls.setdefault("decode", (rec, out, options)))
+    monkeypatch.setattr(rimproc.stages.track, "track_recording",
+                        lambda rec, cal, params: calls.setdefault("track", (rec, cal, params)))
+    monkeypatch.setattr(rimproc.stages.track, "write_tracks", lambda tracks, out, plots: None)
+    (tmp_path / "cal.yaml").write_text("sensor: x\n")
+    pipe = load_pipeline(_pipe(tmp_path / "p.yaml", "stages:\n  - decode: {min_amplitude: 12, no_raw: true}\n"
+                                                    "  - track: {method: threshold, calibration: cal.yaml}\n"))
+    decode, track = pipe.stages
+    io = StageIO("in.h5", "rec.h5", "own.yaml", None, tmp_path / "OUT" / decode.output)
+    decode.spec.run(io, decode.kwargs())
+    rec, out, options = calls["decode"]
+    assert (rec, out) == ("rec.h5", tmp_path / "OUT" / "decoded.h5")
+    assert (options.min_amplitude, options.keep_raw, options.batch) == (12.0, False, 64)
+    track.spec.run(io, track.kwargs())
+    rec, cal, params = calls["track"]
+    assert rec == "rec.h5" and cal == str((tmp_path / "cal.yaml").resolve())  # the option, not the pipeline's own
+    assert (params.method, params.particles, params.seed) == ("threshold", 1028, 0)

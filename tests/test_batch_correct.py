@@ -10,14 +10,9 @@ from __future__ import annotations
 import json
 
 import numpy as np
-import pytest
 
-from rimproc.batch_pipeline import command_exists
 from rimproc.cli import main
 from rimproc.io import open_recording
-
-pytestmark = pytest.mark.skipif(not (command_exists(("correct",)) and command_exists(("calibrate", "distance"))),
-                                reason="rimproc correct / calibrate distance are not in this installation")
 
 W, H = 24, 18
 FX, FY, CX, CY = 30.0, 30.0, 11.5, 8.5

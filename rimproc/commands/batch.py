@@ -1,12 +1,16 @@
 """rimproc batch INPUTS... --pipeline PIPE.yaml -o OUT_DIR [--workers N | --scheduler ADDR] -- process many inputs.
 
-PIPE.yaml lists the stages in order, each a rimproc command run in-process
-(import, decode, correct, calibrate distance|warmup|geometry, track, score),
-with its options:
+PIPE.yaml lists the stages in order (import, decode, correct, calibrate
+distance|warmup|geometry, track, score), each with the options of the rimproc
+command of that name, underscores for dashes (true switches a flag on;
+plots: true puts a calibration's figures into the input's folder):
 
     stages:
       - import: {kind: rosbag, distance_topic: /tof/depth}
       - track: {method: condensation}
+
+An unknown stage or option, a wrong type, a missing file or a stage whose
+inputs no earlier stage makes is refused in one line before anything runs.
 
 Each input gets its own folder OUT_DIR/<name>, which appears only when all its
 stages succeeded (built in a hidden temporary folder, stamp.json written last,
