@@ -6,16 +6,12 @@ import csv
 import json
 
 import numpy as np
-import pytest
 
-from rimproc.batch_pipeline import command_exists
 from rimproc.cli import main
 from rimproc.io import open_recording
 from rimproc.model import Distortion, Intrinsics
 from tests.support.bags import TOPIC_D, write_bag
 from tests.support.import_scene import Scene, opencv_rays, ray_box
-
-pytestmark = pytest.mark.skipif(not command_exists(("track",)), reason="rimproc track is not in this installation")
 
 TW, TH = 176, 144
 T_INTR = Intrinsics(fx=200.0, fy=200.0, cx=87.6, cy=71.3)
@@ -104,16 +100,13 @@ def test_batch_import_track_score_skips_score_without_truth(tmp_path):
     sc, centre, box = person_scene()
     bag = write_bag(tmp_path / "walk.bag", sc, amplitude=False)
     stages = [f"  - import: {{kind: rosbag, distance_topic: {TOPIC_D}}}",
-              f"  - track: {{method: threshold, background_frames: {EMPTY}, no_plots: true}}"]
-    if command_exists(("score",)):
-        stages.append("  - score")
+              f"  - track: {{method: threshold, background_frames: {EMPTY}, no_plots: true}}", "  - score"]
     pipe = tmp_path / "p.yaml"
     pipe.write_text("stages:\n" + "\n".join(stages) + "\n")
     out = tmp_path / "out"
     assert main(["batch", str(bag), "--pipeline", str(pipe), "-o", str(out), "--workers", "1", "--quiet"]) == 0
     row = json.loads((out / "summary.json").read_text())["inputs"][0]
     assert row["status"] == "ok"
-    if command_exists(("score",)):
-        assert row["stages"]["score"] == "skipped: no ground truth"
-        assert not (out / "walk" / "scores.json").exists()
+    assert row["stages"]["score"] == "skipped: no ground truth"
+    assert not (out / "walk" / "scores.json").exists()
     _check_tracks(_read_tracks(out / "walk" / "tracks" / "tracks.csv"), box)

@@ -1,7 +1,7 @@
 """An analytic fronto-parallel wall renderer for the bench tests and benchmarks.
 
-The bench and the dataset generator take a renderer ``"module:function"``;
-the tests use :func:`render` below (a plane at ``distance_m`` seen by a
+The bench and the dataset generator render with a registered renderer
+(:mod:`simbench.renderers`); the tests register :func:`render` below (a plane at ``distance_m`` seen by a
 pinhole camera, taps from the DESIGN tap model plus Gaussian read noise), so
 the bench machinery is exercised on recordings whose truth is exact.
 
