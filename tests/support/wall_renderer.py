@@ -1,9 +1,9 @@
 """An analytic fronto-parallel wall renderer for the bench tests and benchmarks.
 
 The bench and the dataset generator render with a registered renderer
-(:mod:`simbench.renderers`); the tests register :func:`render` below (a plane at ``distance_m`` seen by a
-pinhole camera, taps from the DESIGN tap model plus Gaussian read noise), so
-the bench machinery is exercised on recordings whose truth is exact.
+(:mod:`simbench.renderers`); the tests register :func:`render` below (a
+plane at ``distance_m`` seen by a pinhole camera, taps from the DESIGN tap
+model plus Gaussian read noise), so the bench machinery is exercised on recordings whose truth is exact.
 
 Scene file (YAML)::
 
