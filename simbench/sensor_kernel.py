@@ -24,7 +24,7 @@ import math
 
 import numpy as np
 
-from simbench.sensor import GAUSSIAN_MIN_ELECTRONS
+from simbench.sensor_model import GAUSSIAN_MIN_ELECTRONS, electrons_to_dn, harmonic_table
 
 __all__ = ["run_frame", "run_frame_instants", "normal_table", "correlation_table", "TABLE_SIZE"]
 
@@ -57,9 +57,7 @@ def correlation_table(sensor) -> np.ndarray:
     g(x) = sum_k a_k cos(k x + theta_k), the fundamental (1, 1, 0) included; the
     last column repeats the first so that interpolation needs no wrap.
     """
-    from simbench.sensor import _harmonic_table
-
-    orders, amps, phases = _harmonic_table(sensor)
+    orders, amps, phases = harmonic_table(sensor)
     psi = 2.0 * np.pi * np.arange(TABLE_SIZE + 1) / TABLE_SIZE
     tab = np.zeros((4, TABLE_SIZE + 1))
     for i in range(4):
@@ -76,13 +74,16 @@ def normal_table32() -> np.ndarray:
     return normal_table().astype(np.float32)     # shared, never modified; writeable: one kernel signature
 
 
+#: fastmath flags of the kernels, without nnan / ninf: NaN ranges (no return) must still compare false
+_FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
+
+
 @functools.lru_cache(maxsize=1)
-def _kernels():
-    """Compile (once per process, cached on disk) the tap-mean and the noise/ADC kernels."""
+def _single_sample_kernels():
+    """Compile the passes of the one-sub-sample chain: ln(amplitude), signal and offset, the four taps."""
     import numba
 
-    # fastmath without nnan / ninf: NaN ranges (no return) must still compare false
-    fm = {"nsz", "arcp", "contract", "afn", "reassoc"}
+    fm = _FASTMATH
 
     @numba.njit(cache=True, nogil=True, fastmath=fm)
     def log_f32(a, out):
@@ -171,6 +172,16 @@ def _kernels():
             v = b + m3
             mean_out[3, p] = v if v > zero else zero
 
+    return log_f32, means_one_a, means_one_b
+
+
+@functools.lru_cache(maxsize=1)
+def _mixed_kernel():
+    """Compile the tap means of mixed pixels (S sub-samples a pixel)."""
+    import numba
+
+    fm = _FASTMATH
+
     @numba.njit(cache=True, nogil=True, fastmath=fm)
     def means_mixed(r, rho, cosi, amb, emit, sig_gain, amb_gain, prnu, fpn_phase,
                     kph, intensity, contrast, drift_phase, gtab4, odd,
@@ -241,6 +252,16 @@ def _kernels():
             v = b + ms * g3
             mean_out[3, p] = v if v > zero else zero
 
+    return means_mixed
+
+
+@functools.lru_cache(maxsize=1)
+def _adc_kernels():
+    """Compile the noise look-up and the noise/ADC conversion to uint16."""
+    import numba
+
+    fm = _FASTMATH
+
     @numba.njit(cache=True, nogil=True, fastmath=fm)
     def gauss(b16, table, z):
         """z = table[16-bit index]: standard-normal deviates by table look-up."""
@@ -271,6 +292,17 @@ def _kernels():
                 q = q if q < np.float32(65535.0) else np.float32(65535.0)
                 taps[i, p] = np.uint16(np.int32(q))
 
+    return gauss, adc
+
+
+@functools.lru_cache(maxsize=1)
+def _kernels():
+    """Compile (once per process, cached on disk) the tap-mean and the noise/ADC kernels."""
+    import numba
+
+    log_f32, means_one_a, means_one_b = _single_sample_kernels()
+    gauss, adc = _adc_kernels()
+
     @numba.njit(cache=True, nogil=True)
     def frame_one(r, rho, cosi, amb, emit, sig_gain, amb_gain, prnu, fpn_phase, intensity, contrast, use_amb,
                   dark_e, eta, kph, drift_phase, gtab, odd, amp_coef_rad, ln_amp_ref, use_amp,
@@ -295,7 +327,7 @@ def _kernels():
                 gauss(b16, table, z)
             adc(mean, rem, z, use_noise, shot, read_var, inv_gain_step, step, top_e, taps)
 
-    return frame_one, means_mixed, gauss, adc
+    return frame_one, _mixed_kernel(), gauss, adc
 
 
 @functools.lru_cache(maxsize=16)
@@ -303,16 +335,12 @@ def _tables(sensor):
     """Per-sensor constants (cached, never modified): float32 tables [4, N + 1] and [N + 1, 4], odd flag."""
     tab = np.ascontiguousarray(correlation_table(sensor), np.float32)
     tab4 = np.ascontiguousarray(tab.T)                                      # the four taps of one phase together
-    from simbench.sensor import _harmonic_table
-
-    odd = bool(np.all(_harmonic_table(sensor)[0] % 2 == 1))   # then g(x + pi) = -g(x)
+    odd = bool(np.all(harmonic_table(sensor)[0] % 2 == 1))   # then g(x + pi) = -g(x)
     return tab, tab4, odd
 
 
 def _convert(e: np.ndarray, sensor) -> np.ndarray:
-    from simbench.sensor import _electrons_to_dn
-
-    return _electrons_to_dn(e, sensor)
+    return electrons_to_dn(e, sensor)
 
 
 def _kernel_array(a, shape) -> np.ndarray:

@@ -11,7 +11,7 @@ from simbench.sensor import (EFFECTS, PRESETS, SR2, SR3000, PixelSamples, amplit
                              decode_params, expected_distance_sigma_m, fpn_map_m, point_source_electrons,
                              sensor_truth, simulate_taps, simulate_taps_batch, tap_means, wall_samples,
                              warmup_intensity_factor, warmup_offset_m, warmup_stable_after_s)
-from simbench.sensor import _electrons_to_dn
+from simbench.sensor_model import electrons_to_dn
 
 WARM = np.inf
 
@@ -118,7 +118,7 @@ def test_kernel_matches_numpy_reference_chain(sensor):
         for t in (0.0, 200.0, WARM):
             taps = simulate_taps(s, t, model, rng)
             mean, removed = tap_means(s, t, model)
-            ref = _electrons_to_dn(mean - removed[None], model)
+            ref = electrons_to_dn(mean - removed[None], model)
             assert np.abs(taps.astype(int) - ref.astype(int)).max() <= model.quantisation_step_dn
 
 
@@ -373,7 +373,7 @@ def test_taps_at_four_instants_give_motion_artefacts():
     moving = [wall_samples(model, 2.0 + 0.05 * i, 0.8) for i in range(4)]
     taps = simulate_taps(moving, WARM, model, np.random.default_rng(0))
     means = [tap_means(m, WARM, model) for m in moving]                 # (mean [4,H,W], removed [H,W]) each
-    ref = np.stack([_electrons_to_dn(mean[i] - removed, model) for i, (mean, removed) in enumerate(means)])
+    ref = np.stack([electrons_to_dn(mean[i] - removed, model) for i, (mean, removed) in enumerate(means)])
     assert np.abs(taps.astype(int) - ref.astype(int)).max() <= model.quantisation_step_dn
     d_moving = decode(taps, decode_params(model)).distance_m
     d_static = [decode(simulate_taps(m, WARM, model, np.random.default_rng(0)), decode_params(model)).distance_m
