@@ -7,7 +7,7 @@ wrong type raises :class:`~rimproc.errors.InputError` naming the file and the ke
 
 The loader is generic: each dataclass below *is* its part of the schema (field
 names, types and defaults); a union of dataclasses with a ``kind`` field is chosen
-by the value of ``kind``. People are :class:`simbench.humans.PersonSpec` itself, so
+by the value of ``kind``. People are :class:`simbench.person_path.PersonSpec` itself, so
 the schema and the body model cannot drift; its own checks are reported under the key.
 """
 
@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any, Literal, Union
 
 from rimproc.errors import InputError, input_error
-from simbench.humans import PersonSpec
+from simbench.person_path import PersonSpec
 
 __all__ = ["Scene", "SensorSpec", "CameraSpec", "CameraKey", "RoomSpec", "BoxSpec", "SphereSpec",
            "PlaneSpec", "ChairSpec", "MeshSpec", "TracklineSpec", "WallSpec",
