@@ -167,6 +167,31 @@ def pair_by_key(items: Iterable[tuple[bool, int, object]], max_pending: int = 64
         yield p, secondaries.pop(k, None)
 
 
+def _check_frame(source_path, frame: DepthFrame, index: int, shape: tuple[int, int], with_amp: bool,
+                 previous_s: float | None) -> None:
+    """InputError unless ``frame`` is an image of ``shape`` (H, W) like the earlier frames (amplitude
+    on all or none) with a finite time stamp after ``previous_s`` (the previous frame's, None for the first)."""
+    h, w = shape
+    where = frame.label or f"frame {index}"
+    if np.ndim(frame.range_m) != 2:
+        raise input_error(source_path, f"{where}: image has shape {np.shape(frame.range_m)}, expected (H, W)")
+    if np.shape(frame.range_m) != (h, w):
+        hh, ww = np.shape(frame.range_m)
+        raise input_error(source_path, f"{where}: image is {ww}x{hh}, earlier frames are {w}x{h} "
+                                       "(images of mixed sizes)")
+    if (frame.amplitude is not None) != with_amp:
+        raise input_error(source_path, f"{where}: amplitude present on some frames only")
+    if with_amp and np.shape(frame.amplitude) != (h, w):
+        raise input_error(source_path, f"{where}: amplitude image has shape {np.shape(frame.amplitude)}, "
+                                       f"expected {(h, w)}")
+    t = float(frame.time_s)
+    if not math.isfinite(t):
+        raise input_error(source_path, f"{where}: time stamp {t} is not finite")
+    if previous_s is not None and t <= previous_s:
+        raise input_error(source_path, f"{where}: time stamp {t:.9f} s is not after the previous one "
+                                       f"({previous_s:.9f} s): non-monotonic timestamps")
+
+
 def write_depth_recording(out_path, source_path, frames: Iterable[DepthFrame], meta: ImportMeta) -> dict:
     """Write imported frames as a depth-only recording, checking them on the way.
 
@@ -217,26 +242,6 @@ def write_depth_recording(out_path, source_path, frames: Iterable[DepthFrame], m
     n_valid = 0
     n = 0
 
-    def check(frame: DepthFrame, index: int) -> None:
-        where = frame.label or f"frame {index}"
-        if np.ndim(frame.range_m) != 2:
-            raise input_error(source_path, f"{where}: image has shape {np.shape(frame.range_m)}, expected (H, W)")
-        if np.shape(frame.range_m) != (h, w):
-            hh, ww = np.shape(frame.range_m)
-            raise input_error(source_path, f"{where}: image is {ww}x{hh}, earlier frames are {w}x{h} "
-                                           "(images of mixed sizes)")
-        if (frame.amplitude is not None) != with_amp:
-            raise input_error(source_path, f"{where}: amplitude present on some frames only")
-        if with_amp and np.shape(frame.amplitude) != (h, w):
-            raise input_error(source_path, f"{where}: amplitude image has shape {np.shape(frame.amplitude)}, "
-                                           f"expected {(h, w)}")
-        t = float(frame.time_s)
-        if not math.isfinite(t):
-            raise input_error(source_path, f"{where}: time stamp {t} is not finite")
-        if times and t <= times[-1]:
-            raise input_error(source_path, f"{where}: time stamp {t:.9f} s is not after the previous one "
-                                           f"({times[-1]:.9f} s): non-monotonic timestamps")
-
     def flush() -> None:
         nonlocal writer
         if not batch_t:
@@ -262,7 +267,7 @@ def write_depth_recording(out_path, source_path, frames: Iterable[DepthFrame], m
     try:
         frame = first
         while frame is not None:
-            check(frame, n)
+            _check_frame(source_path, frame, n, (h, w), with_amp, times[-1] if times else None)
             d = np.asarray(frame.range_m, dtype=np.float64)
             d = np.where(np.isfinite(d) & (d > 0), d, np.nan)
             if factor is not None:
