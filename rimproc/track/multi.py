@@ -253,6 +253,26 @@ class MultiTracker:
         lo, hi = 1.0 / self.params.reinit_ratio, self.params.reinit_ratio
         return not (lo <= cw / ew <= hi and lo <= ch / eh <= hi)
 
+    def _associate(self, t_s: float, clusters, meas) -> dict[int, int]:
+        """Track index -> cluster index: by predicted 3D body centre, then by overlap in the image."""
+        p = self.params
+        cost = np.full((len(self.tracks), len(clusters)), np.inf)
+        for i, tr in enumerate(self.tracks):
+            pred = tr.predicted(t_s)
+            for j, m in enumerate(meas):
+                if m is not None:
+                    cost[i, j] = np.linalg.norm(m[1] - pred)
+        pairs = dict(assign(cost, p.gate_m))
+        # second stage: tracks and clusters left over that overlap in the image (a person half out of the
+        # picture or a noisy 3D centre moves the body centre by more than the gate)
+        free_t = [i for i in range(len(self.tracks)) if i not in pairs]
+        free_c = [j for j in range(len(clusters)) if j not in pairs.values() and meas[j] is not None]
+        if free_t and free_c:
+            c2 = np.array([[1.0 - _iou(self.tracks[i].box_px, clusters[j].box_px) for j in free_c] for i in free_t])
+            for a, b in assign(c2, 1.0 - p.overlap_iou):
+                pairs[free_t[a]] = free_c[b]
+        return pairs
+
     def step(self, t_s: float, distance_m: np.ndarray, T_world_cam: np.ndarray | None = None,
              raw_distance_m: np.ndarray | None = None) -> list[TrackOutput]:
         """Process one frame at time ``t_s`` [s]; returns the tracks seen in it.
@@ -280,22 +300,7 @@ class MultiTracker:
                                          self.intr.fx)
         raw = None if raw_distance_m is None else np.asarray(raw_distance_m, dtype=np.float64)
         meas = [self._measure(d, c.pixels, T_world_cam, raw) for c in clusters]
-        # association of clusters to tracks by predicted 3D body centre
-        cost = np.full((len(self.tracks), len(clusters)), np.inf)
-        for i, tr in enumerate(self.tracks):
-            pred = tr.predicted(t_s)
-            for j, m in enumerate(meas):
-                if m is not None:
-                    cost[i, j] = np.linalg.norm(m[1] - pred)
-        pairs = dict(assign(cost, p.gate_m))
-        # second stage: tracks and clusters left over that overlap in the image (a person half out of the
-        # picture or a noisy 3D centre moves the body centre by more than the gate)
-        free_t = [i for i in range(len(self.tracks)) if i not in pairs]
-        free_c = [j for j in range(len(clusters)) if j not in pairs.values() and meas[j] is not None]
-        if free_t and free_c:
-            c2 = np.array([[1.0 - _iou(self.tracks[i].box_px, clusters[j].box_px) for j in free_c] for i in free_t])
-            for a, b in assign(c2, 1.0 - p.overlap_iou):
-                pairs[free_t[a]] = free_c[b]
+        pairs = self._associate(t_s, clusters, meas)
         claimed = {j: i for i, j in pairs.items()}
         outputs: list[TrackOutput] = []
         for tr in self.tracks:
