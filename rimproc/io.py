@@ -28,7 +28,7 @@ from rimproc.errors import InputError, input_error
 from rimproc.model import Distortion, Intrinsics, SensorInfo
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "RecordingWriter", "Recording", "open_recording", "as_recording",
-           "atomic_output", "derive_recording"]
+           "atomic_output", "atomic_directory", "derive_recording"]
 
 FORMAT = "rim-recording"
 FORMAT_VERSION = 1
@@ -70,6 +70,43 @@ class atomic_output:
             os.replace(self.tmp, self.path)
         else:
             self.tmp.unlink(missing_ok=True)
+
+
+class atomic_directory:
+    """Context manager giving a temporary folder beside ``path``, swapped in whole on success.
+
+    On success an existing folder at ``path`` is replaced (moved aside, the
+    new one renamed in, the old one removed); on an exception the temporary
+    folder is removed and ``path`` is untouched, so a failed or killed writer
+    never leaves a half-written folder under the output name.
+    """
+
+    def __init__(self, path: str | os.PathLike):
+        self.path = Path(path)
+
+    def __enter__(self) -> Path:
+        if self.path.exists() and not self.path.is_dir():
+            raise input_error(self.path, "exists and is not a folder")
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.tmp = Path(tempfile.mkdtemp(prefix=f".{self.path.name}.", suffix=".tmp", dir=self.path.parent))
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(self.tmp, 0o777 & ~umask)
+        return self.tmp
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        import shutil
+
+        if exc_type is not None:
+            shutil.rmtree(self.tmp, ignore_errors=True)
+            return
+        old = None
+        if self.path.exists():
+            old = self.path.with_name(f".{self.path.name}.old.{os.getpid()}.tmp")
+            os.replace(self.path, old)
+        os.replace(self.tmp, self.path)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
 
 
 class RecordingWriter:
@@ -244,8 +281,9 @@ class Recording:
         cam = h5.get("camera")
         intr = dist = None
         if cam is not None and all(k in cam.attrs for k in ("fx", "fy", "cx", "cy")):
-            intr = Intrinsics.from_mapping({k: float(cam.attrs[k]) for k in cam.attrs})
-            dist = Distortion.from_mapping({k: float(cam.attrs[k]) for k in cam.attrs})
+            numbers = {k: float(cam.attrs[k]) for k in cam.attrs if k != "source"}
+            intr = Intrinsics.from_mapping(numbers)
+            dist = Distortion.from_mapping(numbers)
         self.sensor = SensorInfo(str(self.attrs["sensor"]), self.width, self.height,
                                  float(self.attrs["modulation_hz"]), float(self.attrs["integration_time_s"]),
                                  float(self.attrs["frame_rate_hz"]), intr, dist or Distortion())

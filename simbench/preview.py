@@ -1,4 +1,4 @@
-"""Preview images of a recording: decoded range and intensity frames with the true boxes and LED centres."""
+"""Preview images of a recording: range and intensity (or amplitude) frames with the true boxes and LED centres."""
 
 from __future__ import annotations
 
@@ -6,17 +6,44 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["frame_images", "write_preview"]
+__all__ = ["frame_images", "range_scale_m", "write_preview"]
 
 
-def frame_images(rec, index: int) -> tuple[np.ndarray, np.ndarray]:
-    """Radial distance [m] (NaN invalid) and intensity (offset B) [DN] of frame ``index``, each (H, W)."""
-    if rec.distance is not None and rec.intensity is not None:
-        return np.asarray(rec.read("distance", index), float), np.asarray(rec.read("intensity", index), float)
-    from rimproc.decode import DecodeParams, decode
+def frame_images(rec, index: int) -> tuple[np.ndarray, np.ndarray | None, str]:
+    """Radial distance [m] (NaN invalid) of frame ``index``, its grey image and the grey image's name.
 
-    out = decode(rec.read("raw", index), DecodeParams(modulation_hz=rec.sensor.modulation_hz))
-    return np.asarray(out.distance_m, float), np.asarray(out.offset, float)
+    Uses what the file has: ``/distance`` (else ``/raw`` decoded); for the
+    grey image ``/intensity`` (offset B), else ``/amplitude`` (a depth-only
+    import's IR image), else the decoded offset; None when there is none.
+    """
+    dist = inten = None
+    name = "intensity (offset B)"
+    if rec.distance is not None:
+        dist = np.asarray(rec.read("distance", index), float)
+        if rec.intensity is not None:
+            inten = np.asarray(rec.read("intensity", index), float)
+        elif rec.amplitude is not None:
+            inten, name = np.asarray(rec.read("amplitude", index), float), "amplitude"
+    if dist is None or (inten is None and rec.raw is not None):
+        from rimproc.decode import DecodeParams, decode
+
+        out = decode(rec.read("raw", index), DecodeParams(modulation_hz=rec.sensor.modulation_hz))
+        dist = np.asarray(out.distance_m, float) if dist is None else dist
+        inten = np.asarray(out.offset, float)
+    return dist, inten, name
+
+
+def range_scale_m(rec, frames: list[int]) -> tuple[float, float]:
+    """Colour range of the distance images: 0 to the unambiguous range when known, else the data's percentiles."""
+    u = rec.sensor.unambiguous_range_m
+    if np.isfinite(u) and u > 0:
+        return 0.0, float(u)
+    vals = np.concatenate([frame_images(rec, i)[0].ravel() for i in frames])
+    vals = vals[np.isfinite(vals)]
+    if vals.size == 0:
+        return 0.0, 1.0
+    lo, hi = np.percentile(vals, [1, 99])
+    return float(lo), float(max(hi, lo + 1e-3))
 
 
 def _truth(rec, name: str, index: int):
@@ -24,14 +51,16 @@ def _truth(rec, name: str, index: int):
     return None if t is None or name not in t else np.asarray(rec.read(f"truth/{name}", index))
 
 
-def _draw(fig, rec, index: int, axes, vmax_m: float) -> None:
+def _draw(fig, rec, index: int, axes, scale_m: tuple[float, float]) -> None:
     from matplotlib.patches import Rectangle
 
-    dist_m, inten = frame_images(rec, index)
+    dist_m, inten, inten_name = frame_images(rec, index)
     ax_d, ax_i = axes
-    im = ax_d.imshow(dist_m, cmap="viridis", vmin=0.0, vmax=vmax_m, interpolation="nearest")
-    lo, hi = np.nanpercentile(inten, [1, 99.5]) if np.isfinite(inten).any() else (0, 1)
-    ax_i.imshow(inten, cmap="gray", vmin=lo, vmax=max(hi, lo + 1), interpolation="nearest")
+    im = ax_d.imshow(dist_m, cmap="viridis", vmin=scale_m[0], vmax=scale_m[1], interpolation="nearest")
+    if inten is not None and np.isfinite(inten).any():
+        lo, hi = np.nanpercentile(inten, [1, 99.5])
+        grey = np.sqrt(np.clip((inten - lo) / max(hi - lo, 1e-9), 0.0, 1.0))   # gamma 0.5: dim surfaces show
+        ax_i.imshow(grey, cmap="gray", vmin=0.0, vmax=1.0, interpolation="nearest")
     fig.colorbar(im, ax=ax_d, fraction=0.046, pad=0.02, label="distance [m]")
     boxes = _truth(rec, "people/box_px", index)
     ids = _truth(rec, "people/ids", slice(None))
@@ -52,7 +81,7 @@ def _draw(fig, rec, index: int, axes, vmax_m: float) -> None:
         ax.set_yticks([])
     t = rec.time_s[index]
     ax_d.set_title(f"frame {index}, t = {t:.2f} s: distance", fontsize=8)
-    ax_i.set_title("intensity (offset B)", fontsize=8)
+    ax_i.set_title(f"{inten_name} (gamma 0.5)" if inten is not None else "no intensity or amplitude", fontsize=8)
 
 
 def _pick(n: int, k: int) -> list[int]:
@@ -78,9 +107,9 @@ def write_preview(rec, out_path: str | Path, max_frames: int | None = None) -> P
     plt = pyplot()
 
     out_path = Path(out_path)
-    vmax_m = rec.sensor.unambiguous_range_m
     gif = out_path.suffix.lower() == ".gif"
     frames = _pick(rec.num_frames, max_frames or (60 if gif else 4))
+    vmax_m = range_scale_m(rec, frames)
     aspect = rec.height / rec.width
     if not gif:
         fig, axes = plt.subplots(len(frames), 2, figsize=(8, 8 * aspect / 2 * len(frames) + 0.6), squeeze=False)

@@ -50,9 +50,16 @@ def person_scene(frames: int = 28, rate_hz: float = 10.0) -> tuple[Scene, np.nda
 
 
 def _read_tracks(path) -> np.ndarray:
+    """tracks.csv rows with columns 8-10 (-1 in the MOTChallenge 2D file) filled from trajectories_3d.csv."""
     with open(path) as f:
-        rows = [[float(v) for v in r] for r in csv.reader(f) if r]
-    return np.array(rows).reshape(-1, 10)
+        rows = np.array([[float(v) for v in r] for r in csv.reader(f) if r]).reshape(-1, 10)
+    assert np.all(rows[:, 7:10] == -1)
+    with open(path.parent / "trajectories_3d.csv") as f:
+        xyz = {(int(r["frame"]), int(r["id"])): [float(r["x_m"]), float(r["y_m"]), float(r["z_m"])]
+               for r in csv.DictReader(f)}
+    for r in rows:
+        r[7:10] = xyz[(int(r[0]), int(r[1]))]
+    return rows
 
 
 def _check_tracks(tracks: np.ndarray, box: np.ndarray, centre: np.ndarray | None = None) -> None:

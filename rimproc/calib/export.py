@@ -10,12 +10,12 @@ from rimproc.calibration import Calibration
 from rimproc.errors import input_error
 from rimproc.io import atomic_output
 
-__all__ = ["FORMATS", "camera_model", "export_opencv", "export_ros", "export_calibration"]
+__all__ = ["FORMATS", "camera_model", "export_opencv", "export_ros", "export_calibration", "recording_calibration"]
 
 FORMATS = ("opencv", "ros")
 
 
-def camera_model(cal: Calibration) -> tuple[tuple[int, int], np.ndarray, np.ndarray, str]:
+def camera_model(cal) -> tuple[tuple[int, int], np.ndarray, np.ndarray, str]:
     """(image size (W, H), K (3, 3), distortion, sensor name) of a calibration.
 
     The distortion is OpenCV's order: ``k1 k2 p1 p2 k3`` (5), or with the
@@ -30,6 +30,24 @@ def camera_model(cal: Calibration) -> tuple[tuple[int, int], np.ndarray, np.ndar
     if cam is None or cam.image_size is None:
         raise input_error(cal.path, "needs image_size [W, H] and intrinsics {fx, fy, cx, cy} to export")
     return tuple(cam.image_size), cam.intrinsics.matrix(), cam.distortion.opencv(), str(cal.sensor or "camera")
+
+
+def recording_calibration(recording) -> Calibration:
+    """A recording's own ``/camera`` (and sensor name) as a :class:`Calibration`, for export.
+
+    Raises
+    ------
+    InputError
+        When the recording has no ``/camera`` intrinsics.
+    """
+    from rimproc.calibration import CameraModel
+    from rimproc.io import as_recording
+
+    with as_recording(recording) as rec:
+        cam = CameraModel.from_sensor(rec.sensor)
+        if cam is None:
+            raise input_error(rec.path, "has no /camera intrinsics to export")
+        return Calibration.from_sections({"sensor": rec.sensor.sensor, **cam.sections()}, path=rec.path)
 
 
 def export_opencv(cal: Calibration, path) -> Path:

@@ -69,6 +69,9 @@ class ImportMeta:
         None: estimated from the median frame interval.
     attrs : dict
         Extra root attributes (device serial number, topic names, ...).
+    camera_source : str
+        Where ``/camera`` comes from (its ``source`` attribute): ``nominal``,
+        ``device factory calibration``, ``camera_info``, ``user``.
     """
 
     kind: str
@@ -80,6 +83,7 @@ class ImportMeta:
     integration_time_s: float | None = None
     frame_rate_hz: float | None = None
     attrs: tuple = ()
+    camera_source: str = "nominal"
 
 
 def radial_per_depth(width: int, height: int, intr: Intrinsics, dist: Distortion) -> np.ndarray:
@@ -256,6 +260,8 @@ def write_depth_recording(out_path, source_path, frames: Iterable[DepthFrame], m
                      "distance_kind": "radial (converted from z-depth)" if meta.z_depth else "radial"}
             attrs.update(dict(meta.attrs))
             writer = RecordingWriter(out_path, sensor, attrs=attrs)
+            if meta.intrinsics is not None:
+                writer.set_attrs("camera", {"source": meta.camera_source})
         data = {"distance": np.stack(batch_d)}
         if with_amp:
             data["amplitude"] = np.stack(batch_a)

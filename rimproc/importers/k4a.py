@@ -234,7 +234,9 @@ def _import_open(container, path: Path, out, quiet: bool, sensor: str, check=lam
     serial = _tag(container, None, "K4A_DEVICE_SERIAL_NUMBER")
     if serial:
         attrs["k4a_device_serial_number"] = serial
+    rate = depth.average_rate or depth.guessed_rate
     meta = ImportMeta(kind="k4a", sensor=sensor, intrinsics=intr, distortion=dist, z_depth=True,
-                      attrs=tuple(attrs.items()), modulation_hz=modulation_hz)
+                      attrs=tuple(attrs.items()), modulation_hz=modulation_hz,
+                      frame_rate_hz=float(rate) if rate else None, camera_source="device factory calibration")
     bar = progress_bar(frames(), total=total, desc="import", quiet=quiet, leave=False)
     return write_depth_recording(out, path, bar, meta)

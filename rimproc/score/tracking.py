@@ -176,11 +176,11 @@ def truth_frames(recording) -> tuple[dict, dict]:
 
 
 def _tracks_arrays(tracks) -> tuple[np.ndarray, dict]:
-    """MOTChallenge rows and ``{(frame, id): frame_name}`` of a :class:`rimproc.Tracks` (frames 1-based)."""
+    """MOTChallenge rows and ``{(frame, id): (xyz, frame_name)}`` of a :class:`rimproc.Tracks` (frames 1-based)."""
     rows = np.array([[r.frame + 1, r.id, r.box_px[0], r.box_px[1], r.box_px[2] - r.box_px[0] + 1,
-                      r.box_px[3] - r.box_px[1] + 1, r.confidence, *r.position_m] for r in tracks.rows],
+                      r.box_px[3] - r.box_px[1] + 1, r.confidence, -1.0, -1.0, -1.0] for r in tracks.rows],
                     dtype=float).reshape(-1, 10)
-    return rows, {(r.frame + 1, r.id): r.frame_name for r in tracks.rows}
+    return rows, {(r.frame + 1, r.id): (np.asarray(r.position_m, float), r.frame_name) for r in tracks.rows}
 
 
 def score_tracking(recording, tracks_dir) -> dict:
@@ -210,25 +210,23 @@ def _score_tracking(recording, tracks_dir) -> dict:
     from rimproc.track.runner import read_mot
 
     if hasattr(tracks_dir, "rows"):
-        rows, frame_names = _tracks_arrays(tracks_dir)
+        rows, positions = _tracks_arrays(tracks_dir)
         path = Path(str(getattr(tracks_dir, "recording", "tracks")))
     else:
         tracks_dir = Path(tracks_dir)
         path = tracks_dir / "tracks.csv"
         rows = read_mot(path)
-        frame_names = _frame_names(tracks_dir / "trajectories_3d.csv")
+        positions = _trajectories(tracks_dir / "trajectories_3d.csv")
     if rows.size and rows[:, 0].max() > recording.num_frames:
         raise input_error(path, f"frame {int(rows[:, 0].max())} beyond the recording's {recording.num_frames}")
     trk = mot_frames_from_array(rows, is_gt=False)
     gt, gpos = truth_frames(recording)
     pose = None
-    if "camera" in frame_names and recording.truth is not None and "camera_pose" in recording.truth:
+    if any(name == "camera" for _, name in positions.values()) and "camera_pose" in recording.truth:
         pose = np.asarray(recording.read("truth/camera_pose"), float)
     tpos = {}
-    for r in rows:
-        f, i = int(r[0]), int(r[1])
-        p = r[7:10]
-        if frame_names.get((f, i)) == "camera":
+    for (f, i), (p, name) in positions.items():
+        if name == "camera":
             if pose is None:
                 continue
             p = pose[f - 1, :3, :3] @ p + pose[f - 1, :3, 3]
@@ -239,14 +237,16 @@ def _score_tracking(recording, tracks_dir) -> dict:
         raise input_error(path, str(exc)) from None
 
 
-def _frame_names(path: Path) -> dict:
+def _trajectories(path: Path) -> dict:
+    """``{(frame, id): (xyz (3,), frame_name)}`` of a trajectories_3d.csv (empty when there is none)."""
     if not path.exists():
         return {}
     out = {}
     with open(path, newline="") as fh:
         for row in csv.DictReader(fh):
             try:
-                out[(int(row["frame"]), int(row["id"]))] = row.get("frame_name", "world")
-            except (KeyError, ValueError):
+                xyz = np.array([float(row["x_m"]), float(row["y_m"]), float(row["z_m"])])
+                out[(int(row["frame"]), int(row["id"]))] = (xyz, row.get("frame_name", "world"))
+            except (KeyError, TypeError, ValueError):
                 raise input_error(path, "not a trajectories_3d.csv (frame,time_s,id,x_m,y_m,z_m,frame_name)") from None
     return out

@@ -3,9 +3,6 @@
 from __future__ import annotations
 
 import math
-import os
-import shutil
-import tempfile
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable
@@ -14,7 +11,7 @@ import numpy as np
 
 from rimproc.errors import input_error
 from rimproc.calibration import Calibration
-from rimproc.io import as_recording
+from rimproc.io import as_recording, atomic_directory
 
 __all__ = ["TrackParams", "Tracks", "track_recording", "write_tracks"]
 
@@ -179,10 +176,7 @@ def write_tracks(tracks: Tracks, out_dir, *, recording=None, plots: bool = True)
     """
     from rimproc.track.runner import read_distance, write_track_files
 
-    out = Path(out_dir)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
-    try:
+    with atomic_directory(out_dir) as tmp:
         write_track_files(tracks.rows, tmp, tracks.params)
         if plots:
             from rimproc.plots_tracking import overlay_gif, plot_trajectories
@@ -193,21 +187,4 @@ def write_tracks(tracks: Tracks, out_dir, *, recording=None, plots: bool = True)
                 fps = min(max(tracks.frame_rate_hz or 5.0, 1.0), 25.0)
                 overlay_gif(read_distance(rec, correction=_correction(rec, tracks.calibration)), tracks.rows,
                             tmp / "overlay.gif", fps=fps)
-        _swap_in(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    return out
-
-
-def _swap_in(tmp: Path, out: Path) -> None:
-    """Replace ``out`` by the complete folder ``tmp`` (the old folder is removed only once the new one is in)."""
-    if out.exists() and not out.is_dir():
-        raise input_error(out, "exists and is not a folder")
-    old = None
-    if out.exists():
-        old = out.with_name(f".{out.name}.old.{os.getpid()}")
-        os.replace(out, old)
-    os.replace(tmp, out)
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
+    return Path(out_dir)

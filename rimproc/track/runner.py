@@ -2,11 +2,12 @@
 
 Files written (each atomically):
 
-* ``tracks.csv`` -- MOTChallenge rows ``frame,id,bb_left,bb_top,bb_w,bb_h,conf,x,y,z``
+* ``tracks.csv`` -- MOTChallenge 2D rows ``frame,id,bb_left,bb_top,bb_w,bb_h,conf,-1,-1,-1``
   (frames 1-based; a box covering pixel centres u_min..u_max has
-  ``bb_left = u_min`` and ``bb_w = u_max - u_min + 1``; x, y, z the body
-  centre [m] in the world frame when the camera pose is known, else the camera frame).
-* ``trajectories_3d.csv`` -- ``frame,time_s,id,x_m,y_m,z_m,frame_name``.
+  ``bb_left = u_min`` and ``bb_w = u_max - u_min + 1``; the world columns are -1
+  as MOTChallenge 2D files have them, so TrackEval and motmetrics read the file unchanged).
+* ``trajectories_3d.csv`` -- ``frame,time_s,id,x_m,y_m,z_m,frame_name``: the body
+  centre [m] in the world frame when the camera pose is known, else the camera frame.
 * ``trajectories.png`` and ``overlay.gif`` (see :mod:`rimproc.plots_tracking`).
 """
 
@@ -206,7 +207,7 @@ def write_track_files(rows: list[TrackRow], tracks_dir: Path, params: TrackerPar
         for r in rows:
             u0, v0, u1, v1 = r.box_px
             wr.writerow([r.frame + 1, r.id, f"{u0:.3f}", f"{v0:.3f}", f"{u1 - u0 + 1:.3f}", f"{v1 - v0 + 1:.3f}",
-                         f"{r.confidence:.4f}", *(f"{c:.4f}" for c in r.position_m)])
+                         f"{r.confidence:.4f}", -1, -1, -1])
     with atomic_output(paths["trajectories"]) as tmp, open(tmp, "w", newline="") as fh:
         wr = csv.writer(fh)
         wr.writerow(["frame", "time_s", "id", "x_m", "y_m", "z_m", "frame_name"])
