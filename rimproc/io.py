@@ -349,7 +349,7 @@ class Recording:
                "camera": self.sensor.intrinsics.as_dict() if self.sensor.intrinsics else None,
                "camera_source": str(self._h5["camera"].attrs.get("source", "nominal")) if "camera" in self._h5 else None,
                "meta": sorted(self._h5["meta"]) if "meta" in self._h5 else [],
-               "truth": self.has_truth}
+               "ground_truth": self.has_truth}
         for key in ("scene", "scene_kind", "seed"):
             if key in self.attrs:
                 v = self.attrs[key]

@@ -49,7 +49,7 @@ def test_info_json_and_text(tmp_path, capsys):
     _rec(src)
     assert main(["info", str(src), "--json"]) == 0
     info = json.loads(capsys.readouterr().out)
-    assert info["frames"] == 7 and info["width"] == 8 and info["truth"] is True
+    assert info["frames"] == 7 and info["width"] == 8 and info["ground_truth"] is True
     assert info["datasets"]["raw"] == [7, 4, 6, 8]
     assert main(["info", str(src)]) == 0
     assert "frames     7" in capsys.readouterr().out

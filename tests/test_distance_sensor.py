@@ -58,6 +58,12 @@ def sr3000_small(tmp_path_factory):
     held = write_plane_recording(d / "held.h5", s, steps, 4, 2, 3600.0, 0.1, "trackline")
     wall = write_plane_recording(d / "wall.h5", s, [2.463], 30, 3, 3600.0, 0.1, "wall", split=False)
     cal, cal_wall = d / "cal.yaml", d / "cal_wall.yaml"
+    # the unit's true camera, as a perfect geometric calibration would give it: the plate's per-pixel
+    # ranges are d / z of the true rays (processing never reads the recordings' truth)
+    from rimproc.calibration import write_calibration_sections
+    for c in (cal, cal_wall):
+        write_calibration_sections(c, {"image_size": [s.width, s.height], "intrinsics": s.intrinsics.as_dict(),
+                                       "distortion": s.distortion.as_dict()})
     assert _cli(["calibrate", "distance", str(fit), "-o", str(cal), "--quiet",
                  "--models", "lut,bspline-0.25m,harmonic"]) == 0
     assert _cli(["calibrate", "distance", str(fit), "--wall", str(wall), "-o", str(cal_wall), "--quiet",

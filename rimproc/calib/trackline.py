@@ -21,7 +21,10 @@ __all__ = ["read_frames", "frames_from_blocks", "step_slices", "ray_z", "aggrega
 #: Points farther than this [m] (or 8 MAD) from their step's median error are dropped.
 OUTLIER_MIN_M = 0.5
 #: A pixel whose mean reading's second difference exceeds this [m] is at an edge (mixed pixel).
-EDGE_JUMP_M = 0.05
+EDGE_JUMP_M = 0.15
+#: ... and exceeds this many standard deviations of the second difference's noise (sqrt(6) times the
+#: noise of a pixel's mean reading over the step): dark, far pixels are noisy, not edges.
+EDGE_NOISE_FACTOR = 5.0
 #: Pixels whose expected range is within this of the unambiguous range are left out [m] (their noisy
 #: readings wrap to ~0 m, and the few that remain poorly determine the model's end).
 WRAP_MARGIN_M = 0.1
@@ -96,8 +99,12 @@ def _step_stats(rec, sl: slice, expected_m: np.ndarray, modulation_hz: float):
     ok = np.isfinite(err)
     with warnings.catch_warnings():           # all-NaN pixels give NaN means, which is what we want
         warnings.simplefilter("ignore", RuntimeWarning)
-        measured = np.nanmedian(np.where(ok, exp + err, np.nan), axis=0)
-    ok &= ~range_edges(measured)[None]
+        reading = np.where(ok, exp + err, np.nan)
+        measured = np.nanmean(reading, axis=0)
+        # the noise of a pixel's mean reading: an edge must stand out of the second difference's noise
+        sigma = np.nanstd(reading, axis=0, ddof=1) / np.sqrt(np.maximum(ok.sum(axis=0), 1))
+    threshold = np.maximum(EDGE_JUMP_M, EDGE_NOISE_FACTOR * np.sqrt(6.0) * np.nan_to_num(sigma, nan=0.0))
+    ok &= ~range_edges(measured, threshold)[None]
     err = np.where(ok, err, np.nan)
     n = ok.sum(axis=0)
     with warnings.catch_warnings():
@@ -111,13 +118,15 @@ def _step_stats(rec, sl: slice, expected_m: np.ndarray, modulation_hz: float):
     return mean, var, n, la, exp_mean
 
 
-def range_edges(range_m: np.ndarray, threshold_m: float = EDGE_JUMP_M) -> np.ndarray:
+def range_edges(range_m: np.ndarray, threshold_m=EDGE_JUMP_M) -> np.ndarray:
     """Pixels at a range discontinuity: a second difference along rows or columns above the threshold.
 
     Parameters
     ----------
     range_m : (..., H, W) float
         NaN = no return (a pixel next to one counts as an edge).
+    threshold_m : float or (..., H, W) float
+        Second difference above which the centre pixel is at an edge [m].
 
     Returns
     -------
@@ -130,12 +139,14 @@ def range_edges(range_m: np.ndarray, threshold_m: float = EDGE_JUMP_M) -> np.nda
     pixels on both sides of the jump see the jump itself.
     """
     r = np.asarray(range_m, dtype=float)
+    thr = np.broadcast_to(np.asarray(threshold_m, dtype=float), r.shape)
     edge = np.zeros(r.shape, bool)
     for ax in (-1, -2):
         a = np.moveaxis(r, ax, -1)
+        t = np.moveaxis(thr, ax, -1)
         e = np.moveaxis(edge, ax, -1)
         d2 = np.abs(a[..., :-2] - 2 * a[..., 1:-1] + a[..., 2:])
-        bad = ~(d2 < threshold_m)                      # NaN neighbours count as edges
+        bad = ~(d2 < t[..., 1:-1])                     # NaN neighbours count as edges
         e[..., 1:-1] |= bad
         e[..., 0] |= ~np.isfinite(a[..., 1])           # border pixels beside a hole
         e[..., -1] |= ~np.isfinite(a[..., -2])

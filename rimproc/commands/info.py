@@ -44,7 +44,7 @@ def run(args: argparse.Namespace) -> int:
               f"({info['camera_source']})")
     if info["meta"]:
         print(f"meta       {', '.join(info['meta'])}")
-    print(f"truth      {'yes' if info['truth'] else 'no ground truth'}")
+    print(f"truth      {'yes' if info['ground_truth'] else 'no ground truth'}")
     print("datasets")
     for name, shape in info["datasets"].items():
         print(f"  /{name:<28} {shape}")
