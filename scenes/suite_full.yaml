@@ -15,3 +15,15 @@ scenes:
   - {name: walk_cross, scene: walk_cross.yaml, seed: 61, stages: [decode, tracking], calibration_from: trackline_sr3000}
   - {name: walk_sit, scene: walk_sit.yaml, seed: 71, stages: [decode, tracking], calibration_from: trackline_sr3000}
   - {name: walk_three_25hz, scene: walk_three_25hz.yaml, seed: 81, stages: [decode, tracking], calibration_from: trackline_sr3000}
+  # what people do in a room: standing still, side by side, hidden for over a second, at the image edge, close
+  # to the camera; each at the seed's 5 Hz and at 25 Hz
+  - {name: stand_5hz, scene: stand_5hz.yaml, seed: 61, stages: [decode, tracking], calibration_from: trackline_sr3000}
+  - {name: stand_25hz, scene: stand_25hz.yaml, seed: 161, stages: [decode, tracking], calibration_from: trackline_sr3000}
+  - {name: side_by_side_5hz, scene: side_by_side_5hz.yaml, seed: 62, stages: [decode, tracking], calibration_from: trackline_sr3000}
+  - {name: side_by_side_25hz, scene: side_by_side_25hz.yaml, seed: 162, stages: [decode, tracking], calibration_from: trackline_sr3000}
+  - {name: three_hidden_5hz, scene: three_hidden_5hz.yaml, seed: 63, stages: [decode, tracking], calibration_from: trackline_sr3000}
+  - {name: three_hidden_25hz, scene: three_hidden_25hz.yaml, seed: 163, stages: [decode, tracking], calibration_from: trackline_sr3000}
+  - {name: edge_5hz, scene: edge_5hz.yaml, seed: 64, stages: [decode, tracking], calibration_from: trackline_sr3000}
+  - {name: edge_25hz, scene: edge_25hz.yaml, seed: 164, stages: [decode, tracking], calibration_from: trackline_sr3000}
+  - {name: near_5hz, scene: near_5hz.yaml, seed: 65, stages: [decode, tracking], calibration_from: trackline_sr3000}
+  - {name: near_25hz, scene: near_25hz.yaml, seed: 165, stages: [decode, tracking], calibration_from: trackline_sr3000}

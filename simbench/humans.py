@@ -103,7 +103,8 @@ class Humanoid:
     once in link-local coordinates; a call only transforms their vertices.
 
     Timeline: standing at the first waypoint until ``start_s``; walking (the
-    clip, blended in and out over :data:`WALK_BLEND_S`) until arrival; turning
+    clip, blended in and out over :data:`WALK_BLEND_S`, also around each pause
+    of ``pauses_s``, standing still) until arrival; turning
     on the spot to the final heading; then, with ``sit_at_end``, sitting down
     over ``sit_duration_s`` and staying seated.
 
@@ -327,9 +328,10 @@ class Humanoid:
         arc = tl.arc_at(t)
         xy = tl.point_at_arc(arc)
         heading = tl.heading_at(t)
-        if tl.start_s < t < tl.arrive_s:
-            w = smoothstep(min(t - tl.start_s, tl.arrive_s - t) / WALK_BLEND_S)
-            walk = self._walk_pose(self.playback_rate * (t - tl.start_s))
+        leg = tl.walking_at(t)
+        if leg is not None:
+            w = smoothstep(min(t - leg[0], leg[1] - t) / WALK_BLEND_S)
+            walk = self._walk_pose(self.playback_rate * tl.walked_time_s(t))
             if w >= 1.0:
                 return walk, heading, xy
             # blending stand <-> walk: pelvis height from the blended legs, so the soles stay on

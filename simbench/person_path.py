@@ -56,6 +56,11 @@ class PersonSpec:
         onto it; to walk up to a chair and sit, give the heading turned round).
     reflectance : float
         NIR albedo of the clothes, in [0, 1] (used by the renderer).
+    pauses_s : tuple of float
+        Time [s] the person stands still at each waypoint before walking on,
+        in waypoint order (missing entries are 0): ``[0, 8]`` walks to the
+        second waypoint, stands there for 8 s, then walks on. The walk blends
+        out before and in after each pause, as at the start and the end.
     """
 
     id: int
@@ -69,6 +74,7 @@ class PersonSpec:
     seat_height_m: float = 0.45
     final_heading_rad: float | None = None
     reflectance: float = 0.45
+    pauses_s: tuple[float, ...] = ()
 
     def __post_init__(self):
         set_ = object.__setattr__
@@ -85,6 +91,14 @@ class PersonSpec:
         for name in ("speed_m_s", "height_m", "sit_duration_s", "seat_height_m"):
             set_(self, name, _finite(name, getattr(self, name), positive=True))
         set_(self, "start_s", _finite("start_s", self.start_s))
+        try:
+            pauses = tuple(float(x) for x in self.pauses_s)
+        except (TypeError, ValueError):
+            raise ValueError(f"PersonSpec.pauses_s must be a list of durations, got {self.pauses_s!r}") from None
+        if len(pauses) > len(wp) or not all(math.isfinite(x) and x >= 0.0 for x in pauses):
+            raise ValueError(f"PersonSpec.pauses_s must hold at most one finite duration >= 0 a waypoint, "
+                             f"got {self.pauses_s!r}")
+        set_(self, "pauses_s", pauses)
         set_(self, "reflectance", _finite("reflectance", self.reflectance))
         if not 0.0 <= self.reflectance <= 1.0:
             raise ValueError(f"PersonSpec.reflectance must be in [0, 1], got {self.reflectance!r}")
@@ -112,6 +126,12 @@ def _finite(name: str, value, positive: bool = False) -> float:
 def _wrap_angle(a: float) -> float:
     """Angle wrapped to [-pi, pi)."""
     return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def _waypoint_arcs(points) -> np.ndarray:
+    """Arc length [m] of each given waypoint along the polyline through them."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
 
 
 def _distinct_points(points) -> np.ndarray:
@@ -179,6 +199,19 @@ class PathTimeline:
         self.speed_m_s = spec.speed_m_s
         self.start_s = spec.start_s
         self.arrive_s = spec.start_s + self.length_m / spec.speed_m_s
+        #: walking legs between pauses: (start time [s], end time [s], arc length at the start [m])
+        self.legs = [(self.start_s, self.arrive_s, 0.0)]
+        pauses = [(float(a), d) for a, d in zip(_waypoint_arcs(spec.waypoints_m), spec.pauses_s) if d > 0.0]
+        inner = [(a, d) for a, d in pauses if 0.0 < a < self.length_m]
+        if pauses and pauses[0][0] == 0.0:  # a pause at the first waypoint delays the start
+            self.start_s = spec.start_s + pauses[0][1]
+        if inner or self.start_s != spec.start_s:
+            self.legs, t, arc = [], self.start_s, 0.0
+            for a, d in inner + [(self.length_m, 0.0)]:
+                t_end = t + (a - arc) / spec.speed_m_s
+                self.legs.append((t, t_end, arc))
+                t, arc = t_end + d, a
+            self.arrive_s = self.legs[-1][1]
         turn = abs(_wrap_angle(self.final_heading_rad - walk_end))
         self.turn_s = max(WALK_BLEND_S, turn / TURN_RATE_RAD_S)
         #: time the person stands at the end of the walk facing the final heading [s]
@@ -186,7 +219,35 @@ class PathTimeline:
 
     def arc_at(self, time_s: float) -> float:
         """Arc length walked at a scene time [m]."""
-        return min(max(time_s - self.start_s, 0.0) * self.speed_m_s, self.length_m)
+        if len(self.legs) == 1:
+            return min(max(time_s - self.start_s, 0.0) * self.speed_m_s, self.length_m)
+        arc = 0.0
+        for t0, t1, a0 in self.legs:
+            if time_s <= t0:
+                return arc
+            arc = min(a0 + (time_s - t0) * self.speed_m_s, self.length_m)
+            if time_s < t1:
+                return arc
+            arc = a0 + (t1 - t0) * self.speed_m_s
+        return min(arc, self.length_m)
+
+    def walking_at(self, time_s: float) -> tuple[float, float] | None:
+        """``(leg start, leg end)`` [s] of the walking leg at a scene time; None while standing."""
+        for t0, t1, _ in self.legs:
+            if t0 < time_s < t1:
+                return t0, t1
+        return None
+
+    def walked_time_s(self, time_s: float) -> float:
+        """Time spent walking up to a scene time [s] (pauses left out): the walk clip's clock."""
+        if len(self.legs) == 1:
+            return time_s - self.start_s
+        total = 0.0
+        for t0, t1, _ in self.legs:
+            if time_s <= t0:
+                break
+            total += min(time_s, t1) - t0
+        return total
 
     def point_at_arc(self, arc_m: float) -> np.ndarray:
         """World (x, y) [m] of the path point at an arc length, shape (2,)."""

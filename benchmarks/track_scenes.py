@@ -1,0 +1,124 @@
+"""Tracking scores of both methods on rendered people scenes at several seeds: median and worst.
+
+Renders each scene at ``--seeds`` seeds (the scene's own seed + 0, 1, ...;
+recordings are kept in ``--work`` and reused), tracks each with both methods
+and the given calibration, scores them against the truth and prints, per scene
+and method, the median and the worst over the seeds of MOTA, IDF1, identity
+switches, 3D RMSE and the standing IoU (the smallest IoU of the best track
+box with a true box while that person stands still; "-" when nobody stands).
+The last line is one JSON object ``{scene: {method: [per-seed scores]}}``.
+
+Usage: python -m benchmarks.track_scenes SCENE.yaml ... [--seeds 5] [--calibration CAL.yaml]
+       [--work DIR] [--render-only]
+"""
+
+from __future__ import annotations
+
+import json
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+KEYS = ("mota", "idf1", "id_switches", "trajectory_rmse_m", "stand_iou_min")
+WORST = {"mota": min, "idf1": min, "id_switches": max, "trajectory_rmse_m": max, "stand_iou_min": min}
+
+
+def render(scene: Path, seed: int, work: Path) -> Path:
+    """The recording of ``scene`` at ``seed`` in ``work`` (rendered when missing)."""
+    from simbench.render import render_scene
+    from simbench.scene import load_scene
+
+    out = work / f"{scene.stem}_s{seed}.h5"
+    if not out.exists():
+        tmp = out.with_suffix(".part.h5")
+        render_scene(load_scene(scene), tmp, seed=seed)
+        tmp.rename(out)
+    return out
+
+
+def stand_iou_min(rec_path: Path, rows) -> float | None:
+    """Smallest IoU, over the frames where a true person stands still (< 0.05 m/s for 1 s), of the best track box."""
+    from rimproc.io import open_recording
+
+    with open_recording(rec_path) as rec:
+        pos = np.asarray(rec.read("truth/people/position_m"), float)
+        box = np.asarray(rec.read("truth/people/box_px"), float)
+        t = np.asarray(rec.time_s, float)
+    rate = 1.0 / float(np.median(np.diff(t)))
+    win = max(int(round(rate)), 1)
+    by_frame: dict[int, list] = {}
+    for r in rows:
+        by_frame.setdefault(r.frame, []).append(np.asarray(r.box_px, float))
+    worst = None
+    for k in range(pos.shape[1]):
+        speed = np.full(len(t), np.inf)
+        speed[1:] = np.linalg.norm(np.diff(pos[:, k, :2], axis=0), axis=1) / np.diff(t)
+        still = np.array([np.all(speed[max(i - win // 2, 1):i + win // 2 + 1] < 0.05) for i in range(len(t))])
+        for i in np.flatnonzero(still & np.all(np.isfinite(box[:, k]), axis=1)):
+            g = box[i, k]
+            best = 0.0
+            for b in by_frame.get(i, []):
+                w = min(g[2], b[2]) - max(g[0], b[0]) + 1
+                h = min(g[3], b[3]) - max(g[1], b[1]) + 1
+                if w > 0 and h > 0:
+                    area = lambda x: (x[2] - x[0] + 1) * (x[3] - x[1] + 1)  # noqa: E731
+                    best = max(best, w * h / (area(g) + area(b) - w * h))
+            worst = best if worst is None else min(worst, best)
+    return worst
+
+
+def evaluate(rec_path: Path, calibration=None) -> dict:
+    """``{method: scores}`` of one recording."""
+    from rimproc import TrackParams, score_tracking, track_recording
+
+    out = {}
+    for method in ("condensation", "threshold"):
+        tracks = track_recording(rec_path, calibration, TrackParams(method=method))
+        s = score_tracking(rec_path, tracks)
+        s["stand_iou_min"] = stand_iou_min(rec_path, tracks.rows)
+        out[method] = s
+    return out
+
+
+def _fmt(x) -> str:
+    if x is None:
+        return "-"
+    return f"{x:d}" if isinstance(x, (int, np.integer)) else f"{x:.3f}"
+
+
+def main() -> None:
+    import argparse
+
+    from simbench.scene import load_scene
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("scenes", nargs="+", metavar="SCENE.yaml")
+    ap.add_argument("--seeds", type=int, default=5)
+    ap.add_argument("--calibration", metavar="CAL.yaml", default=None)
+    ap.add_argument("--work", metavar="DIR", default=None, help="keep the recordings here (default: a temporary folder)")
+    ap.add_argument("--render-only", action="store_true")
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(args.work or tmp)
+        work.mkdir(parents=True, exist_ok=True)
+        results: dict = {}
+        print(f"{'scene':20s} {'method':13s} " + " ".join(f"{k + ' med/worst':>26s}" for k in KEYS), flush=True)
+        for scene in map(Path, args.scenes):
+            base = load_scene(scene).seed
+            recs = [render(scene, base + k, work) for k in range(args.seeds)]
+            if args.render_only:
+                continue
+            per = [evaluate(r, args.calibration) for r in recs]
+            results[scene.stem] = {m: [p[m] for p in per] for m in per[0]}
+            for m, runs in results[scene.stem].items():
+                cells = []
+                for k in KEYS:
+                    vals = [r[k] for r in runs if r.get(k) is not None]
+                    cells.append("-" if not vals else f"{_fmt(type(vals[0])(np.median(vals)))}/{_fmt(WORST[k](vals))}")
+                print(f"{scene.stem:20s} {m:13s} " + " ".join(f"{c:>26s}" for c in cells), flush=True)
+        print(json.dumps(results, default=float))
+
+
+if __name__ == "__main__":
+    main()

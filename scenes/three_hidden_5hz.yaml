@@ -1,0 +1,40 @@
+# Three people: two cross on one line of sight (the near one occludes the far one), the third
+# walks behind a tall bookshelf and is fully hidden for more than 1 s.
+# One of the full suite's scenes of what people do in a room, at 5 Hz.
+name: three_hidden_5hz
+kind: people
+seed: 63
+frame_rate_hz: 5.0
+duration_s: 6.0
+sensor:
+  preset: SR3000
+  subsamples: 3  # 3 x 3 sub-rays a pixel: mixed (flying) pixels at body edges
+time_since_power_on_s: 3600.0
+ambient_w_m2: 0.5
+camera:  # high in a room corner, looking down into the room
+  position_m: [0.15, 0.15, 2.4]
+  look_at_m: [3.6, 2.9, 0.5]
+room:
+  size_m: [6.0, 5.0, 2.6]
+  floor_reflectance: 0.3
+  wall_reflectance: 0.6
+objects:
+  - {kind: box, id: 101, center_m: [5.6, 1.0, 0.45], size_m: [0.6, 1.2, 0.9], reflectance: 0.5}   # cabinet
+  - {kind: box, id: 102, center_m: [1.0, 4.5, 0.37], size_m: [1.4, 0.7, 0.74], reflectance: 0.4}  # desk
+  - {kind: box, id: 104, center_m: [5.3, 4.3, 1.3], size_m: [1.4, 1.4, 2.6], reflectance: 0.45}  # wardrobe in the far corner
+  - {kind: box, id: 105, center_m: [3.2, 2.2, 1.1], size_m: [1.2, 0.4, 2.2], yaw_rad: 2.245, reflectance: 0.5}  # bookshelf
+people:
+  - id: 1
+    waypoints_m: [[0.97, 3.24], [2.6, 1.95]]
+    speed_m_s: 1.0
+    height_m: 1.75
+  - id: 2
+    waypoints_m: [[3.72, 3.51], [2.05, 4.67]]
+    speed_m_s: 1.0
+    height_m: 1.82
+    reflectance: 0.5
+  - id: 3
+    waypoints_m: [[3.18, 4.61], [4.95, 1.98]]
+    speed_m_s: 0.8
+    height_m: 1.70
+    reflectance: 0.4
