@@ -26,17 +26,14 @@ import numpy as np
 
 from rimproc.errors import InputError, input_error
 from rimproc.model import Distortion, Intrinsics, SensorInfo
+from rimproc.recording_checks import FORMAT, FORMAT_VERSION, FRAME_DATASETS, validate_recording
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "RecordingWriter", "Recording", "open_recording", "as_recording",
            "atomic_output", "atomic_directory", "derive_recording"]
 
-FORMAT = "rim-recording"
-FORMAT_VERSION = 1
 
 #: Frame datasets at the top level and their per-frame shapes (H, W filled in).
-_FRAME_DATASETS = {"raw": (4, "H", "W"), "distance": ("H", "W"), "amplitude": ("H", "W"),
-                   "intensity": ("H", "W")}
-_REQUIRED_ATTRS = ("sensor", "width", "height", "modulation_hz", "integration_time_s", "frame_rate_hz")
+_FRAME_DATASETS = FRAME_DATASETS
 
 
 class atomic_output:
@@ -232,7 +229,16 @@ class RecordingWriter:
 
     # -- life cycle ---------------------------------------------------------
     def commit(self) -> Path:
-        """Close the file and move it onto its final name; returns that path."""
+        """Close the file and move it onto its final name; returns that path.
+
+        Raises
+        ------
+        InputError
+            No frame was appended (a recording has at least one; nothing is written).
+        """
+        if not self._closed and self._frames == 0:
+            self.discard()
+            raise input_error(self.path, "no frames to write (a recording has at least one frame)")
         if not self._closed:
             self._h5.close()
             self._closed = True
@@ -417,9 +423,10 @@ def open_recording(path: str | os.PathLike) -> Recording:
     ------
     InputError
         One line naming the file and the problem: missing file, not HDF5,
-        truncated, wrong ``format`` or ``format_version``, missing attributes,
-        neither ``/raw`` nor ``/distance``, shapes that disagree,
-        non-increasing ``time_s``.
+        truncated, wrong ``format`` or ``format_version``, missing or
+        mistyped attributes, no frames, neither ``/raw`` nor ``/distance``,
+        wrong dtypes or shapes, non-increasing ``time_s``, a bad ``/camera``
+        (see :mod:`rimproc.recording_checks`).
     """
     path = Path(path)
     if not path.exists():
@@ -433,7 +440,7 @@ def open_recording(path: str | os.PathLike) -> Recording:
         why = "truncated file" if "truncat" in msg or "eof" in msg.lower() else "cannot be opened as HDF5"
         raise input_error(path, f"{why} ({msg.splitlines()[0]})") from None
     try:
-        _validate(path, h5)
+        validate_recording(path, h5)
         return Recording(path, h5)
     except InputError:
         h5.close()
@@ -451,44 +458,6 @@ def as_recording(recording: Recording | str | os.PathLike) -> Iterator[Recording
         return
     with open_recording(recording) as rec:
         yield rec
-
-
-def _validate(path: Path, h5: h5py.File) -> None:
-    fmt = _plain(h5.attrs.get("format"))
-    if fmt != FORMAT:
-        raise input_error(path, f"format is {fmt!r}, expected {FORMAT!r}")
-    ver = _plain(h5.attrs.get("format_version"))
-    if ver != FORMAT_VERSION:
-        raise input_error(path, f"format_version is {ver!r}, this reader reads {FORMAT_VERSION}")
-    for a in _REQUIRED_ATTRS:
-        if a not in h5.attrs:
-            raise input_error(path, f"missing root attribute {a!r}")
-    if "time_s" not in h5:
-        raise input_error(path, "missing dataset /time_s")
-    if "raw" not in h5 and "distance" not in h5:
-        raise input_error(path, "has neither /raw nor /distance")
-    w, h = int(_plain(h5.attrs["width"])), int(_plain(h5.attrs["height"]))
-    n = h5["time_s"].shape[0]
-    for name, tail in _FRAME_DATASETS.items():
-        if name not in h5:
-            continue
-        want = (n,) + tuple(h if s == "H" else w if s == "W" else s for s in tail)
-        if h5[name].shape != want:
-            raise input_error(path, f"/{name} has shape {h5[name].shape}, expected {want} "
-                                    f"(time_s has {n} frames, size {w}x{h})")
-    t = np.asarray(h5["time_s"][:], dtype=float)
-    if n and not np.all(np.isfinite(t)):
-        raise input_error(path, "time_s has non-finite values")
-    if n > 1 and np.any(np.diff(t) <= 0):
-        i = int(np.argmax(np.diff(t) <= 0))
-        raise input_error(path, f"time_s is not strictly increasing (frame {i + 1}: {t[i + 1]} after {t[i]})")
-    if "truth" in h5 and "range_m" in h5["truth"]:
-        if h5["truth/range_m"].shape != (n, h, w):
-            raise input_error(path, f"/truth/range_m has shape {h5['truth/range_m'].shape}, expected {(n, h, w)}")
-    # touch the last chunk of each frame dataset: a truncated file fails here, not mid-run
-    for name in _FRAME_DATASETS:
-        if name in h5 and n:
-            h5[name][n - 1]
 
 
 #: Groups a derived recording carries over from its input unchanged.
