@@ -16,7 +16,6 @@ file system the workers share).
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import json
 import os
@@ -31,6 +30,7 @@ from rimproc.batch_pipeline import Pipeline, Stage, check_input, file_digest, lo
 from rimproc.batch_stages import StageIO
 from rimproc.errors import InputError, input_error
 from rimproc.executor import Executor, Task, run_tasks
+from rimproc.locks import exclusive_folder
 from rimproc.progress import progress_bar
 
 __all__ = ["Job", "check_job", "run_job", "run_batch", "input_digest", "output_names", "STAMP", "SUMMARY"]
@@ -278,24 +278,8 @@ def run_batch(inputs: list[str], pipeline_path, out_dir, workers: int | None = N
     if out_dir.exists() and not out_dir.is_dir():
         raise input_error(out_dir, "exists and is not a folder")
     out_dir.mkdir(parents=True, exist_ok=True)
-    with _exclusive(out_dir):
+    with exclusive_folder(out_dir, "batch"):
         return _run_batch_locked(inputs, pipeline, out_dir, workers, scheduler, quiet)
-
-
-@contextlib.contextmanager
-def _exclusive(out_dir: Path):
-    """Hold an advisory lock on OUT_DIR for the batch (released by the OS even after SIGKILL)."""
-    import fcntl
-
-    fd = os.open(out_dir / ".lock", os.O_RDWR | os.O_CREAT, 0o644)
-    try:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            raise input_error(out_dir, "another batch is running on this output folder") from None
-        yield
-    finally:
-        os.close(fd)
 
 
 def _run_batch_locked(inputs, pipeline: Pipeline, out_dir: Path, workers, scheduler, quiet) -> dict:

@@ -203,9 +203,7 @@ def run_correct(io: StageIO, opts: dict) -> list:
 # calibrations: each adds its sections to the pipeline's calibration file
 # ---------------------------------------------------------------------------------------------
 def _merge_calibration(io: StageIO, fit, opts: dict) -> list:
-    from rimproc.calibration import Calibration
-
-    Calibration.read_or_empty(io.out).merged(fit.calibration).write(io.out)
+    fit.calibration.merge_into(io.out)
     if opts.get("plots"):
         fit.write_plots(io.folder / "plots")
         return ["plots"]

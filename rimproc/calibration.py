@@ -269,6 +269,17 @@ class Calibration:
         arrays = {**self.arrays, **other.arrays}
         return Calibration(secs, arrays, self.path)
 
+    def merge_into(self, path, provenance: Mapping | None = None) -> Path:
+        """Add this calibration's sections to the file ``path`` (created when missing); returns ``path``.
+
+        The read, merge and write hold the file's lock, so stages updating
+        one file at the same time keep each other's sections.
+        """
+        from rimproc.locks import file_lock
+
+        with file_lock(path):
+            return Calibration.read_or_empty(path).merged(self, provenance).write(path)
+
     # -- files ----------------------------------------------------------------
     @classmethod
     def read(cls, path) -> "Calibration":
@@ -288,13 +299,14 @@ class Calibration:
             raise input_error(path, "a calibration file must hold a mapping at the top level")
         arrays: dict[str, np.ndarray] = {}
         side_name = data.pop("arrays_file", None)
-        if side_name:
-            side = path.parent / str(side_name)
+        if side_name is not None:
+            side = _sidecar(path, side_name)
             try:
-                with np.load(side) as z:
+                with np.load(side, allow_pickle=False) as z:
                     arrays = {k: z[k] for k in z.files}
-            except (OSError, ValueError) as exc:
-                raise input_error(side, f"cannot read calibration arrays ({exc})") from None
+            except (OSError, ValueError, EOFError) as exc:
+                raise input_error(path, f"cannot read its arrays_file {side.name} ({type(exc).__name__}: "
+                                        f"{str(exc).splitlines()[0] if str(exc) else 'corrupt'})") from None
         return cls(data, arrays, path)
 
     @classmethod
@@ -330,6 +342,18 @@ class Calibration:
         return path
 
 
+def _sidecar(path: Path, name) -> Path:
+    """The sidecar a calibration names: a plain ``.npz`` file name in the calibration's own folder."""
+    if not isinstance(name, str) or not name or name != Path(name).name or name in (".", "..") \
+            or "\\" in name or not name.endswith(".npz"):
+        raise input_error(path, f"arrays_file must be the name of an .npz file beside the calibration "
+                                f"(no folders), got {name!r}")
+    side = path.parent / name
+    if not side.is_file():
+        raise input_error(path, f"its arrays_file {name} is missing from the calibration's folder")
+    return side
+
+
 def read_calibration(path) -> Calibration:
     """Read a calibration file (:meth:`Calibration.read`)."""
     return Calibration.read(path)
@@ -355,5 +379,4 @@ def write_calibration_sections(path, sections: Mapping[str, object], arrays: Map
     Path
         ``path``.
     """
-    new = Calibration.from_sections(sections, arrays)
-    return Calibration.read_or_empty(path).merged(new, provenance).write(path)
+    return Calibration.from_sections(sections, arrays).merge_into(path, provenance)

@@ -12,20 +12,9 @@ import pytest
 from rimproc.cli import main
 from rimproc.errors import InputError
 from rimproc.io import RecordingWriter, open_recording
-from tests.support.helpers import small_sensor, synth_taps
+from tests.support.helpers import small_sensor
 from tests.support.refusal import assert_refused
-
-
-def write_valid(path: Path, frames: int = 3) -> Path:
-    """A small valid raw recording (8x6, ``frames`` frames, a plane at 1-2 m)."""
-    sensor = small_sensor()
-    d = np.linspace(1.0, 2.0, 48).reshape(6, 8)
-    phase = 4 * np.pi * 20e6 * d / 299_792_458.0
-    taps = np.round(synth_taps(phase, 2000.0, 20000.0)).astype(np.uint16)
-    with RecordingWriter(path, sensor, attrs={"created": "2020-01-01T00:00:00+00:00"}) as w:
-        for i in range(frames):
-            w.append([0.1 * i], {"raw": taps[None]})
-    return path
+from tests.support.test_files import valid_calibration, write_valid_recording as write_valid
 
 
 def _replace(h5, name, data):
@@ -105,15 +94,10 @@ def test_bad_recording_is_refused_in_one_line(tmp_path, capsys, case, command):
     (tmp_path / "out").mkdir()
     argv = {"info": ["info", rec],
             "decode": ["decode", rec, "-o", out, "--quiet"],
-            "correct": ["correct", rec, "--calibration", _calibration(tmp_path), "-o", out, "--quiet"]}[command]
+            "correct": ["correct", rec, "--calibration", valid_calibration(tmp_path / "cal.yaml"), "-o", out,
+                        "--quiet"]}[command]
     assert_refused(main, argv, capsys, names=rec, problem=CASES[case], inputs=[rec], output=out,
                    folder=tmp_path / "out")
-
-
-def _calibration(tmp_path: Path) -> Path:
-    cal = tmp_path / "cal.yaml"
-    cal.write_text("warmup: {distance_m: {offset: 0.0, amplitude: 0.01, tau_s: 600.0}}\n")
-    return cal
 
 
 def test_nan_modulation_is_unknown_for_depth_only_recordings(tmp_path):

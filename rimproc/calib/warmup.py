@@ -90,12 +90,39 @@ class WarmupModel:
         """Inverse of :meth:`as_section` (InputError when malformed)."""
         from rimproc.errors import input_error
         try:
-            dist = ExpDrift(**{k: float(v) for k, v in sec["distance_m"].items()})
+            dist = _drift(sec["distance_m"], "distance_m")
             inten = sec.get("intensity")
-            inten = ExpDrift(**{k: float(v) for k, v in inten.items()}) if inten else None
-            return cls(dist, inten, float(sec.get("stable_threshold_m", STABLE_THRESHOLD_M)))
-        except (KeyError, TypeError, ValueError) as exc:
-            raise input_error(path, f"malformed warmup section ({type(exc).__name__}: {exc})") from None
+            inten = _drift(inten, "intensity") if inten else None
+            threshold = _number(sec.get("stable_threshold_m", STABLE_THRESHOLD_M), "stable_threshold_m")
+            if threshold <= 0:
+                raise ValueError(f"stable_threshold_m must be positive, got {threshold}")
+            return cls(dist, inten, threshold)
+        except (KeyError, TypeError, ValueError, AttributeError) as exc:
+            what = f"missing key {exc}" if isinstance(exc, KeyError) else str(exc)
+            raise input_error(path, f"malformed warmup section: {what}") from None
+
+
+def _number(v, name: str) -> float:
+    if isinstance(v, (bool, str, bytes)) or v is None:
+        raise ValueError(f"{name} must be a number, got {v!r}")
+    return float(v)
+
+
+def _drift(d, name: str) -> ExpDrift:
+    """An :class:`ExpDrift` from its file form: offset, amplitude and tau_s finite (tau_s > 0); stds may be NaN."""
+    if not isinstance(d, dict):
+        raise ValueError(f"{name} must be a mapping, got {d!r}")
+    known = {f for f in ExpDrift.__dataclass_fields__}
+    unknown = sorted(set(d) - known)
+    if unknown:
+        raise ValueError(f"{name} has unknown keys {unknown}")
+    values = {k: _number(v, f"{name}.{k}") for k, v in d.items()}
+    for k in ("offset", "amplitude", "tau_s"):
+        if k not in values or not np.isfinite(values[k]):
+            raise ValueError(f"{name}.{k} must be a finite number, got {values.get(k)!r}")
+    if values["tau_s"] <= 0:
+        raise ValueError(f"{name}.tau_s must be positive, got {values['tau_s']}")
+    return ExpDrift(**values)
 
 
 def fit_exponential(time_s: np.ndarray, y: np.ndarray) -> ExpDrift:

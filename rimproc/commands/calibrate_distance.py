@@ -71,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
                              options=DistanceOptions(args.wall_mode, args.wall_distance_m, models,
                                                      not args.no_reflectivity), progress=bar.update)
     bar.close()
-    existing.merged(fit.calibration).write(args.output)
+    fit.calibration.merge_into(args.output)
     if args.plots:
         fit.write_plots(args.plots)
     if not args.quiet:

@@ -46,7 +46,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Extract, adjust, write, plot."""
-    from rimproc.calibration import Calibration
     from rimproc.commands._outputs import refuse_overwriting_inputs
     from rimproc.errors import InputError
     from rimproc.stages.geometry import GeometryOptions, calibrate_geometry
@@ -61,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
                            range_sigma_m=args.range_sigma, ranges=not args.no_ranges,
                            fix_insignificant=args.fix_insignificant)
     result = calibrate_geometry(args.recording, points=args.points, options=opts)
-    Calibration.read_or_empty(args.output).merged(result.calibration).write(args.output)
+    result.calibration.merge_into(args.output)
     if args.plots:
         result.write_plots(args.plots)
     if not args.quiet:

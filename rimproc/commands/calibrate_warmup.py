@@ -41,7 +41,7 @@ def run(args: argparse.Namespace) -> int:
     existing = Calibration.read_or_empty(args.output)
     fit = calibrate_warmup(args.recording, existing,
                            options=WarmupOptions(args.time_since_power_on, args.threshold_m))
-    existing.merged(fit.calibration).write(args.output)
+    fit.calibration.merge_into(args.output)
     if args.plots:
         fit.write_plots(args.plots)
     if not args.quiet:

@@ -46,8 +46,10 @@ def mot_frames_from_array(rows: np.ndarray, is_gt: bool) -> dict[int, tuple[np.n
         return out
     if is_gt:
         rows = rows[rows[:, 6] != 0]
-    for f in np.unique(rows[:, 0]).astype(int):
-        sel = rows[rows[:, 0] == f]
+    rows = rows[np.argsort(rows[:, 0], kind="stable")]       # file order within a frame
+    frames, starts = np.unique(rows[:, 0], return_index=True)
+    for f, a, b in zip(frames.astype(np.int64), starts, list(starts[1:]) + [len(rows)]):
+        sel = rows[a:b]
         out[int(f)] = (sel[:, 1].astype(np.int64), sel[:, 2:6].astype(float))
     return out
 
@@ -152,9 +154,13 @@ def score_mot_files(gt_path, tracks_path) -> dict:
     trk = mot_frames_from_array(trk_rows, is_gt=False)
     last = int(max([0] + list(gt) + list(trk)))
     try:
-        return score_frames(gt, trk, frames=list(range(1, last + 1)))
+        # frames with neither boxes nor tracks change no metric: only the frames in the files are
+        # evaluated (memory proportional to the rows), the sequence still counts as frames 1..last
+        out = score_frames(gt, trk, frames=sorted(set(gt) | set(trk)))
     except ValueError as exc:
         raise input_error(tracks_path, str(exc)) from None
+    out["num_frames"] = last
+    return out
 
 
 def truth_frames(recording) -> tuple[dict, dict]:

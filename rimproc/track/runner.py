@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Callable
@@ -220,27 +221,58 @@ def write_track_files(rows: list[TrackRow], tracks_dir: Path, params: TrackerPar
     return paths
 
 
+#: Largest frame number a MOTChallenge file may hold (frames are 1-based whole numbers).
+MOT_MAX_FRAME = 2**31 - 1
+
+
 def read_mot(path) -> np.ndarray:
-    """Read a MOTChallenge file into an (n, >= 7) float array (frame, id, left, top, w, h, conf, ...).
+    """Read a MOTChallenge file into an (n, 10) float array (frame, id, left, top, w, h, conf, x, y, z).
 
     Raises
     ------
     InputError
-        Missing file, or rows that are not numbers or have fewer than 6 columns.
+        Missing file, rows that are not numbers or have fewer than 6 columns,
+        a frame number that is not a whole number in 1..:data:`MOT_MAX_FRAME`,
+        an id that is not a whole number, a non-finite box or confidence, a
+        negative box size, or an id given twice in one frame. Memory is
+        proportional to the rows.
     """
     path = Path(path)
-    if not path.exists():
-        raise input_error(path, "no such file")
+    if not path.is_file():
+        raise input_error(path, "no such file" if not path.exists() else "is not a file")
     rows = []
-    with open(path, newline="") as fh:
-        for k, line in enumerate(csv.reader(fh), start=1):
-            if not line or not "".join(line).strip():
-                continue
-            try:
-                vals = [float(x) for x in line]
-            except ValueError:
-                raise input_error(path, f"line {k}: not a MOTChallenge row of numbers: {','.join(line)[:60]}") from None
-            if len(vals) < 6:
-                raise input_error(path, f"line {k}: {len(vals)} columns, MOTChallenge rows have at least 6")
-            rows.append(vals[:10] + [np.nan] * (10 - len(vals[:10])))
+    seen: set[tuple[float, float]] = set()
+    try:
+        with open(path, newline="") as fh:
+            for k, line in enumerate(csv.reader(fh), start=1):
+                if not line or not "".join(line).strip():
+                    continue
+                try:
+                    vals = [float(x) for x in line]
+                except ValueError:
+                    raise input_error(path, f"line {k}: not a MOTChallenge row of numbers: "
+                                            f"{','.join(line)[:60]}") from None
+                if len(vals) < 6:
+                    raise input_error(path, f"line {k}: {len(vals)} columns, MOTChallenge rows have at least 6")
+                row = vals[:10] + [np.nan] * (10 - len(vals[:10]))
+                _check_mot_row(path, k, row, len(vals) >= 7)
+                if (row[0], row[1]) in seen:
+                    raise input_error(path, f"line {k}: id {row[1]:g} occurs twice in frame {row[0]:g}")
+                seen.add((row[0], row[1]))
+                rows.append(row)
+    except (UnicodeDecodeError, csv.Error) as exc:
+        raise input_error(path, f"not a MOTChallenge text file ({type(exc).__name__})") from None
     return np.array(rows, dtype=float).reshape(-1, 10)
+
+
+def _check_mot_row(path, k: int, row: list, has_conf: bool) -> None:
+    frame, ident = row[0], row[1]
+    if not (math.isfinite(frame) and frame.is_integer() and 1 <= frame <= MOT_MAX_FRAME):
+        raise input_error(path, f"line {k}: frame {frame!r} is not a whole number from 1 to {MOT_MAX_FRAME}")
+    if not (math.isfinite(ident) and ident.is_integer() and abs(ident) <= MOT_MAX_FRAME):
+        raise input_error(path, f"line {k}: id {ident!r} is not a whole number")
+    box = row[2:7] if has_conf else row[2:6]
+    if not all(math.isfinite(v) for v in box):
+        raise input_error(path, f"line {k}: box and confidence must be finite numbers")
+    if row[4] < 0 or row[5] < 0:
+        raise input_error(path, f"line {k}: negative box width or height")

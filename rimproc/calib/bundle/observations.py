@@ -143,15 +143,15 @@ def observations_from_mapping(doc, source: str | Path | None = None) -> Observat
         if key not in doc:
             raise input_error(source, f"missing key {key!r}")
     try:
-        w, h = (int(v) for v in doc["image_size"])
+        w, h = (_whole(v) for v in doc["image_size"])
     except (TypeError, ValueError):
-        raise input_error(source, "image_size must be [W, H]") from None
+        raise input_error(source, "image_size must be [W, H], two whole numbers") from None
     obj = doc["object_points"]
     if not isinstance(obj, dict) or not obj:
         raise input_error(source, "object_points must be a non-empty {id: [x, y, z]} object")
     ids = tuple(str(k) for k in obj)
     try:
-        pts = np.array([[float(c) for c in obj[k]] for k in obj], dtype=float)
+        pts = np.array([[_number(c) for c in obj[k]] for k in obj], dtype=float)
     except (TypeError, ValueError):
         raise input_error(source, "object_points values must be [x, y, z] numbers") from None
     if pts.ndim != 2 or pts.shape[1] != 3:
@@ -166,20 +166,35 @@ def observations_from_mapping(doc, source: str | Path | None = None) -> Observat
         if not isinstance(st, dict) or not isinstance(st.get("points"), dict):
             raise input_error(source, f"station {s_idx} must be {{'name': str, 'points': {{id: [u, v]}}}}")
         name = str(st.get("name", f"station{s_idx}"))
+        if name in names:
+            raise input_error(source, f"station name {name!r} appears twice (names must be unique)")
         ranges = st.get("ranges") or {}
+        if not isinstance(ranges, dict):
+            raise input_error(source, f"station {name!r}: ranges must be an {{id: d_m}} object")
+        for k in ranges:
+            if str(k) not in st["points"]:
+                raise input_error(source, f"station {name!r}: range for target {k!r}, which it does not observe")
         for k, val in st["points"].items():
             k = str(k)
             if k not in index:
                 raise input_error(source, f"station {name!r}: unknown target id {k!r}")
             try:
-                u, v = (float(c) for c in val)
+                u, v = (_number(c) for c in val)
             except (TypeError, ValueError):
                 raise input_error(source, f"station {name!r}, target {k!r}: point must be [u, v]") from None
+            r = ranges.get(k)
+            if r is not None:
+                try:
+                    r = _number(r)
+                except (TypeError, ValueError):
+                    r = math.nan
+                if not (math.isfinite(r) and r > 0):
+                    raise input_error(source, f"station {name!r}, target {k!r}: range must be a positive "
+                                              f"finite distance [m], got {ranges.get(k)!r}")
             names_idx = len(names)
             si.append(names_idx)
             ti.append(index[k])
             uv.append((u, v))
-            r = ranges.get(k)
             any_range |= r is not None
             rng.append(float(r) if r is not None else math.nan)
         names.append(name)
@@ -189,15 +204,54 @@ def observations_from_mapping(doc, source: str | Path | None = None) -> Observat
     return obs
 
 
+def _number(v) -> float:
+    """A JSON number as float (TypeError for text, booleans, lists, null)."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise TypeError(f"not a number: {v!r}")
+    return float(v)
+
+
+def _whole(v) -> int:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not float(v).is_integer():
+        raise ValueError(f"not a whole number: {v!r}")
+    return int(v)
+
+
+class _DuplicateKey(ValueError):
+    pass
+
+
+def _unique_keys(pairs):
+    """``object_pairs_hook`` of json: a key given twice is an error (the last would silently win)."""
+    out = {}
+    for k, v in pairs:
+        if k in out:
+            raise _DuplicateKey(k)
+        out[k] = v
+    return out
+
+
 def read_points_json(path: str | Path) -> Observations:
-    """Read and validate a POINTS.json file (InputError with one line on any problem)."""
+    """Read and validate a POINTS.json file (InputError with one line on any problem).
+
+    Ids (of targets and within each station) and station names must be unique,
+    numbers finite (NaN and Infinity are refused) and ranges positive.
+    """
     path = Path(path)
+
+    def no_constant(name):
+        raise ValueError(f"{name} is not a number POINTS.json may hold")
+
     try:
-        doc = json.loads(path.read_text())
+        doc = json.loads(path.read_text(), object_pairs_hook=_unique_keys, parse_constant=no_constant)
     except FileNotFoundError:
         raise input_error(path, "no such file") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise input_error(path, f"not readable JSON ({exc})") from None
+    except IsADirectoryError:
+        raise input_error(path, "is a folder, not a POINTS.json file") from None
+    except _DuplicateKey as exc:
+        raise input_error(path, f"the id {exc.args[0]!r} is given twice in one object (ids must be unique)") from None
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError) as exc:
+        raise input_error(path, f"not readable JSON ({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})") from None
     return observations_from_mapping(doc, path)
 
 

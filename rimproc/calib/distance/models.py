@@ -137,10 +137,15 @@ class CyclicModel:
 
     @classmethod
     def from_dict(cls, d: dict) -> "CyclicModel":
-        """Inverse of :meth:`as_dict`."""
+        """Inverse of :meth:`as_dict`; ValueError (or KeyError, TypeError) for an unknown kind or bad numbers."""
         d = dict(d)
         kind = d.pop("kind")
-        dom = tuple(float(v) for v in d.pop("domain_m"))
+        if kind not in CYCLIC_KINDS:
+            raise ValueError(f"unknown cyclic kind {kind!r} (kinds: {', '.join(CYCLIC_KINDS)})")
+        dom = tuple(_finite(d.pop("domain_m"), "domain_m", (2,)).tolist())
+        if not dom[0] <= dom[1]:
+            raise ValueError(f"domain_m must be [low, high], got {list(dom)}")
+        _check_cyclic_params(kind, d)
         return cls(kind, d, dom)
 
 
@@ -152,6 +157,46 @@ def _plain_tree(v):
 
 def _plain(v):
     if isinstance(v, np.ndarray):
+def _finite(value, name: str, shape: tuple | None = None) -> np.ndarray:
+    """``value`` as a float array of finite numbers (of ``shape`` when given); ValueError otherwise."""
+    if isinstance(value, (str, bytes, dict)) or value is None:
+        raise ValueError(f"{name} must be numbers, got {value!r}")
+    arr = np.asarray(value, dtype=float)
+    if shape is not None and arr.shape != shape:
+        raise ValueError(f"{name} must have shape {list(shape)}, got {list(arr.shape)}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite numbers")
+    return arr
+
+
+def _check_cyclic_params(kind: str, p: dict) -> None:
+    """Refuse (ValueError) the parameters of a cyclic model that could not be evaluated to finite numbers."""
+    if kind == "lut":
+        knots, values = _finite(p["knots_m"], "knots_m"), _finite(p["values_m"], "values_m")
+        if knots.ndim != 1 or knots.shape != values.shape or knots.size < 1 or np.any(np.diff(knots) <= 0):
+            raise ValueError("a lut needs increasing knots_m and as many values_m")
+    elif kind == "bspline":
+        knots, coefs = _finite(p["knots_m"], "knots_m"), _finite(p["coefficients_m"], "coefficients_m")
+        degree = p["degree"]
+        if isinstance(degree, bool) or not isinstance(degree, (int, np.integer)) or not 0 <= degree <= 5:
+            raise ValueError(f"degree must be a whole number 0..5, got {degree!r}")
+        if knots.ndim != 1 or coefs.ndim != 1 or knots.size != coefs.size + degree + 1 or np.any(np.diff(knots) < 0):
+            raise ValueError("a bspline needs non-decreasing knots_m, len(coefficients_m) + degree + 1 of them")
+    else:
+        mod = float(_finite(p["modulation_hz"], "modulation_hz", ()))
+        if mod <= 0:
+            raise ValueError(f"modulation_hz must be positive, got {mod}")
+        orders = p["orders"]
+        if not isinstance(orders, (list, tuple)) or not all(
+                isinstance(k, (int, np.integer)) and not isinstance(k, bool) and 0 < k <= 64 for k in orders):
+            raise ValueError(f"orders must be a list of whole numbers 1..64, got {orders!r}")
+        n = len(orders)
+        _finite(p["cos_m"], "cos_m", (n,))
+        _finite(p["sin_m"], "sin_m", (n,))
+        _finite(p["offset_m"], "offset_m", ())
+        _finite(p["slope"], "slope", ())
+
+
         return v.tolist()
     if isinstance(v, (np.generic,)):
         return v.item()
@@ -191,7 +236,8 @@ class ReflectivityModel:
     @classmethod
     def from_dict(cls, d: dict) -> "ReflectivityModel":
         """Inverse of :meth:`as_dict`."""
-        return cls(float(d["log_amplitude_ref"]), tuple(float(c) for c in d["coefficients_m"]))
+        return cls(float(_finite(d["log_amplitude_ref"], "log_amplitude_ref", ())),
+                   tuple(_finite(d["coefficients_m"], "coefficients_m").reshape(-1).tolist()))
 
 
 @dataclass(frozen=True)
@@ -250,10 +296,13 @@ class DistanceCalibration:
             name = section["fpn"]["array"]
             refl = section.get("reflectivity")
             refl_m = ReflectivityModel.from_dict(refl) if refl else None
-            mod = float(section["modulation_hz"])
-        except (KeyError, TypeError, ValueError) as exc:
-            raise input_error(path, f"malformed distance section ({type(exc).__name__}: {exc})") from None
-        if name not in arrays:
+            mod = float(_finite(section["modulation_hz"], "modulation_hz", ()))
+            if mod <= 0:
+                raise ValueError(f"modulation_hz must be positive, got {mod}")
+        except (KeyError, TypeError, ValueError, AttributeError) as exc:
+            what = f"missing key {exc}" if isinstance(exc, KeyError) else str(exc)
+            raise input_error(path, f"malformed distance section: {what}") from None
+        if not isinstance(name, str) or name not in arrays:
             raise input_error(path, f"distance section names array {name!r}, absent from the sidecar")
         info = {k: v for k, v in section.items() if k not in ("cyclic", "fpn", "reflectivity", "modulation_hz",
                                                               "model")}
@@ -263,6 +312,9 @@ class DistanceCalibration:
 def harmonic_design(x: np.ndarray, modulation_hz: float, orders) -> np.ndarray:
     phi = 4.0 * np.pi * modulation_hz * np.asarray(x, dtype=float) / SPEED_OF_LIGHT_M_S
     cols = [np.ones_like(phi), np.asarray(x, dtype=float)]
+        fpn = np.asarray(arrays[name])
+        if fpn.ndim != 2 or fpn.dtype.kind not in "fiu" or not np.all(np.isfinite(fpn)):
+            raise input_error(path, f"the FPN array {name!r} must be a 2-D map of finite numbers")
     for k in orders:
         cols += [np.cos(4 * k * phi), np.sin(4 * k * phi)]
     return np.stack(cols, axis=-1)
