@@ -25,6 +25,7 @@ from typing import Callable
 from rimproc.errors import input_error
 from rimproc.executor import Executor, Task, run_tasks
 from rimproc.io import atomic_output
+from rimproc.locks import exclusive_folder
 from simbench.bench.cache import code_version, sha256_file
 from simbench.bench.suite import load_suite
 from simbench.renderers import get_renderer
@@ -174,15 +175,27 @@ def generate_dataset(suite_path, seeds: list[int], out_dir, executor: Executor |
     -------
     GenerateRun
         ``manifest.json`` lists every item that is done (this run or before).
-    """
-    import simbench
 
+    Raises
+    ------
+    InputError
+        Bad suite, or another ``generate`` holds the folder's lock.
+    """
     suite = load_suite(suite_path)
     render = get_renderer(suite.renderer)
     out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise input_error(out, "exists and is not a folder")
     out.mkdir(parents=True, exist_ok=True)
-    for stale in out.glob("*/.*.tmp"):  # left by a killed run (one run per dataset directory at a time)
-        stale.unlink(missing_ok=True)
+    with exclusive_folder(out, "generate"):     # the lock of rimproc batch: one run per dataset folder
+        return _generate_locked(suite, seeds, out, render, executor, progress)
+
+
+def _generate_locked(suite, seeds: list[int], out: Path, render, executor, progress) -> GenerateRun:
+    import simbench
+
+    for stale in [*out.glob("*/.*.tmp"), *out.glob(".manifest/*/.*.tmp"), *out.glob(".*.tmp")]:
+        stale.unlink(missing_ok=True)   # left by a killed run: no other run holds the folder
     version = code_version()
     items = plan_items(suite, seeds)
     if not items:
