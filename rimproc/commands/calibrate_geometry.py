@@ -1,18 +1,27 @@
-"""rimproc calibrate geometry LEDFIELD.h5 -o CAL.yaml [--points POINTS.json] [--plots DIR] [--fix-insignificant]
+"""rimproc calibrate geometry (REC.h5 | --points POINTS.json | --images 'DIR/*.png' --board B) -o CAL.yaml
 
-Photogrammetric calibration: finds the LED board in each station of an
-LED-field recording (threshold + intensity-weighted centroid on the intensity
-image, frames of a station averaged; stations from the root attribute
-frames_per_station, else /meta/station, else one frame each), or reads
-2D-3D correspondences from POINTS.json, then runs a self-calibrating bundle
-adjustment in GTSAM (Cal3DS2: fx, fy, skew, cx, cy, k1, k2, p1, p2; free
-network with weak priors on the targets) and reports each parameter with its
-a-posteriori standard deviation and a t-test at 95 %, the object-point
-precision (x, y, depth = board normal) and relative accuracy, OpenCV's
-calibrateCameraExtended on the same points, and (when the recording has
-distances) a range-augmented adjustment with an unknown range offset and
-scale. Writes the intrinsics, distortion and a geometry section into CAL.yaml
-(other sections of an existing file are kept).
+Geometric camera calibration with the precision and significance of every
+parameter, and OpenCV's calibrateCameraExtended on the same points and model
+side by side.
+
+Targets of known geometry (a rigid printed board) are the default for
+chessboard images (--images with --board chessboard:COLSxROWS:SQUARE_M, inner
+corners and square side in metres; corners by OpenCV's findChessboardCorners +
+cornerSubPix, else findChessboardCornersSB; images without the board, and
+images of another size than the most common one, are listed and skipped),
+for a ToF recording of a chessboard (its root attribute board, or --board:
+corners in each station's mean amplitude image) and for --points: no point
+unknowns (or priors of --target-sigma M), OpenCV's model (fx, fy, cx, cy, k1,
+k2, p1, p2, k3; no skew) fitted by least squares. The LED field of the seed
+paper (a recording without a board: LEDs by threshold + centroid / disc fit on
+the intensity image, frames of a station averaged) is a free network by
+default (GTSAM Cal3DS2: fx, fy, skew, cx, cy, k1, k2, p1, p2; weak priors on
+the targets; Huber), and so is any input with --free-targets; a free network
+on a planar target says that it is weakly determined. --fix holds parameters
+at zero; --fix-insignificant re-solves with the insignificant ones held too.
+The reprojection RMS is printed per point (OpenCV's figure) and per
+coordinate. Writes the intrinsics, distortion and a geometry section into
+CAL.yaml (other sections of an existing file are kept).
 """
 
 from __future__ import annotations
@@ -22,8 +31,20 @@ import argparse
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``rimproc calibrate geometry``."""
-    parser.add_argument("recording", nargs="?", help="LED-field recording (HDF5)")
+    parser.add_argument("recording", nargs="?", help="LED-field or chessboard recording (HDF5)")
     parser.add_argument("--points", metavar="POINTS.json", help="2D-3D correspondences instead of a recording")
+    parser.add_argument("--images", metavar="'DIR/*.png'",
+                        help="chessboard images (a quoted glob pattern) instead of a recording; needs --board")
+    parser.add_argument("--board", metavar="chessboard:COLSxROWS:SQUARE_M",
+                        help="the chessboard (inner corners across x down, square side in metres) in --images or "
+                             "in the recording's amplitude images (default: the recording's own board attribute)")
+    parser.add_argument("--free-targets", action="store_true",
+                        help="free network (targets unknown, weak priors; GTSAM) instead of known targets")
+    parser.add_argument("--target-sigma", type=float, default=None, metavar="M",
+                        help="known targets held by priors of this sigma [m] instead of exactly")
+    parser.add_argument("--fix", default=None, metavar="NAMES",
+                        help="comma-separated parameters held at zero, of k1,k2,p1,p2,k3,skew, or 'none' "
+                             "(default: skew for known targets, as OpenCV; k3 for the free network)")
     parser.add_argument("-o", "--output", required=True, metavar="CAL.yaml", help="calibration file to write")
     parser.add_argument("--plots", metavar="DIR", help="write residual, distortion and network plots here")
     parser.add_argument("--fix-insignificant", action="store_true",
@@ -34,7 +55,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--centroid-sigma", type=float, default=None, metavar="PX",
                         help="a-priori centroid precision [px] (default: estimated from the residuals)")
     parser.add_argument("--point-prior", type=float, default=0.003, metavar="M",
-                        help="sigma of the weak priors at the nominal target coordinates [m] (default 0.003)")
+                        help="free network: sigma of the weak priors at the nominal target coordinates [m] "
+                             "(default 0.003)")
     parser.add_argument("--weights", choices=("equal", "components"), default=None,
                         help="image weights: equal, or by the disc fits' own precisions scaled by "
                              "estimated variance components (default: rimproc.calib.bundle.BundleOptions')")
@@ -50,16 +72,26 @@ def run(args: argparse.Namespace) -> int:
     from rimproc.errors import InputError
     from rimproc.stages.geometry import GeometryOptions, calibrate_geometry
 
-    if args.points and args.recording:
-        raise InputError("give either LEDFIELD.h5 or --points POINTS.json, not both")
-    if not (args.points or args.recording):
-        raise InputError("give an LED-field recording or --points POINTS.json")
+    given = [x for x in (args.recording, args.points, args.images) if x]
+    if len(given) != 1:
+        raise InputError("give one of: a recording (REC.h5), --points POINTS.json, or --images 'DIR/*.png'")
+    if args.images and not args.board:
+        raise InputError("--images needs --board chessboard:COLSxROWS:SQUARE_M")
+    if args.points and args.board:
+        raise InputError("--board is for --images or a recording, not --points")
+    if args.free_targets and args.target_sigma is not None:
+        raise InputError("--target-sigma is for known targets; it cannot go with --free-targets")
     refuse_overwriting_inputs(args.output, args.recording, args.points)
+    fixed = None
+    if args.fix is not None:
+        fixed = () if args.fix.strip().lower() == "none" else tuple(n.strip() for n in args.fix.split(",") if n.strip())
     opts = GeometryOptions(threshold=args.threshold, centroid_sigma_px=args.centroid_sigma,
                            point_prior_sigma_m=args.point_prior, weights=args.weights,
                            range_sigma_m=args.range_sigma, ranges=not args.no_ranges,
-                           fix_insignificant=args.fix_insignificant)
-    result = calibrate_geometry(args.recording, points=args.points, options=opts)
+                           fix_insignificant=args.fix_insignificant,
+                           targets="free" if args.free_targets else None, target_sigma_m=args.target_sigma,
+                           fixed=fixed, board=args.board)
+    result = calibrate_geometry(args.recording, points=args.points, images=args.images, options=opts)
     result.calibration.merge_into(args.output)
     if args.plots:
         result.write_plots(args.plots)

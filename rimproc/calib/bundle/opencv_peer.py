@@ -2,8 +2,9 @@
 
 ``cv2.calibrateCameraExtended`` holds the object points fixed at their nominal
 coordinates (it cannot adjust them), estimates fx, fy, cx, cy, k1, k2, p1, p2
-(k3 and skew held at zero, as in our model) and scales its standard deviations
-by the residual variance.
+and k3 unless they are fixed (default: k3 held at zero, as in the free
+network's Cal3DS2; skew is always zero: OpenCV has none) and scales its
+standard deviations by the residual variance.
 """
 
 from __future__ import annotations
@@ -17,8 +18,8 @@ from rimproc.errors import InputError
 
 __all__ = ["OpenCVSolution", "calibrate_opencv", "planar_frame"]
 
-#: Order of OpenCV's first eight ``stdDeviationsIntrinsics`` entries.
-_CV_NAMES = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2")
+#: Order of OpenCV's first nine ``stdDeviationsIntrinsics`` entries.
+_CV_NAMES = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3")
 
 
 @dataclass(frozen=True)
@@ -28,7 +29,7 @@ class OpenCVSolution:
     Attributes
     ----------
     params : dict name -> float
-        fx, fy, cx, cy [px], k1, k2, p1, p2.
+        fx, fy, cx, cy [px], k1, k2, p1, p2, k3.
     std : dict name -> float
         OpenCV's standard deviations of the same.
     T_board_cam : (S, 4, 4) float
@@ -37,6 +38,11 @@ class OpenCVSolution:
         RMS over all image coordinates (u and v) of the residuals [px].
     seconds : float
         Wall time of ``calibrateCameraExtended``.
+    reprojection_rms_point_px : float
+        RMS over the image points of the residual vector's length [px]:
+        the figure ``calibrateCamera`` returns (sqrt 2 x the per-coordinate one).
+    fixed : tuple of str
+        Parameters OpenCV held at zero.
     """
 
     params: dict
@@ -44,6 +50,8 @@ class OpenCVSolution:
     T_board_cam: np.ndarray
     reprojection_rms_px: float
     seconds: float
+    reprojection_rms_point_px: float = float("nan")
+    fixed: tuple = ("k3", "skew")
 
 
 def planar_frame(points_m: np.ndarray, tol: float = 1e-9):
@@ -67,8 +75,24 @@ def planar_frame(points_m: np.ndarray, tol: float = 1e-9):
     return R, c
 
 
-def calibrate_opencv(obs: Observations, initial_f_px: float | None = None) -> OpenCVSolution:
-    """Run ``cv2.calibrateCameraExtended`` on the observations (k3 and skew fixed at 0).
+def opencv_flags(fixed) -> int:
+    """``calibrateCamera`` flags holding ``fixed`` (of k1, k2, k3, p1, p2) at zero.
+
+    OpenCV zeroes p1 and p2 together only: one of them alone is not fixed.
+    """
+    import cv2
+
+    flags = 0
+    for name, flag in (("k1", cv2.CALIB_FIX_K1), ("k2", cv2.CALIB_FIX_K2), ("k3", cv2.CALIB_FIX_K3)):
+        if name in fixed:
+            flags |= flag
+    if "p1" in fixed and "p2" in fixed:
+        flags |= cv2.CALIB_ZERO_TANGENT_DIST
+    return flags
+
+
+def calibrate_opencv(obs: Observations, initial_f_px: float | None = None, fixed=("k3",)) -> OpenCVSolution:
+    """Run ``cv2.calibrateCameraExtended`` on the observations (skew always 0).
 
     Parameters
     ----------
@@ -76,6 +100,8 @@ def calibrate_opencv(obs: Observations, initial_f_px: float | None = None) -> Op
     initial_f_px : float, optional
         Focal length guess for non-planar object points (OpenCV needs one);
         default: the image width.
+    fixed : sequence of str
+        Distortion coefficients held at zero (:func:`opencv_flags`); default k3.
 
     Returns
     -------
@@ -95,14 +121,14 @@ def calibrate_opencv(obs: Observations, initial_f_px: float | None = None) -> Op
     if frame is not None:
         R_pl, c_pl = frame
         obj = (obs.object_points_m - c_pl) @ R_pl.T
-        flags = cv2.CALIB_FIX_K3
+        flags = opencv_flags(fixed)
         K0 = None
     else:
         R_pl, c_pl = np.eye(3), np.zeros(3)
         obj = obs.object_points_m
         f0 = float(initial_f_px or w)
         K0 = np.array([[f0, 0, (w - 1) / 2.0], [0, f0, (h - 1) / 2.0], [0, 0, 1.0]])
-        flags = cv2.CALIB_FIX_K3 | cv2.CALIB_USE_INTRINSIC_GUESS
+        flags = opencv_flags(fixed) | cv2.CALIB_USE_INTRINSIC_GUESS
     obj_list, img_list = [], []
     for i in range(obs.num_stations):
         ti, uv = obs.station(i)
@@ -118,10 +144,12 @@ def calibrate_opencv(obs: Observations, initial_f_px: float | None = None) -> Op
     seconds = time.perf_counter() - t0
     _rms, K, dist, rvecs, tvecs, std_intr, _std_extr, _per_view = out
     dist = np.asarray(dist, float).ravel()
-    vals = (K[0, 0], K[1, 1], K[0, 2], K[1, 2], dist[0], dist[1], dist[2], dist[3])
+    vals = (K[0, 0], K[1, 1], K[0, 2], K[1, 2], dist[0], dist[1], dist[2], dist[3], dist[4])
     std_intr = np.asarray(std_intr, float).ravel()
     params = {n: float(v) for n, v in zip(_CV_NAMES, vals)}
-    std = {n: float(s) for n, s in zip(_CV_NAMES, std_intr[:8])}
+    std = {n: float(s) for n, s in zip(_CV_NAMES, std_intr[:9])}
+    held = tuple(n for n, f in (("k1", cv2.CALIB_FIX_K1), ("k2", cv2.CALIB_FIX_K2), ("k3", cv2.CALIB_FIX_K3))
+                 if flags & f) + (("p1", "p2") if flags & cv2.CALIB_ZERO_TANGENT_DIST else ()) + ("skew",)
     poses, sq, n = [], 0.0, 0
     for i in range(obs.num_stations):
         R_cam_pl, _ = cv2.Rodrigues(rvecs[i])
@@ -138,4 +166,4 @@ def calibrate_opencv(obs: Observations, initial_f_px: float | None = None) -> Op
         sq += float(np.sum(r.astype(float) ** 2))
         n += r.size
     rms = float(np.sqrt(sq / max(n, 1)))
-    return OpenCVSolution(params, std, np.array(poses), rms, seconds)
+    return OpenCVSolution(params, std, np.array(poses), rms, seconds, float(np.sqrt(2.0) * rms), held)

@@ -4,13 +4,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from rimproc.calib.bundle.solution import ADDITIONAL_PARAMETERS, CAL_NAMES, BundleSolution
+from rimproc.calib.bundle.solution import ADDITIONAL_PARAMETERS, BundleSolution
 from rimproc.calib.bundle.opencv_peer import OpenCVSolution
 
 __all__ = ["solution_report", "opencv_report", "calibration_sections", "REPORT_NAMES"]
 
-#: Parameters reported under ``geometry`` (DESIGN.md result keys) plus skew.
-REPORT_NAMES = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "skew")
+#: Parameters reported under ``geometry`` (DESIGN.md result keys) plus skew and k3.
+REPORT_NAMES = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3", "skew")
+#: What the two RMS figures are (written next to them).
+RMS_NOTE = ("reprojection_rms_point_px: RMS over the image points of the residual's length (OpenCV's "
+            "calibrateCamera figure); reprojection_rms_px: RMS over the 2N coordinates (sqrt 2 smaller)")
 
 
 def solution_report(sol: BundleSolution, significance_level: float = 0.05) -> dict:
@@ -25,9 +28,10 @@ def solution_report(sol: BundleSolution, significance_level: float = 0.05) -> di
     Returns
     -------
     dict
-        Keys: every name of REPORT_NAMES -> {est, std} (additional parameters
+        Keys: every name of REPORT_NAMES -> {est, std} (tested parameters
         also t and significant, fixed ones ``fixed: true``),
-        ``reprojection_rms_px``, ``station_rms_px`` (per station), ``sigma0``, ``sigma0_px``, ``redundancy``,
+        ``reprojection_rms_point_px`` (per point, as OpenCV), ``reprojection_rms_px`` (per coordinate),
+        ``targets`` ("known", "known with priors" or "free network"), ``station_rms_px`` (per station), ``sigma0``, ``sigma0_px``, ``redundancy``,
         ``t_critical``, ``significance_level``, ``significant``, ``fixed``,
         ``object_point_std_m`` [sx, sy, sz] (z = board normal, the depth
         direction of the network), ``relative_accuracy`` [Nx, Ny, Nz] (1:N =
@@ -41,16 +45,20 @@ def solution_report(sol: BundleSolution, significance_level: float = 0.05) -> di
     """
     out: dict = {}
     for name in REPORT_NAMES:
-        entry = {"est": sol.params[name], "std": sol.std[name]}
-        if name in ADDITIONAL_PARAMETERS:
-            if name in sol.fixed:
+        entry = {"est": sol.params.get(name, 0.0), "std": sol.std.get(name, 0.0)}
+        if name in ADDITIONAL_PARAMETERS or name in sol.tested or name not in sol.names:
+            if name in sol.fixed or name not in sol.names:
                 entry["fixed"] = True
             else:
                 entry["t"] = sol.t_statistic[name]
                 entry["significant"] = name in sol.significant
         out[name] = entry
     out.update({
+        "reprojection_rms_point_px": sol.reprojection_rms_point_px,
         "reprojection_rms_px": sol.reprojection_rms_px,
+        "rms_note": RMS_NOTE,
+        "targets": ("free network" if not sol.known_targets else "known" if sol.target_sigma_m is None
+                    else "known with priors"),
         "station_rms_px": [float(v) for v in sol.station_rms_px],
         "sigma0": sol.sigma0,
         "sigma0_px": sol.sigma0_px,
@@ -58,16 +66,19 @@ def solution_report(sol: BundleSolution, significance_level: float = 0.05) -> di
         "t_critical": sol.t_critical,
         "significance_level": significance_level,
         "significant": list(sol.significant),
-        "fixed": list(sol.fixed),
+        "fixed": sorted(set(sol.fixed) | {n for n in REPORT_NAMES if n not in sol.names}),
         "object_point_std_m": [float(v) for v in sol.object_point_std_m],
         "object_point_axes": "x, y in the board plane; z = board normal (depth)",
-        "relative_accuracy": [float(v) for v in sol.relative_accuracy],
-        "correlation": {"names": list(CAL_NAMES), "matrix": np.round(sol.correlation, 6).tolist()},
+        "relative_accuracy": (None if not np.all(np.isfinite(sol.relative_accuracy))
+                              else [float(v) for v in sol.relative_accuracy]),
+        "correlation": {"names": list(sol.names), "matrix": np.round(sol.correlation, 6).tolist()},
         "iterations": sol.iterations,
         "seconds": sol.seconds,
         "image_weights": ("variance components" if sol.variance_components is not None
                           else "given sigmas" if sol.image_sigma_px is not None else "equal"),
     })
+    if sol.target_sigma_m is not None:
+        out["target_sigma_m"] = float(sol.target_sigma_m)
     if sol.variance_components is not None:
         out["variance_components"] = dict(sol.variance_components)
     if sol.range_offset_scale is not None:
@@ -80,17 +91,20 @@ def solution_report(sol: BundleSolution, significance_level: float = 0.05) -> di
 
 def opencv_report(cv: OpenCVSolution) -> dict:
     """OpenCV's solution with the same keys (object points are held fixed by OpenCV: no std)."""
-    out = {name: {"est": cv.params[name], "std": cv.std[name]} for name in ("fx", "fy", "cx", "cy", "k1", "k2",
-                                                                          "p1", "p2")}
-    out["skew"] = {"est": 0.0, "std": 0.0, "fixed": True}
-    out.update({"reprojection_rms_px": cv.reprojection_rms_px, "object_point_std_m": None,
+    out = {name: {"est": cv.params.get(name, 0.0), "std": cv.std.get(name, 0.0)}
+           for name in ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3")}
+    for name in cv.fixed:
+        out[name] = {"est": 0.0, "std": 0.0, "fixed": True}
+    out.update({"reprojection_rms_point_px": cv.reprojection_rms_point_px,
+                "reprojection_rms_px": cv.reprojection_rms_px, "object_point_std_m": None,
                 "significant": None, "seconds": cv.seconds})
     return out
 
 
 def calibration_sections(sol: BundleSolution, *, sensor: str, image_size, free: BundleSolution | None = None,
                          ranged: BundleSolution | None = None, stations: list[str] | None = None,
-                         skipped: list[str] | None = None, target_ids=None) -> tuple[dict, dict]:
+                         skipped: list[str] | None = None, target_ids=None, note: str = "",
+                         board: str | None = None) -> tuple[dict, dict]:
     """Sections and sidecar arrays of a calibration file for the adjustment ``sol``.
 
     Parameters
@@ -107,6 +121,10 @@ def calibration_sections(sol: BundleSolution, *, sensor: str, image_size, free: 
         Station names used and those whose board was not found.
     target_ids : sequence of str, optional
         Ids of ``sol.points_m`` rows.
+    note : str
+        A warning to record (``geometry.note``), e.g. a weakly determined network.
+    board : str, optional
+        The board the targets were found on (``chessboard:...``).
 
     Returns
     -------
@@ -114,8 +132,13 @@ def calibration_sections(sol: BundleSolution, *, sensor: str, image_size, free: 
     arrays : dict of ndarray
     """
     p, s = sol.params, sol.std
-    geometry = {"method": "self-calibrating bundle adjustment (GTSAM Cal3DS2, free network)",
-                "stations": len(sol.T_board_cam), "observations": int(sol.residuals_px.shape[0])}
+    method = ("calibration on known targets (OpenCV's Brown-Conrady model, least squares)" if sol.known_targets
+              else "self-calibrating bundle adjustment (GTSAM Cal3DS2, free network)")
+    geometry = {"method": method, "stations": len(sol.T_board_cam), "observations": int(sol.residuals_px.shape[0])}
+    if board is not None:
+        geometry["board"] = board
+    if note:
+        geometry["note"] = note
     geometry.update(solution_report(sol))
     geometry["opencv"] = opencv_report(sol.initial)
     if free is not None:
@@ -135,8 +158,8 @@ def calibration_sections(sol: BundleSolution, *, sensor: str, image_size, free: 
         "image_size": [int(image_size[0]), int(image_size[1])],
         "intrinsics": {"fx": p["fx"], "fy": p["fy"], "cx": p["cx"], "cy": p["cy"], "skew": p["skew"]},
         "intrinsics_std": {"fx": s["fx"], "fy": s["fy"], "cx": s["cx"], "cy": s["cy"], "skew": s["skew"]},
-        "distortion": {"k1": p["k1"], "k2": p["k2"], "p1": p["p1"], "p2": p["p2"], "k3": 0.0},
-        "distortion_std": {"k1": s["k1"], "k2": s["k2"], "p1": s["p1"], "p2": s["p2"], "k3": 0.0},
+        "distortion": {"k1": p["k1"], "k2": p["k2"], "p1": p["p1"], "p2": p["p2"], "k3": p.get("k3", 0.0)},
+        "distortion_std": {"k1": s["k1"], "k2": s["k2"], "p1": s["p1"], "p2": s["p2"], "k3": s.get("k3", 0.0)},
         "geometry": geometry,
     }
     arrays = {"geometry_T_board_cam": sol.T_board_cam, "geometry_residuals_px": sol.residuals_px,

@@ -167,6 +167,16 @@ class BundleSolution:
     variance_components : dict or None
         The image observations' variance components when they were
         estimated (:func:`rimproc.calib.bundle.vce.adjust_with_variance_components`).
+    names : tuple of str
+        Order of ``covariance`` and ``correlation`` (CAL_NAMES for the free
+        network; :data:`rimproc.calib.bundle.known.MODEL_NAMES`, with k3, for
+        known targets).
+    tested : tuple of str
+        The parameters whose significance was tested.
+    known_targets : bool
+        Whether the targets were known (rigid board) rather than a free network.
+    target_sigma_m : float or None
+        Prior standard deviation of the known targets (None: held exactly).
     """
 
     params: dict
@@ -200,6 +210,16 @@ class BundleSolution:
     image_redundancy: np.ndarray | None = None
     image_sigma_px: np.ndarray | None = None
     variance_components: dict | None = None
+    names: tuple[str, ...] = CAL_NAMES
+    tested: tuple[str, ...] = ADDITIONAL_PARAMETERS
+    known_targets: bool = False
+    target_sigma_m: float | None = None
+
+    @property
+    def reprojection_rms_point_px(self) -> float:
+        """RMS over the N image points of the residual vector's length [px] (OpenCV's figure, sqrt 2 x
+        ``reprojection_rms_px``, which is over the 2N coordinates)."""
+        return float(np.sqrt(np.mean(np.sum(self.residuals_px ** 2, axis=1))))
 
     @property
     def intrinsics(self) -> Intrinsics:
@@ -209,12 +229,12 @@ class BundleSolution:
     @property
     def distortion(self) -> Distortion:
         p = self.params
-        return Distortion(k1=p["k1"], k2=p["k2"], p1=p["p1"], p2=p["p2"])
+        return Distortion(k1=p["k1"], k2=p["k2"], p1=p["p1"], p2=p["p2"], k3=p.get("k3", 0.0))
 
     @property
     def vector(self) -> np.ndarray:
-        """Estimates in CAL_NAMES order."""
-        return np.array([self.params[n] for n in CAL_NAMES])
+        """Estimates in ``names`` order."""
+        return np.array([self.params[n] for n in self.names])
 
 
 def inner_constraint_covariance(points_m: np.ndarray, cov: np.ndarray) -> np.ndarray:
@@ -259,7 +279,7 @@ def _opencv_residuals(obs: Observations, init: OpenCVSolution) -> np.ndarray:
     from rimproc.camera import project
     p = init.params
     intr = Intrinsics(p["fx"], p["fy"], p["cx"], p["cy"])
-    dist = Distortion(k1=p["k1"], k2=p["k2"], p1=p["p1"], p2=p["p2"])
+    dist = Distortion(k1=p["k1"], k2=p["k2"], p1=p["p1"], p2=p["p2"], k3=p.get("k3", 0.0))
     T = init.T_board_cam[obs.station_index]
     X = obs.object_points_m[obs.target_index]
     p_cam = np.einsum("nji,nj->ni", T[:, :3, :3], X - T[:, :3, 3])
