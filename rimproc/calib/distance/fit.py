@@ -13,11 +13,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from rimproc.calib.distance.cyclic import fit_cyclic, fit_reflectivity
-from rimproc.calib.distance.models import (CONVERGED_M, CYCLIC_VARIANTS, MEDIAN_SIZES, SELECTION_ITERATIONS,
-                                           SELECTION_MARGIN, DistanceCalibration)
+from rimproc.calib.distance.models import (CONVERGED_M, CYCLIC_VARIANTS, MEDIAN_SIZES, REFLECTIVITY_DROP_MARGIN,
+                                           SELECTION_ITERATIONS, SELECTION_MARGIN, TWO_REFLECTANCE_SEPARATION,
+                                           DistanceCalibration)
 
 __all__ = ["StepData", "WallData", "fit_joint", "fit_from_steps", "choose_median_size", "median_fill",
-           "held_out_rms", "wall_as_step"]
+           "held_out_rms", "reflectance_halves", "wall_as_step"]
 
 
 # ---------------------------------------------------------------------------
@@ -201,18 +202,79 @@ def fit_joint(data: StepData, kind: str, modulation_hz: float, reflectivity_degr
                                         "median_filter_px": int(median_size)}})
 
 
-def held_out_rms(cal: DistanceCalibration, data: StepData) -> float:
-    """RMS over the steps of ``data`` of the weighted step mean of ``e - g(D) - F_p - h`` [m].
+def held_out_rms(cal: DistanceCalibration, data: StepData, halves: np.ndarray | None = None) -> float:
+    """RMS over the steps of ``data`` of the mean of ``e - g(D) - F_p - h`` over the step's pixels [m].
 
-    This is the held-out systematic error (what the score measures); the
-    per-point noise averages out in each step's mean over its pixels.
+    Every pixel counts the same, as in the score (``rimproc.score.distance``:
+    the mean over a step's valid pixels); an inverse-variance weighted mean
+    would let the bright pixels speak for the dim ones. With ``halves`` (one
+    label a pixel, see :func:`reflectance_halves`) the mean is taken over each
+    half of a step separately and the RMS over steps and halves: a model that
+    leaves one reflectance high and the other low is caught even where the
+    two cancel in the step mean.
     """
     la = np.exp(data.log_amplitude) if data.log_amplitude is not None else None
     r = data.error_m - cal.predict_error_m(data.distance_m, la, data.pixel)
-    steps, inv = np.unique(data.step, return_inverse=True)
-    sw = np.bincount(inv, data.weight)
-    means = np.bincount(inv, data.weight * r) / sw
+    group = data.step.astype(np.int64) * 2
+    if halves is not None:
+        g = halves[data.pixel]
+        keep = g >= 0
+        r, group = r[keep], group[keep] + g[keep]
+    _, inv = np.unique(group, return_inverse=True)
+    means = np.bincount(inv, r) / np.bincount(inv)
     return float(np.sqrt(np.mean(means ** 2)))
+
+
+def _two_means_split(x: np.ndarray) -> tuple[float, float]:
+    """Best two-cluster split of ``x`` (least within-cluster squares, each cluster >= 10 %): threshold, Ashman's D."""
+    xs = np.sort(x)
+    n = xs.size
+    k = np.arange(1, n)
+    c, c2 = np.cumsum(xs), np.cumsum(xs * xs)
+    m1, m2 = c[:-1] / k, (c[-1] - c[:-1]) / (n - k)
+    v1, v2 = c2[:-1] / k - m1 ** 2, (c2[-1] - c2[:-1]) / (n - k) - m2 ** 2
+    lo, hi = n // 10, max(n // 10 + 1, n - 1 - n // 10)
+    i = lo + int(np.argmin((v1 * k + v2 * (n - k))[lo:hi]))
+    sep = float(np.sqrt(2.0) * abs(m2[i] - m1[i]) / np.sqrt(max(v1[i] + v2[i], 1e-300)))
+    return float(0.5 * (xs[i] + xs[i + 1])), sep
+
+
+def reflectance_halves(data: StepData) -> tuple[np.ndarray, float]:
+    """Split the pixels by amplitude into a darker and a brighter half, and say how clearly they differ.
+
+    Returns
+    -------
+    halves : (H*W,) int
+        0 (darker), 1 (brighter), -1 (no data) per flat pixel.
+    separation : float
+        Ashman's D of the two clusters (0 without amplitudes): above
+        :data:`TWO_REFLECTANCE_SEPARATION` the data show two reflectances.
+
+    Notes
+    -----
+    A pixel's amplitude index is the mean over its steps of ``ln A`` minus the
+    step's median ``ln A``; a quadratic in the squared distance from the image
+    centre (vignetting, the illumination's cone) is removed, and the indices
+    are split in two by the least-squares two-means split.
+    """
+    h, w = data.shape
+    npix = h * w
+    count = np.bincount(data.pixel, minlength=npix)
+    seen = count > 0
+    halves = np.where(seen, 0, -1)
+    if data.log_amplitude is None or seen.sum() < 20:
+        return halves, 0.0
+    steps, inv = np.unique(data.step, return_inverse=True)
+    med = np.array([np.median(data.log_amplitude[inv == i]) for i in range(steps.size)])
+    dev = np.bincount(data.pixel, data.log_amplitude - med[inv], minlength=npix) / np.maximum(count, 1)
+    v, u = np.mgrid[0:h, 0:w]
+    r2 = (((u - (w - 1) / 2) / w) ** 2 + ((v - (h - 1) / 2) / h) ** 2).ravel()
+    design = np.stack([np.ones_like(r2), r2, r2 ** 2], axis=1)
+    coef = np.linalg.lstsq(design[seen], dev[seen], rcond=None)[0]
+    dev = dev - design @ coef
+    cut, sep = _two_means_split(dev[seen])
+    halves[seen] = (dev[seen] > cut).astype(int)
+    return halves, sep
 
 
 def wall_as_step(wall: WallData, step: int, reference_m: float) -> StepData:
@@ -234,6 +296,24 @@ def _concat(a: StepData, b: StepData) -> StepData:
                     np.concatenate([a.distance_m, b.distance_m]), np.concatenate([a.error_m, b.error_m]),
                     np.concatenate([a.weight, b.weight]), la, np.concatenate([a.reference_m, b.reference_m]),
                     a.shape)
+
+
+def _select(selection: dict[str, float], two_reflectances: bool) -> str:
+    """The chosen variant: the lowest held-out error, with the reflectivity rule of :func:`fit_from_steps`."""
+    best = min(selection, key=selection.get)
+    kind, deg = (best.split("+refl") + ["0"])[:2]
+    with_refl = [k for k in selection if "+refl" in k]
+    if two_reflectances:
+        # two reflectances: keep a reflectivity term unless the model without it is better by the margin
+        if deg == "0" and with_refl:
+            alt = min(with_refl, key=selection.get)
+            if selection[alt] <= selection[best] * (1.0 + REFLECTIVITY_DROP_MARGIN):
+                best = alt
+        return best
+    # one reflectance: a reflectivity term is kept only when it beats the same model without it by the margin
+    if deg != "0" and kind in selection and selection[kind] <= selection[best] * (1.0 + SELECTION_MARGIN):
+        best = kind
+    return best
 
 
 def fit_from_steps(data: StepData, modulation_hz: float, wall: WallData | None = None,
@@ -270,12 +350,20 @@ def fit_from_steps(data: StepData, modulation_hz: float, wall: WallData | None =
 
     Notes
     -----
-    Held-out selection: variants are fitted on steps 0, 2, 4, ... and the RMS
-    over steps 1, 3, 5, ... of their weighted step-mean residual (the held-out
-    systematic error, :func:`held_out_rms`) is compared; the lowest wins.
-    A reflectivity term must lower the held-out residual to be kept. The FPN
-    median size is chosen by :func:`choose_median_size` between the FPN maps of
-    the two halves.
+    Held-out selection: variants are fitted on steps 0, 2, 4, ... (whole
+    steps: all their frames and pixels) and judged on steps 1, 3, 5, ... by the
+    RMS over held-out steps *and* reflectance halves (:func:`reflectance_halves`)
+    of the mean residual, every pixel counting the same as in the score
+    (:func:`held_out_rms`); the lowest wins. When the data show two
+    reflectances (``two_reflectances``), the best model with a reflectivity
+    term is kept unless the best one without it is lower by
+    ``REFLECTIVITY_DROP_MARGIN``; with one reflectance a reflectivity term
+    must beat the same model without it by ``SELECTION_MARGIN``.
+    ``selection_estimate_m`` is the chosen variant's held-out RMS of the step
+    means over all pixels: what it predicts is ``rms_corrected_m`` of the
+    score on an independent track line (``selection_predicts``). The FPN
+    median size is chosen by :func:`choose_median_size` between the FPN maps
+    of the two halves.
     """
     if data.step.size == 0:
         raise ValueError("no track-line data")
@@ -294,7 +382,9 @@ def fit_from_steps(data: StepData, modulation_hz: float, wall: WallData | None =
     degrees = [0]
     if reflectivity and data.log_amplitude is not None:
         degrees += [1, 2]
-    selection = {}
+    halves, separation = reflectance_halves(data)
+    two_reflectances = separation > TWO_REFLECTANCE_SEPARATION
+    selection, estimate = {}, {}
     for kind in kinds:
         for deg in degrees:
             try:
@@ -302,15 +392,14 @@ def fit_from_steps(data: StepData, modulation_hz: float, wall: WallData | None =
                                 iterations=SELECTION_ITERATIONS, cyclic_options=CYCLIC_VARIANTS[kind][1])
             except (ValueError, np.linalg.LinAlgError):
                 continue
-            selection[f"{kind}+refl{deg}" if deg else kind] = held_out_rms(cal, test)
+            name = f"{kind}+refl{deg}" if deg else kind
+            selection[name] = held_out_rms(cal, test, halves)
+            estimate[name] = held_out_rms(cal, test)
     if not selection:
         raise ValueError("no cyclic model could be fitted")
-    best = min(selection, key=selection.get)
+    best = _select(selection, two_reflectances)
     kind, deg = (best.split("+refl") + ["0"])[:2]
     deg = int(deg)
-    # a reflectivity term is kept only when it beats the same model without it by SELECTION_MARGIN
-    if deg and kind in selection and selection[kind] <= selection[best] * (1.0 + SELECTION_MARGIN):
-        best, deg = kind, 0
     # FPN median size: FPN maps from the two halves with the chosen model
     sizes_scores = {}
     med = 1
@@ -328,5 +417,7 @@ def fit_from_steps(data: StepData, modulation_hz: float, wall: WallData | None =
     info = dict(cal.info)
     info["fpn"] = dict(info["fpn"], source=fpn_source, median_cv_rms_m={str(k): v for k, v in sizes_scores.items()})
     info.update({"selected": best, "selection_held_out_rms_m": selection,
+                 "selection_estimate_m": estimate[best], "selection_predicts": "rms_corrected_m",
+                 "two_reflectances": bool(two_reflectances), "reflectance_separation": separation,
                  "steps": int(len(np.unique(data.step))), "points": int(data.step.size)})
     return DistanceCalibration(cal.cyclic, cal.fpn_m, cal.reflectivity, modulation_hz, info)

@@ -41,6 +41,7 @@ from rimproc.model import SPEED_OF_LIGHT_M_S
 __all__ = ["CyclicModel", "ReflectivityModel", "DistanceCalibration", "unambiguous_range_m", "wrap_residual_m",
            "CYCLIC_KINDS", "CYCLIC_VARIANTS", "LUT_BIN_M", "SPLINE_KNOT_SPACING_M", "HARMONIC_ORDERS",
            "DOMAIN_TAIL", "FIT_BIN_M", "DENSE_TABLE_STEP_M", "SELECTION_MARGIN", "CONVERGED_M",
+           "REFLECTIVITY_DROP_MARGIN", "TWO_REFLECTANCE_SEPARATION",
            "SELECTION_ITERATIONS", "MEDIAN_SIZES", "harmonic_design"]
 
 
@@ -62,8 +63,15 @@ DOMAIN_TAIL = 0.001
 FIT_BIN_M = 0.001
 #: Sample spacing of the dense table that the correction interpolates [m].
 DENSE_TABLE_STEP_M = 0.001
-#: Relative held-out improvement a reflectivity term must bring to be kept.
+#: Relative held-out improvement a reflectivity term must bring to be kept (one reflectance in the data).
 SELECTION_MARGIN = 0.005
+#: With two reflectances in the data, the reflectivity term is dropped only when the best model without it
+#: is better on held-out data by this relative margin.
+REFLECTIVITY_DROP_MARGIN = 0.1
+#: Ashman's D of the two amplitude clusters (per-pixel ln A deviation from its step's median, radial
+#: vignetting removed) above which the data show two reflectances (a plate of two halves: ~14;
+#: a uniform wall: ~2.6).
+TWO_REFLECTANCE_SEPARATION = 5.0
 #: The alternating fit stops when no FPN value moves by more than this [m].
 CONVERGED_M = 1e-5
 #: Rounds of the alternating fit for the variants compared on held-out steps (the final fit runs to convergence).
@@ -149,14 +157,6 @@ class CyclicModel:
         return cls(kind, d, dom)
 
 
-def _plain_tree(v):
-    if isinstance(v, dict):
-        return {str(k): _plain_tree(x) for k, x in v.items()}
-    return _plain(v)
-
-
-def _plain(v):
-    if isinstance(v, np.ndarray):
 def _finite(value, name: str, shape: tuple | None = None) -> np.ndarray:
     """``value`` as a float array of finite numbers (of ``shape`` when given); ValueError otherwise."""
     if isinstance(value, (str, bytes, dict)) or value is None:
@@ -197,6 +197,14 @@ def _check_cyclic_params(kind: str, p: dict) -> None:
         _finite(p["slope"], "slope", ())
 
 
+def _plain_tree(v):
+    if isinstance(v, dict):
+        return {str(k): _plain_tree(x) for k, x in v.items()}
+    return _plain(v)
+
+
+def _plain(v):
+    if isinstance(v, np.ndarray):
         return v.tolist()
     if isinstance(v, (np.generic,)):
         return v.item()
@@ -304,6 +312,9 @@ class DistanceCalibration:
             raise input_error(path, f"malformed distance section: {what}") from None
         if not isinstance(name, str) or name not in arrays:
             raise input_error(path, f"distance section names array {name!r}, absent from the sidecar")
+        fpn = np.asarray(arrays[name])
+        if fpn.ndim != 2 or fpn.dtype.kind not in "fiu" or not np.all(np.isfinite(fpn)):
+            raise input_error(path, f"the FPN array {name!r} must be a 2-D map of finite numbers")
         info = {k: v for k, v in section.items() if k not in ("cyclic", "fpn", "reflectivity", "modulation_hz",
                                                               "model")}
         return cls(cyc, np.asarray(arrays[name], dtype=float), refl_m, mod, info)
@@ -312,9 +323,6 @@ class DistanceCalibration:
 def harmonic_design(x: np.ndarray, modulation_hz: float, orders) -> np.ndarray:
     phi = 4.0 * np.pi * modulation_hz * np.asarray(x, dtype=float) / SPEED_OF_LIGHT_M_S
     cols = [np.ones_like(phi), np.asarray(x, dtype=float)]
-        fpn = np.asarray(arrays[name])
-        if fpn.ndim != 2 or fpn.dtype.kind not in "fiu" or not np.all(np.isfinite(fpn)):
-            raise input_error(path, f"the FPN array {name!r} must be a 2-D map of finite numbers")
     for k in orders:
         cols += [np.cos(4 * k * phi), np.sin(4 * k * phi)]
     return np.stack(cols, axis=-1)
