@@ -16,6 +16,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``rimproc info``."""
     parser.add_argument("recording", help="recording (HDF5, rim-recording format)")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
+    parser.add_argument("--quiet", action="store_true",
+                        help="print nothing: only check that the file is a valid recording (exit 0 or 2)")
 
 
 def _num(v, unit: str, scale: float = 1.0) -> str:
@@ -28,6 +30,8 @@ def run(args: argparse.Namespace) -> int:
 
     with open_recording(args.recording) as rec:
         info = rec.summary()
+    if args.quiet:
+        return 0
     if args.json:
         import json
         print(json.dumps(info, indent=2, allow_nan=False))

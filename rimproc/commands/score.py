@@ -27,6 +27,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--mot-gt", metavar="GT.txt", help="MOTChallenge ground-truth file")
     parser.add_argument("--mot-tracks", metavar="TRACKS.txt", help="MOTChallenge tracker file")
     parser.add_argument("-o", "--output", metavar="SCORES.json", required=True, help="scores file to write")
+    parser.add_argument("--quiet", action="store_true", help="no summary lines")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -62,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
     from rimproc.score.scores_file import write_scores
 
     write_scores(args.output, sections)
-    for name, sec in sections.items():
+    for name, sec in sections.items() if not args.quiet else ():
         print(f"{name}: " + ", ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}"
                                       for k, v in sec.items() if not isinstance(v, (dict, list))))
     return 0

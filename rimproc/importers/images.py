@@ -105,6 +105,28 @@ def _read_image(path: Path, depth: bool = True) -> np.ndarray:
     return img
 
 
+def _image_kind(path: Path) -> tuple:
+    """(width, height, pixel mode) from the image header, without decoding the pixels."""
+    from PIL import Image, UnidentifiedImageError
+
+    try:
+        with Image.open(path) as im:
+            return im.size[0], im.size[1], im.mode
+    except (OSError, UnidentifiedImageError):
+        raise input_error(path, "cannot read image (not a PNG/TIFF or truncated)") from None
+
+
+def _check_same_kind(files: list[Path], pattern: str) -> None:
+    """InputError when the files a pattern matches differ in size or pixel type (e.g. an IR image among depth)."""
+    first = _image_kind(files[0])
+    for f in files[1:]:
+        kind = _image_kind(f)
+        if kind != first:
+            raise input_error(f, f"is {kind[0]}x{kind[1]} {kind[2]}, but {files[0].name} (the first file {pattern!r} "
+                                 f"matches) is {first[0]}x{first[1]} {first[2]}: narrow the pattern "
+                                 f"(--distance-glob) to the distance images")
+
+
 def import_images(folder, out, options: ImagesOptions, quiet: bool = True) -> dict:
     """Import an image folder as a depth-only recording.
 
@@ -138,6 +160,7 @@ def import_images(folder, out, options: ImagesOptions, quiet: bool = True) -> di
     files = [f for f in files if f.is_file()]
     if not files:
         raise input_error(folder, f"no images match {options.distance_glob!r}")
+    _check_same_kind(files, options.distance_glob)
     amp_files: list[Path] = []
     if options.amplitude_glob:
         amp_files = sorted((f for f in folder.glob(options.amplitude_glob) if f.is_file()), key=natural_key)

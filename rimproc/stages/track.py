@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable
@@ -143,7 +144,10 @@ def track_recording(recording, calibration=None, params: TrackParams | None = No
         if cal is not None:
             cal.check_recording(rec)
         camera = cal.camera if cal is not None else None
-        with np.errstate(invalid="ignore", divide="ignore"):
+        with np.errstate(invalid="ignore", divide="ignore"), warnings.catch_warnings():
+            # pixels without a single valid reading have no background (NaN): that is what they should have
+            warnings.filterwarnings("ignore", r"(All-NaN slice|Mean of empty slice|Degrees of freedom)",
+                                    RuntimeWarning)
             rows, _ = run_tracker(rec, tp, np.random.default_rng(p.seed),
                                   camera.intrinsics if camera else None, camera.distortion if camera else None,
                                   background_frames=p.background_frames, progress=progress,

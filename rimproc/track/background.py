@@ -139,7 +139,9 @@ def background_from_frames(distance_m: np.ndarray, params: BackgroundParams = Ba
 
         with np.errstate(invalid="ignore"):
             samples = np.where(use, frames, np.nan)
-            far, mid = np.nanpercentile(samples, [params.start_percentile, params.start_percentile - 15.0], axis=0)
+            from rimproc.nanstats import nanpercentile_axis0
+
+            far, mid = nanpercentile_axis0(samples, [params.start_percentile, params.start_percentile - 15.0])
         # the far mode's spread from two of its quantiles, and its mean from the far one (Gaussian noise)
         z_far, z_mid = norm.ppf(params.start_percentile / 100.0), norm.ppf(params.start_percentile / 100.0 - 0.15)
         sigma0 = (far - mid) / (z_far - z_mid)

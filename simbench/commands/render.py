@@ -28,7 +28,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--created", default=None,
                         help="fixed ISO 8601 value of the `created` attribute (reproducible bytes); "
                              "default now, or SOURCE_DATE_EPOCH when set")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar, no summary line")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -52,6 +52,8 @@ def run(args: argparse.Namespace) -> int:
                                     f"{os.environ['SOURCE_DATE_EPOCH']!r}") from None
         created = datetime.fromtimestamp(epoch, timezone.utc).isoformat(timespec="seconds")
     scene = load_scene(args.scene)
-    render_scene(scene, args.output, frames=args.frames, seed=args.seed, created=created,
-                 progress=progress_wanted(args.quiet))
+    out = render_scene(scene, args.output, frames=args.frames, seed=args.seed, created=created,
+                       progress=progress_wanted(args.quiet))
+    if not args.quiet:
+        print(f"wrote {out}")
     return 0
