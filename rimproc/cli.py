@@ -9,7 +9,9 @@ Exit codes: 0 success, 2 bad usage or bad input (one line on stderr),
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib
+import os
 import sys
 
 from rimproc.errors import InputError
@@ -81,6 +83,11 @@ def run_cli(argv: list[str] | None, parser: argparse.ArgumentParser) -> int:
     except BrokenPipeError:
         return 0
     except Exception as exc:  # internal failure: say so briefly, keep the traceback for debugging
+        if isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT):
+            # a full disk is bad circumstance, not an internal failure (writers remove their temporary files)
+            where = f"{exc.filename}: " if exc.filename else ""
+            print(f"{parser.prog}: error: {where}cannot write: {os.strerror(exc.errno)}", file=sys.stderr)
+            return 2
         import traceback
         traceback.print_exc()
         print(f"{parser.prog}: internal error: {type(exc).__name__}: {exc}", file=sys.stderr)

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import contextlib
 import os
-import tempfile
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Iterator, Mapping
@@ -24,6 +23,8 @@ from typing import Iterator, Mapping
 import h5py
 import numpy as np
 
+from rimproc.atomic import (WRITE_RESERVE_BYTES, _as_input_error, _disk_full, atomic_directory, atomic_output,
+                            check_free_space, free_bytes, remove_stale_temps)
 from rimproc.errors import InputError, input_error
 from rimproc.model import Distortion, Intrinsics, SensorInfo
 from rimproc.recording_checks import FORMAT, FORMAT_VERSION, FRAME_DATASETS, validate_recording
@@ -34,76 +35,6 @@ __all__ = ["FORMAT", "FORMAT_VERSION", "RecordingWriter", "Recording", "open_rec
 
 #: Frame datasets at the top level and their per-frame shapes (H, W filled in).
 _FRAME_DATASETS = FRAME_DATASETS
-
-
-class atomic_output:
-    """Context manager giving a temporary path beside ``path``, renamed onto it on success.
-
-    On an exception the temporary file is removed and the target is untouched.
-
-    Examples
-    --------
-    >>> with atomic_output("out.json") as tmp:          # doctest: +SKIP
-    ...     Path(tmp).write_text("{}")
-    """
-
-    def __init__(self, path: str | os.PathLike, suffix: str | None = None):
-        self.path = Path(path)
-        self.suffix = suffix if suffix is not None else self.path.suffix
-
-    def __enter__(self) -> Path:
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=self.suffix + ".tmp",
-                                   dir=self.path.parent)
-        os.close(fd)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; outputs follow the umask like any file
-        self.tmp = Path(tmp)
-        return self.tmp
-
-    def __exit__(self, exc_type, exc, tb) -> None:
-        if exc_type is None:
-            os.replace(self.tmp, self.path)
-        else:
-            self.tmp.unlink(missing_ok=True)
-
-
-class atomic_directory:
-    """Context manager giving a temporary folder beside ``path``, swapped in whole on success.
-
-    On success an existing folder at ``path`` is replaced (moved aside, the
-    new one renamed in, the old one removed); on an exception the temporary
-    folder is removed and ``path`` is untouched, so a failed or killed writer
-    never leaves a half-written folder under the output name.
-    """
-
-    def __init__(self, path: str | os.PathLike):
-        self.path = Path(path)
-
-    def __enter__(self) -> Path:
-        if self.path.exists() and not self.path.is_dir():
-            raise input_error(self.path, "exists and is not a folder")
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.tmp = Path(tempfile.mkdtemp(prefix=f".{self.path.name}.", suffix=".tmp", dir=self.path.parent))
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(self.tmp, 0o777 & ~umask)
-        return self.tmp
-
-    def __exit__(self, exc_type, exc, tb) -> None:
-        import shutil
-
-        if exc_type is not None:
-            shutil.rmtree(self.tmp, ignore_errors=True)
-            return
-        old = None
-        if self.path.exists():
-            old = self.path.with_name(f".{self.path.name}.old.{os.getpid()}.tmp")
-            os.replace(self.path, old)
-        os.replace(self.tmp, self.path)
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
 
 
 class RecordingWriter:
@@ -137,7 +68,13 @@ class RecordingWriter:
         self.compression = compression
         self._atomic = atomic_output(self.path)
         self._tmp = self._atomic.__enter__()
-        self._h5 = h5py.File(self._tmp, "w")
+        self._written = 0
+        try:
+            check_free_space(self.path, WRITE_RESERVE_BYTES)
+            self._h5 = h5py.File(self._tmp, "w")
+        except BaseException:
+            self._atomic.__exit__(RuntimeError, None, None)
+            raise
         self._frames = 0
         self._last_time = -np.inf
         self._closed = False
@@ -187,6 +124,7 @@ class RecordingWriter:
         """
         t = np.atleast_1d(np.asarray(time_s, dtype=float))
         n = t.shape[0]
+        self._guard(t.nbytes + sum(np.asarray(a).nbytes for a in frames.values()))
         if np.any(np.diff(np.concatenate([[self._last_time], t])) <= 0):
             raise ValueError("frame times must be strictly increasing")
         for name, arr in frames.items():
@@ -208,9 +146,19 @@ class RecordingWriter:
         self._frames += n
         self._last_time = t[-1]
 
+    def _guard(self, block_bytes: int) -> None:
+        """Refuse (InputError) a block that might not fit: HDF5 must never meet a full disk.
+
+        At most ``block_bytes`` (uncompressed) plus :data:`WRITE_RESERVE_BYTES` and 1 % of what
+        is written so far (the chunk index) must be free.
+        """
+        self._written += int(block_bytes)
+        check_free_space(self.path, int(block_bytes) + WRITE_RESERVE_BYTES + self._written // 100)
+
     def write(self, name: str, array: np.ndarray, attrs: Mapping | None = None) -> None:
         """Write a static dataset (e.g. ``"truth/sensor/fpn_m"``), compressed."""
         array = np.asarray(array)
+        self._guard(array.nbytes)
         kw = self._compression_kw() if array.ndim and array.size > 16 else {}
         ds = self._h5.create_dataset(name, data=array, **kw)
         for k, v in (attrs or {}).items():
@@ -240,17 +188,25 @@ class RecordingWriter:
             self.discard()
             raise input_error(self.path, "no frames to write (a recording has at least one frame)")
         if not self._closed:
-            self._h5.close()
             self._closed = True
+            try:
+                self._h5.close()
+            except OSError as exc:
+                self._atomic.__exit__(RuntimeError, None, None)
+                raise _as_input_error(exc, self.path) from None
             self._atomic.__exit__(None, None, None)
         return self.path
 
     def discard(self) -> None:
         """Close and delete the temporary file; the target is untouched."""
         if not self._closed:
-            self._h5.close()
             self._closed = True
-            self._atomic.__exit__(RuntimeError, None, None)
+            try:
+                self._h5.close()
+            except OSError:
+                pass            # a close that cannot flush: the file is deleted anyway
+            finally:
+                self._atomic.__exit__(RuntimeError, None, None)
 
     def __enter__(self) -> "RecordingWriter":
         return self
@@ -260,6 +216,8 @@ class RecordingWriter:
             self.commit()
         else:
             self.discard()
+            if _disk_full(exc):
+                raise _as_input_error(exc, self.path) from None
 
 
 class Recording:
@@ -440,7 +398,13 @@ def open_recording(path: str | os.PathLike) -> Recording:
         why = "truncated file" if "truncat" in msg or "eof" in msg.lower() else "cannot be opened as HDF5"
         raise input_error(path, f"{why} ({msg.splitlines()[0]})") from None
     try:
-        validate_recording(path, h5)
+        n, w, h = validate_recording(path, h5)
+        truth = h5.get("truth")
+        if truth is not None and not isinstance(truth, h5py.Group):
+            raise input_error(path, "/truth must be a group, found a dataset")
+        if truth is not None and "range_m" in truth and getattr(truth["range_m"], "shape", None) != (n, h, w):
+            raise input_error(path, f"/truth/range_m has shape {getattr(truth['range_m'], 'shape', None)}, "
+                                    f"expected {(n, h, w)}")
         return Recording(path, h5)
     except InputError:
         h5.close()
@@ -507,6 +471,8 @@ def derive_recording(rec: Recording, path, frame_fn, *, keep: tuple[str, ...] = 
                 (per_frame_carried if obj.attrs.get("per_frame", False) else static_carried).append(f"{group}/{name}")
         h5[group].visititems(visit)
     inputs = [n for n in _FRAME_DATASETS if n in h5]
+    copied = [n for n in keep if n in h5] + per_frame_carried + static_carried
+    check_free_space(path, sum(h5[n].id.get_storage_size() for n in copied) + WRITE_RESERVE_BYTES)  # at least
     with RecordingWriter(path, rec.sensor, attrs=root_attrs) as w:
         for group in carried_groups:
             def copy_group_attrs(name, obj, group=group):

@@ -162,8 +162,12 @@ def _check_meta(path: Path, h5: h5py.File, n: int) -> None:
             raise input_error(path, f"/meta/{name} has shape {ds.shape}, expected {(n,) + tail} (one entry a frame)")
 
 
-def validate_recording(path: Path, h5: h5py.File) -> None:
-    """Refuse (InputError naming ``path``) an open HDF5 file that is not a valid recording."""
+def validate_recording(path: Path, h5: h5py.File) -> tuple[int, int, int]:
+    """Refuse (InputError naming ``path``) an open HDF5 file that is not a valid recording; ``(T, W, H)``.
+
+    (The shape of the simulator's ``/truth/range_m`` is checked by :mod:`rimproc.io`, the one
+    module besides the scorers that may name the truth group.)
+    """
     w, h = _check_root(path, h5)
     time_ds = _dataset(path, h5, "time_s")
     if time_ds is None:
@@ -191,11 +195,7 @@ def validate_recording(path: Path, h5: h5py.File) -> None:
         raise input_error(path, f"time_s is not strictly increasing (frame {i + 1}: {t[i + 1]} after {t[i]})")
     _check_camera(path, h5)
     _check_meta(path, h5, n)
-    truth = _group(path, h5, "truth")
-    if truth is not None and "range_m" in truth:
-        rng = _dataset(path, h5, "truth/range_m")
-        if rng.shape != (n, h, w):
-            raise input_error(path, f"/truth/range_m has shape {rng.shape}, expected {(n, h, w)}")
     # touch the last chunk of each frame dataset: a truncated file fails here, not mid-run
     for ds in present.values():
         ds[n - 1]
+    return n, w, h

@@ -16,7 +16,7 @@ import yaml
 from rimproc.calibration import Calibration, write_calibration_sections
 from rimproc.cli import main
 from tests.support.refusal import assert_refused
-from tests.support.test_files import valid_calibration, valid_points, write_valid_recording
+from tests.support.sample_files import valid_calibration, valid_points, write_valid_recording
 
 ROOT = Path(__file__).resolve().parents[1]
 

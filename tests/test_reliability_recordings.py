@@ -14,7 +14,7 @@ from rimproc.errors import InputError
 from rimproc.io import RecordingWriter, open_recording
 from tests.support.helpers import small_sensor
 from tests.support.refusal import assert_refused
-from tests.support.test_files import valid_calibration, write_valid_recording as write_valid
+from tests.support.sample_files import valid_calibration, write_valid_recording as write_valid
 
 
 def _replace(h5, name, data):
