@@ -10,6 +10,7 @@ scenes:
   - {name: warmup_sr2, scene: warmup_sr2.yaml, seed: 31, stages: [decode, warmup]}
   - {name: ledfield_sr2, scene: ledfield_sr2.yaml, seed: 41, stages: [geometry]}
   - {name: ledfield_sr3000, scene: ledfield_sr3000.yaml, seed: 41, stages: [geometry]}
+  - {name: checkerboard_sr3000, scene: checkerboard_sr3000.yaml, seed: 91, stages: [geometry]}
   - {name: walk_one, scene: walk_one.yaml, seed: 51, stages: [decode, tracking], calibration_from: trackline_sr3000}
   - {name: walk_one_25hz, scene: walk_one_25hz.yaml, seed: 52, stages: [decode, tracking], calibration_from: trackline_sr3000}
   - {name: walk_cross, scene: walk_cross.yaml, seed: 61, stages: [decode, tracking], calibration_from: trackline_sr3000}

@@ -59,7 +59,12 @@ def _camera_pose(cam, t: float) -> np.ndarray:
 
 
 def led_layout(lf) -> tuple[list[str], np.ndarray]:
-    """LED ids and board-frame coordinates (K, 3) [m] of an LED field (grid, then the cue LED)."""
+    """Target ids and board-frame coordinates (K, 3) [m] of an LED field (grid, then the cue LED).
+
+    For a checkerboard field, the chessboard's inner corners (:func:`simbench.geometry.checkerboard_corners`).
+    """
+    if lf.checkerboard is not None:
+        return geo.checkerboard_corners(lf.checkerboard)
     if lf.layout == "default":
         from rimproc.calib.targets import LedBoard
 
@@ -145,12 +150,30 @@ def _halton(i: int, base: int) -> float:
     return r
 
 
+def _jittered(stations: np.ndarray, st, seed: int) -> np.ndarray:
+    """Stations moved by N(0, jitter_m) per axis and turned by N(0, jitter_rad) per axis about their centres.
+
+    A checkerboard's corners then fall on other sub-pixel phases at every seed, so that the
+    renderer's sub-sampled square edges do not repeat the same small corner errors seed after seed.
+    """
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng([int(seed), 0x57A7])
+    out = stations.copy()
+    for k in range(len(out)):
+        dR = Rotation.from_rotvec(rng.normal(0.0, st.jitter_rad, 3)).as_matrix()
+        out[k, :3, :3] = dR @ out[k, :3, :3]
+        out[k, :3, 3] += rng.normal(0.0, st.jitter_m, 3)
+    return out
+
+
 def plan_frames(scene: Scene, intr=None, dist=None, width: int = 0, height: int = 0,
-                max_frames: int | None = None) -> FramePlan:
+                max_frames: int | None = None, seed: int | None = None) -> FramePlan:
     """Frame times, sensor on-times, camera poses and steps of a scene.
 
     ``max_frames`` keeps the first N frames, or for the LED field the first N stations.
-    The camera model is needed for the LED-field stations only.
+    The camera model is needed for the LED-field stations only; ``seed`` (default the
+    scene's) draws the stations' jitter when the scene asks for one.
     """
     dt = 1.0 / scene.frame_rate_hz
     ref = None
@@ -169,7 +192,12 @@ def plan_frames(scene: Scene, intr=None, dist=None, width: int = 0, height: int 
         nst = st.count if max_frames is None else min(st.count, max_frames)
         T_wb = geo.board_pose(lf.center_m, lf.normal, lf.up)
         _, pts = led_layout(lf)
-        stations = ledfield_stations(lf, T_wb, pts, intr, dist, width, height)[:nst]
+        if lf.checkerboard is not None:  # the whole board inside the image, not only its inner corners
+            pts = np.vstack([pts, geo.checkerboard_outline(lf.checkerboard)])
+        stations = ledfield_stations(lf, T_wb, pts, intr, dist, width, height)
+        if st.jitter_m > 0 or st.jitter_rad > 0:
+            stations = _jittered(stations, st, scene.seed if seed is None else seed)
+        stations = stations[:nst]
         j = np.repeat(np.arange(nst), st.frames_per_station)
         f = np.tile(np.arange(st.frames_per_station), nst)
         t = j * st.station_interval_s + f * dt

@@ -243,3 +243,47 @@ def board_plate_part(T_world_board: np.ndarray, size_m, reflectance: float, inst
     """The LED board plate: a rectangle in the board's z = 0 plane."""
     return Part(quad(T_world_board[:3, 3], T_world_board[:3, 0], T_world_board[:3, 1], *size_m),
                 instance, reflectance)
+
+
+def checkerboard_corners(cb) -> tuple[list[str], np.ndarray]:
+    """Inner-corner ids and board-frame coordinates (K, 3) [m] of a :class:`simbench.scene.CheckerboardSpec`.
+
+    Corner ``r * cols + c`` at ``((c - (cols - 1) / 2) * square_m, (r - (rows - 1) / 2) * square_m, 0)``:
+    the corner grid centred on the board origin.
+    """
+    r, c = np.divmod(np.arange(cb.cols * cb.rows), cb.cols)
+    pts = np.stack([(c - (cb.cols - 1) / 2) * cb.square_m, (r - (cb.rows - 1) / 2) * cb.square_m,
+                    np.zeros(len(r))], axis=1)
+    return [str(k) for k in range(cb.cols * cb.rows)], pts
+
+
+def checkerboard_outline(cb) -> np.ndarray:
+    """The four outer corners (4, 3) of the board (squares and border), board frame [m]."""
+    hw = 0.5 * (cb.cols + 1) * cb.square_m + cb.margin_m
+    hh = 0.5 * (cb.rows + 1) * cb.square_m + cb.margin_m
+    return np.array([[-hw, -hh, 0.0], [hw, -hh, 0.0], [hw, hh, 0.0], [-hw, hh, 0.0]])
+
+
+def checkerboard_parts(T_world_board: np.ndarray, cb, instance: int) -> list[Part]:
+    """A printed chessboard in the board's z = 0 plane: one part a square, four for the light border.
+
+    The renderer draws reflectance per part (as the two-tone track-line plate), so each square is
+    its own quad of ``dark_reflectance`` or ``light_reflectance``; square (i, j) (i across, j down
+    the board's y) is dark when i + j is even.
+    """
+    R, o = T_world_board[:3, :3], T_world_board[:3, 3]
+    ex, ey = R[:, 0], R[:, 1]
+    sq, m = cb.square_m, cb.margin_m
+    parts = []
+    for j in range(cb.rows + 1):
+        for i in range(cb.cols + 1):
+            c = o + ((i - cb.cols / 2) * sq) * ex + ((j - cb.rows / 2) * sq) * ey
+            refl = cb.dark_reflectance if (i + j) % 2 == 0 else cb.light_reflectance
+            parts.append(Part(quad(c, ex, ey, sq, sq), instance, refl))
+    if m > 0:
+        w, h = (cb.cols + 1) * sq, (cb.rows + 1) * sq
+        for sign in (-1, 1):  # top and bottom strips span the full width, left and right the squares' height
+            parts.append(Part(quad(o + sign * (h / 2 + m / 2) * ey, ex, ey, w + 2 * m, m), instance,
+                              cb.light_reflectance))
+            parts.append(Part(quad(o + sign * (w / 2 + m / 2) * ex, ex, ey, m, h), instance, cb.light_reflectance))
+    return parts

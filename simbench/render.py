@@ -172,7 +172,10 @@ class Renderer:
             ids, pts_b = led_layout(lf)
             pts_w = pts_b @ T_wb[:3, :3].T + T_wb[:3, 3]
             self.leds = (ids, pts_w, np.tile(T_wb[:3, 2], (len(ids), 1)))
-            static.append(geo.board_plate_part(T_wb, lf.plate_size_m, lf.plate_reflectance, lf.id))
+            if lf.checkerboard is not None:  # printed squares, no emitters
+                static += geo.checkerboard_parts(T_wb, lf.checkerboard, lf.id)
+            else:
+                static.append(geo.board_plate_part(T_wb, lf.plate_size_m, lf.plate_reflectance, lf.id))
         if scene.kind in ("wall", "warmup"):
             w = scene.wall
             T0 = plan.T_world_cam[0]
@@ -321,8 +324,10 @@ class Renderer:
             intr, dist = self.sensor.intrinsics, self.sensor.distortion
             center, vis = tru.target_truth(pts_w, nrm_w, T, intr, dist, self.width, self.height, first)
             lf = self.scene.ledfield
-            emit = tru.led_emitter_electrons(pts_w, nrm_w, vis, T, intr, dist, self.width, self.height,
-                                             lf.led_radius_m, self._led_total_e, LED_COVERAGE_SAMPLES)
+            emit = 0.0
+            if lf.checkerboard is None:
+                emit = tru.led_emitter_electrons(pts_w, nrm_w, vis, T, intr, dist, self.width, self.height,
+                                                 lf.led_radius_m, self._led_total_e, LED_COVERAGE_SAMPLES)
             self._led_cache = {key: (center, vis, emit)}
         center, vis, emit = self._led_cache[key]
         return {"targets_center_px": center, "targets_visible": vis, "emitter_e": emit}
@@ -383,11 +388,14 @@ def render_scene(scene: Scene, out_path, frames: int | None = None, seed: int | 
 
     seed = scene.seed if seed is None else int(seed)
     sensor, nominal = build_sensor(scene)
-    plan = plan_frames(scene, sensor.intrinsics, sensor.distortion, sensor.width, sensor.height, frames)
+    plan = plan_frames(scene, sensor.intrinsics, sensor.distortion, sensor.width, sensor.height, frames, seed=seed)
     info = nominal.sensor_info(frame_rate_hz=float(scene.frame_rate_hz))
     attrs = {"scene": scene.name, "seed": seed, "scene_kind": scene.kind}
     if scene.kind == "ledfield":
         attrs["frames_per_station"] = int(scene.ledfield.stations.frames_per_station)
+        cb = scene.ledfield.checkerboard
+        if cb is not None:  # the board, as an experimenter knows it (rimproc finds it in the amplitude images)
+            attrs["board"] = f"chessboard:{cb.cols}x{cb.rows}:{cb.square_m:g}"
     if created is not None:
         attrs["created"] = created
     # gzip, not lzf: liblzf leaves its hash table uninitialised, so the same chunk can compress

@@ -25,7 +25,7 @@ from simbench.person_path import PersonSpec
 
 __all__ = ["Scene", "SensorSpec", "CameraSpec", "CameraKey", "RoomSpec", "BoxSpec", "SphereSpec",
            "PlaneSpec", "ChairSpec", "MeshSpec", "TracklineSpec", "WallSpec",
-           "LedFieldSpec", "LedLayoutSpec", "StationsSpec", "SCENE_KINDS", "load_scene", "parse_scene"]
+           "LedFieldSpec", "LedLayoutSpec", "StationsSpec", "CheckerboardSpec", "SCENE_KINDS", "load_scene", "parse_scene"]
 
 SCENE_KINDS = ("trackline", "wall", "warmup", "ledfield", "people")
 
@@ -194,11 +194,35 @@ class StationsSpec:
     frames_per_station: int = 2
     station_interval_s: float = 10.0
     image_margin_px: float = 4.0
+    jitter_m: float = 0.0
+    jitter_rad: float = 0.0
+
+
+@dataclass(frozen=True)
+class CheckerboardSpec:
+    """A printed chessboard instead of LEDs: ``cols x rows`` inner corners of ``square_m`` squares.
+
+    The squares (``cols + 1`` x ``rows + 1``, the top-left one dark) alternate
+    ``dark_reflectance`` and ``light_reflectance`` and are framed by a light
+    border ``margin_m`` wide; the inner corners are the targets (ids
+    ``r * cols + c``, at ``(c * square_m, r * square_m, 0)`` about the board
+    centre). The recording names the board in its root attribute ``board``.
+    """
+
+    cols: int
+    rows: int
+    square_m: float
+    dark_reflectance: float = 0.05
+    light_reflectance: float = 0.8
+    margin_m: float = 0.04
 
 
 @dataclass(frozen=True)
 class LedFieldSpec:
     """The planar LED test field: board plate, LEDs (bright unmodulated emitters), stations.
+
+    With ``checkerboard`` the plate is a printed chessboard instead (no LEDs;
+    :class:`CheckerboardSpec`), seen from the same kind of stations.
 
     ``layout`` is ``"default"`` (:meth:`rimproc.calib.targets.LedBoard.default`, grid
     and cue LED) or explicit coordinates. The board centre is ``center_m``, its
@@ -218,6 +242,7 @@ class LedFieldSpec:
     led_cos_power: float = 4.0
     id: int = 200
     stations: StationsSpec = field(default_factory=StationsSpec)
+    checkerboard: CheckerboardSpec | None = None
 
 
 @dataclass(frozen=True)
@@ -431,6 +456,13 @@ def _check_scene(s: Scene, path) -> None:
         lay = s.ledfield.layout
         if isinstance(lay, LedLayoutSpec) and len(lay.ids) != len(lay.points_m):
             raise _fail(path, "ledfield.layout", "ids and points_m differ in length")
+        cb = s.ledfield.checkerboard
+        if cb is not None and (cb.cols < 2 or cb.rows < 2 or cb.square_m <= 0 or cb.margin_m < 0
+                               or not 0 <= cb.dark_reflectance <= 1 or not 0 <= cb.light_reflectance <= 1):
+            raise _fail(path, "ledfield.checkerboard", "needs cols, rows >= 2, square_m > 0, margin_m >= 0 "
+                                                       "and reflectances in [0, 1]")
+        if st.jitter_m < 0 or st.jitter_rad < 0:
+            raise _fail(path, "ledfield.stations", "jitter_m and jitter_rad must not be negative")
     seen = set()
     for i, p in enumerate(s.people):  # PersonSpec itself checks ids >= 1, waypoints, speed, height
         if p.id in seen:
