@@ -1,0 +1,168 @@
+"""Split a cluster that holds several tracked people: k-means on the floor plane seeded by their predictions.
+
+Two people at a similar range who walk side by side, or who cross, touch in the
+range image and the threshold filter's range-continuity clustering
+(:func:`rimproc.track.threshold.find_clusters`) makes one cluster of them. When
+the predicted body centres of two or more tracks all fall on one cluster, its
+pixels are divided between those tracks: every pixel's 3D point goes to the
+nearest centre in the horizontal plane (the world's x, y, z up; the camera's x,
+z without a pose), the centres start at the tracks' predictions moved towards
+the camera by the body depth (the visible surface) and move to their points'
+means (Lloyd's k-means, a few iterations). A part too small to be a person
+(the track is hidden behind the other one) is no part; the split is kept only
+when at least two parts remain and their centres are apart.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from rimproc.track.threshold import Cluster
+
+__all__ = ["SplitParams", "floor_xy", "split_cluster"]
+
+
+@dataclass(frozen=True)
+class SplitParams:
+    """Choices of the split.
+
+    Attributes
+    ----------
+    min_separation_m : float
+        Predictions closer than this on the floor are one person (no split),
+        and so are parts whose centres end up closer.
+    iterations : int
+        Lloyd iterations.
+    min_part_fraction : float
+        A part keeps at least this share of the cluster's pixels (and the
+        threshold filter's ``min_pixels // 2``), else that track gets none.
+    """
+
+    min_separation_m: float = 0.25
+    iterations: int = 6
+    min_part_fraction: float = 0.12
+
+
+def floor_xy(points_cam: np.ndarray, T_world_cam: np.ndarray | None) -> np.ndarray:
+    """Horizontal coordinates (n, 2) [m] of camera-frame points: world x, y with a pose, else camera x, z."""
+    p = np.asarray(points_cam, float)
+    if T_world_cam is None:
+        return p[..., [0, 2]]
+    return (p @ T_world_cam[:3, :3].T + T_world_cam[:3, 3])[..., :2]
+
+
+def split_cluster(cluster: Cluster, distance_m: np.ndarray, rays_cam: np.ndarray, seeds_xy: np.ndarray,
+                  T_world_cam: np.ndarray | None, body_depth_m: float, min_pixels: int,
+                  params: SplitParams = SplitParams()) -> list[Cluster | None] | None:
+    """Divide one cluster between k >= 2 predicted people.
+
+    Parameters
+    ----------
+    cluster : Cluster
+    distance_m : (H, W) float
+        The range image the cluster was found in [m].
+    rays_cam : (H, W, 3) float
+        Unit rays of the pixels (camera frame).
+    seeds_xy : (k, 2) float
+        Predicted body centres on the floor plane (see :func:`floor_xy`) [m].
+    T_world_cam : (4, 4) float or None
+        Camera pose (the seeds move towards the camera by ``body_depth_m``).
+    body_depth_m : float
+    min_pixels : int
+        The threshold filter's smallest cluster; a part needs half of it.
+    params : SplitParams
+
+    Returns
+    -------
+    list of Cluster or None, or None
+        One entry a seed (None: no part for that seed), or None when the
+        cluster is not split (fewer than two parts, or parts too close).
+    """
+    seeds = np.asarray(seeds_xy, float)
+    k = len(seeds)
+    if k < 2:
+        return None
+    gap = np.linalg.norm(seeds[:, None] - seeds[None], axis=-1) + np.eye(k) * 1e9
+    if gap.min() < params.min_separation_m:
+        return None
+    vv, uu = cluster.pixels[:, 0], cluster.pixels[:, 1]
+    r = distance_m[vv, uu]
+    pts = rays_cam[vv, uu] * r[:, None]
+    xy = floor_xy(pts, T_world_cam)
+    camera_xy = np.zeros(2) if T_world_cam is None else T_world_cam[:2, 3]
+    return _lloyd(cluster, pts, xy, seeds, camera_xy, body_depth_m, min_pixels, distance_m, params)
+
+
+def _lloyd(cluster, pts, xy, seeds, camera_xy, body_depth_m, min_pixels, distance_m, params):
+    """k-means of the points' floor coordinates from the seeds; the parts, or None (see :func:`split_cluster`)."""
+    centres = seeds.copy()
+    away = centres - np.asarray(camera_xy, float)
+    n = np.linalg.norm(away, axis=1, keepdims=True)
+    centres = centres - body_depth_m * away / np.maximum(n, 1e-9)
+    lab = np.zeros(len(xy), int)
+    for _ in range(params.iterations):
+        lab = np.argmin(((xy[:, None, :] - centres[None]) ** 2).sum(-1), axis=1)
+        for c in range(len(centres)):
+            if np.any(lab == c):
+                centres[c] = xy[lab == c].mean(axis=0)
+    need = max(min_pixels // 2, int(params.min_part_fraction * len(xy)), 1)
+    parts: list[Cluster | None] = []
+    for c in range(len(centres)):
+        sel = lab == c
+        if sel.sum() < need:
+            parts.append(None)
+            continue
+        pix = cluster.pixels[sel]
+        parts.append(Cluster(np.array([pix[:, 1].min(), pix[:, 0].min(), pix[:, 1].max(), pix[:, 0].max()], float),
+                             pix, float(np.median(distance_m[pix[:, 0], pix[:, 1]])), pts[sel].mean(axis=0)))
+    kept = [c for c, p in enumerate(parts) if p is not None]
+    if len(kept) < 2:
+        return None
+    kc = centres[kept]
+    gap = np.linalg.norm(kc[:, None] - kc[None], axis=-1) + np.eye(len(kept)) * 1e9
+    if gap.min() < params.min_separation_m:
+        return None
+    return parts
+
+
+def split_wide(cluster: Cluster, distance_m: np.ndarray, rays_cam: np.ndarray, T_world_cam: np.ndarray | None,
+               max_width_m: float, min_pixels: int, params: SplitParams = SplitParams(),
+               min_extent_ratio: float = 0.7) -> list[Cluster] | None:
+    """Split a cluster wider than one person into people standing side by side (no track needed).
+
+    The points' floor coordinates across the line of sight span more than
+    ``max_width_m`` (2nd to 98th percentile): k = 2 or 3 parts (by width) are
+    made by k-means seeded at evenly spaced quantiles across. The split is kept
+    only when every part reaches at least ``min_extent_ratio`` of the whole
+    cluster's vertical extent, so a person with an arm out is no two people.
+
+    Returns
+    -------
+    list of Cluster or None
+        The parts, or None when the cluster stays whole.
+    """
+    vv, uu = cluster.pixels[:, 0], cluster.pixels[:, 1]
+    pts = rays_cam[vv, uu] * distance_m[vv, uu][:, None]
+    xy = floor_xy(pts, T_world_cam)
+    cam = np.zeros(2) if T_world_cam is None else T_world_cam[:2, 3]
+    los = xy.mean(axis=0) - cam
+    los /= max(float(np.linalg.norm(los)), 1e-9)
+    across = xy @ np.array([-los[1], los[0]])
+    lo, hi = np.percentile(across, [2.0, 98.0])
+    if hi - lo <= max_width_m:
+        return None
+    k = 2 if hi - lo < 1.6 * max_width_m else 3
+    q = np.percentile(across, np.linspace(0, 100, 2 * k + 1)[1::2])
+    seeds = np.array([xy[np.argmin(np.abs(across - x))] for x in q])
+    parts = _lloyd(cluster, pts, xy, seeds, cam, 0.0, min_pixels, distance_m, params)
+    if parts is None or any(p is None for p in parts):
+        return None
+    height = (lambda p: (p @ T_world_cam[:3, :3].T)[:, 2]) if T_world_cam is not None else (lambda p: -p[:, 1])
+    full = np.ptp(height(pts))
+    for part in parts:
+        sub = rays_cam[part.pixels[:, 0], part.pixels[:, 1]] * distance_m[part.pixels[:, 0], part.pixels[:, 1]][:, None]
+        if np.ptp(height(sub)) < min_extent_ratio * full:
+            return None
+    return parts
