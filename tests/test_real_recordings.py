@@ -198,13 +198,23 @@ def offset_calibration(recs):
     return Calibration.from_sections({"image_size": [640, 480], "distance": sec}, arrays).write(d / "offset.yaml")
 
 
-def test_correct_applies_a_known_offset_to_a_real_recording(recs, offset_calibration):
+@pytest.mark.parametrize("name", ["tum_fr2", "k4a"])
+def test_correct_applies_a_known_offset_to_a_real_recording(recs, offset_calibration, name):
+    from rimproc.calib.distance import DistanceCalibration
+    from rimproc.calib.distance.models import CyclicModel
+    from rimproc.calibration import Calibration
     from rimproc.io import open_recording
 
     d, out = recs
-    assert main(["correct", str(out["tum_fr2"]), "--calibration", str(d / "offset.yaml"),
-                 "-o", str(d / "tum_corr.h5"), "--quiet"]) == 0
-    with open_recording(out["tum_fr2"]) as a, open_recording(d / "tum_corr.h5") as b:
+    cal = d / "offset.yaml"
+    if name == "k4a":          # the same 1 cm model for the Kinect's 640x576 depth camera
+        cyc = CyclicModel("lut", {"knots_m": [0.0, 7.0], "values_m": [0.0, 0.0]}, (0.0, 7.0))
+        sec, arrays = DistanceCalibration(cyc, np.full((576, 640), 0.01), None, 20e6, {}).to_section()
+        cal = Calibration.from_sections({"image_size": [640, 576], "sensor": "azure-kinect", "distance": sec},
+                                        arrays).write(d / "offset_k4a.yaml")
+    assert main(["correct", str(out[name]), "--calibration", str(cal), "-o", str(d / f"{name}_corr.h5"),
+                 "--quiet"]) == 0
+    with open_recording(out[name]) as a, open_recording(d / f"{name}_corr.h5") as b:
         raw, corr = a.read("distance"), b.read("distance")
     np.testing.assert_array_equal(np.isnan(raw), np.isnan(corr))
     np.testing.assert_allclose(corr[np.isfinite(raw)], raw[np.isfinite(raw)] - 0.01, atol=2e-6)
