@@ -339,7 +339,7 @@ class MultiTracker:
                                       p.clusters.min_pixels, p.split)
             if parts is None:
                 # wider than one person and of two full heights: people side by side (e.g. walking in together)
-                parts = split_wide(cl, d, self.rays_cam, T_world_cam, p.clusters.max_person_width_m,
+                parts = split_wide(cl, d, self.rays_cam, T_world_cam, p.split.wide_m,
                                    p.clusters.min_pixels, p.split)
             if parts is None:
                 out.append(cl)

@@ -38,11 +38,16 @@ class SplitParams:
     min_part_fraction : float
         A part keeps at least this share of the cluster's pixels (and the
         threshold filter's ``min_pixels // 2``), else that track gets none.
+    wide_m : float
+        A cluster wider than this across the line of sight [m] is tried as
+        people side by side (:func:`split_wide`); one person swinging their
+        arms is 0.35-0.65 m wide.
     """
 
     min_separation_m: float = 0.25
     iterations: int = 6
     min_part_fraction: float = 0.12
+    wide_m: float = 0.7
 
 
 def floor_xy(points_cam: np.ndarray, T_world_cam: np.ndarray | None) -> np.ndarray:

@@ -18,7 +18,7 @@ from rimproc.camera import pixel_rays
 from rimproc.model import Distortion, Intrinsics, SensorInfo
 
 __all__ = ["SyntheticRoom", "SyntheticPerson", "camera_pose", "render_sequence", "write_recording",
-           "straight_walk"]
+           "straight_walk", "stop_for", "hide_for", "side_by_side"]
 
 
 @dataclass(frozen=True)
@@ -169,6 +169,31 @@ def straight_walk(start_m, end_m, n_frames: int, z_m: float = 0.9) -> np.ndarray
     s = np.linspace(0.0, 1.0, n_frames)[:, None]
     xy = (1 - s) * np.asarray(start_m, float) + s * np.asarray(end_m, float)
     return np.column_stack([xy, np.full(n_frames, z_m)])
+
+
+def stop_for(centre_m: np.ndarray, at_frame: int, n_frames: int) -> np.ndarray:
+    """A walk that stands still at frame ``at_frame`` for ``n_frames`` frames, then goes on (n_frames longer)."""
+    c = np.asarray(centre_m, float)
+    return np.vstack([c[:at_frame], np.repeat(c[at_frame:at_frame + 1], n_frames, axis=0), c[at_frame:]])
+
+
+def hide_for(centre_m: np.ndarray, from_frame: int, n_frames: int) -> np.ndarray:
+    """The same walk with the person absent (NaN rows: fully hidden) for ``n_frames`` frames from ``from_frame``."""
+    c = np.array(centre_m, float)
+    c[from_frame:from_frame + n_frames] = np.nan
+    return c
+
+
+def side_by_side(start_m, end_m, n_frames: int, apart_m: float, part_after: int, part_to_m: float = 1.6):
+    """Two walks shoulder to shoulder ``apart_m`` apart (centres, across the walk), parting after frame
+    ``part_after`` linearly to ``part_to_m`` apart at the end; returns the two (T, 3) centre arrays."""
+    mid = straight_walk(start_m, end_m, n_frames)
+    d = np.asarray(end_m, float) - np.asarray(start_m, float)
+    across = np.array([-d[1], d[0]]) / np.linalg.norm(d)
+    k = np.arange(n_frames)
+    half = 0.5 * (apart_m + np.clip((k - part_after) / max(n_frames - 1 - part_after, 1), 0, 1) * (part_to_m - apart_m))
+    off = np.column_stack([half[:, None] * across, np.zeros(n_frames)])
+    return mid - off, mid + off
 
 
 def write_recording(path, room: SyntheticRoom, people: list[SyntheticPerson], frame_rate_hz: float,
