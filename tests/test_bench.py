@@ -176,7 +176,12 @@ def test_results_have_the_keys_and_a_failed_stage_its_reason(with_failing_stage,
     doc = json.loads((tmp_path / "out" / "results.json").read_text())
     assert doc == json.loads(json.dumps(bench.baseline._json_safe(run.results)))
     near, far = doc["scenes"]["near"], doc["scenes"]["far"]
-    assert set(near) == {"scene", "seed", "frames", "stages", "timing", "recording", "decode", "timing_steps"}
+    assert set(near) == {"scene", "seed", "frames", "stages", "timing", "recording", "decode", "timing_steps",
+                         "seeds", "runs"}
+    assert near["seeds"] == [0] and near["runs"] == {"0": {"decode": near["decode"]}}
+    d = doc["distributions"]["near.decode.rms_error_m"]
+    assert d["values"] == [near["decode"]["rms_error_m"]] and d["seeds"] == [0] and d["n"] == 1
+    assert d["median"] == d["worst"] == d["ci95_median"][0] == d["ci95_median"][1] and d["better"] == "lower"
     assert set(near["decode"]) == DECODE_KEYS and near["decode"]["num_frames"] == 4
     assert {"render_s", "decode_s"} <= set(near["timing"]) and near["recording"] == {"status": "ok"}
     assert near["stages"]["decode"] == {"status": "ok", "artifacts": {"maps": "work/near/decode/decode_maps.npz"}}
@@ -236,9 +241,10 @@ def test_baseline_update_pass_and_regression(tiny, tmp_path, capsys):
     assert "verdict: PASS" in capsys.readouterr().out
 
     worse = copy.deepcopy(doc)  # a baseline better than these results by more than its tolerance
-    worse["metrics"]["near.decode.rms_error_m"]["value"] = m["value"] - 1.5 * m["tolerance"]
+    assert m["values"] == [m["value"]] and m["seeds"] == [0] and doc["format"] == 2  # one seed
+    worse["metrics"]["near.decode.rms_error_m"]["values"] = [m["value"] - 1.5 * m["tolerance"]]
     vf = worse["metrics"]["far.decode.valid_fraction"]
-    vf["value"], vf["tolerance"] = 1.5, 0.1
+    vf["values"], vf["tolerance"] = [1.5], 0.1
     worse["metrics"]["far.distance.rms_corrected_m"] = {"value": 0.001, "tolerance": 0.001, "better": "lower"}
     bad = tmp_path / "worse.json"
     bad.write_text(json.dumps(worse))
@@ -254,7 +260,7 @@ def test_baseline_update_pass_and_regression(tiny, tmp_path, capsys):
 
     # within tolerance: a baseline slightly better than the results still passes
     ok = copy.deepcopy(doc)
-    ok["metrics"]["near.decode.rms_error_m"]["value"] = m["value"] - 0.5 * m["tolerance"]
+    ok["metrics"]["near.decode.rms_error_m"]["values"] = [m["value"] - 0.5 * m["tolerance"]]
     base.write_text(json.dumps(ok))
     assert _bench_cli(tiny, tmp_path / "o4", "--baseline", str(base), "--no-report") == 0
 

@@ -1,9 +1,18 @@
-"""Baselines and the verdict: judged metrics of a results document against stored values and tolerances.
+"""Baselines and the verdict: judged metrics of a results document against stored distributions.
 
 A baseline (``scenes/baseline.json``) holds judged metrics as
-``"<scene>.<section>[.<method>].<metric>": {"value", "tolerance", "better"}``
-(see :data:`METRICS`); derived metrics are ``<param>_abs_error`` (geometry,
-``|est - true|``) and ``stable_after_abs_error_s`` (warm-up).
+``"<scene>.<section>[.<method>].<metric>": {"value", "values", "seeds", "tolerance", "better"}``
+(see :data:`METRICS`): ``value`` is the median, ``values`` the metric at each of ``seeds``
+(older baselines have ``value`` only). Derived metrics are ``<param>_abs_error``
+(geometry, ``|est - true|``) and ``stable_after_abs_error_s`` (warm-up).
+
+The verdict (:func:`compare_distributions`): a metric regresses when its
+current values are worse than the baseline's by more than the tolerance
+under the one-sided test of :mod:`simbench.bench.stats` (Wilcoxon signed-rank
+paired by seed when both ran at the same seeds, Mann-Whitney U otherwise) at
+level :data:`~simbench.bench.stats.VERDICT_LEVEL`; with a single value on
+either side, when the median is worse by more than the tolerance. It
+improves when the current values are better (no tolerance) under the mirror test.
 """
 
 from __future__ import annotations
@@ -17,8 +26,9 @@ from pathlib import Path
 from rimproc.errors import input_error
 from rimproc.io import atomic_output
 
-__all__ = ["MetricSpec", "METRICS", "Regression", "flatten_metrics", "compare_baseline", "make_baseline",
-           "load_baseline", "write_baseline", "write_json"]
+__all__ = ["MetricSpec", "METRICS", "Regression", "Comparison", "flatten_metrics", "compare_baseline",
+           "compare_distributions", "compare_results", "make_baseline", "metric_spec", "load_baseline",
+           "write_baseline", "write_json"]
 
 
 def _json_safe(obj):
@@ -113,26 +123,57 @@ def flatten_metrics(results: dict) -> dict[str, float]:
     return flat
 
 
-def _spec_of(metric_path: str) -> MetricSpec:
+def metric_spec(metric_path: str) -> MetricSpec:
+    """How ``"<scene>.<section>[.<method>].<metric>"`` is judged."""
     parts = metric_path.split(".")
     return METRICS[parts[1]][parts[-1]]
 
 
+_spec_of = metric_spec
+
+
 @dataclass(frozen=True)
 class Regression:
-    """One metric worse than its baseline by more than its tolerance (or gone)."""
+    """One metric worse than its baseline by more than its tolerance (or gone); ``test`` when it was tested."""
 
     metric: str
     baseline: float
     value: float | None
     tolerance: float
     better: str
+    test: object = None  # simbench.bench.stats.TestResult
 
     def __str__(self) -> str:
         if self.value is None or not math.isfinite(self.value):
             return f"{self.metric}: missing (baseline {self.baseline:.6g})"
-        return (f"{self.metric}: {self.value:.6g} vs baseline {self.baseline:.6g} "
+        text = (f"{self.metric}: {self.value:.6g} vs baseline {self.baseline:.6g} "
                 f"({self.better} is better, tolerance {self.tolerance:.3g})")
+        return text + (f"; {self.test}" if self.test is not None else "")
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """Two distributions of one metric compared: ``kind`` is "regression", "improvement" or "same"."""
+
+    metric: str
+    kind: str
+    baseline: float | None
+    value: float | None
+    tolerance: float
+    better: str
+    n_baseline: int
+    n_current: int
+    test: object = None  # simbench.bench.stats.TestResult, None without one
+
+    def __str__(self) -> str:
+        if self.value is None:
+            return f"{self.metric}: missing (baseline median {self.baseline:.6g})"
+        how = f"; {self.test}" if self.test is not None else "; one value a side, medians compared"
+        return (f"{self.metric}: median {self.value:.6g} (n={self.n_current}) vs {self.baseline:.6g} "
+                f"(n={self.n_baseline}), {self.better} is better, tolerance {self.tolerance:.3g}{how}")
+
+    def as_regression(self) -> Regression:
+        return Regression(self.metric, self.baseline, self.value, self.tolerance, self.better, self.test)
 
 
 def load_baseline(path: str | os.PathLike) -> dict:
@@ -155,45 +196,108 @@ def load_baseline(path: str | os.PathLike) -> dict:
     return doc
 
 
-def compare_baseline(results: dict, baseline: dict) -> list[Regression]:
-    """Every baseline metric the results are worse on by more than its tolerance, or lack.
+def _samples(results: dict) -> dict[str, tuple[list[float], list[int] | None]]:
+    """Each judged metric's values and seeds: from ``distributions`` when present, else the one value."""
+    dist = results.get("distributions")
+    if isinstance(dist, dict) and dist:
+        return {k: ([float(v) for v in d.get("values", [])], [int(x) for x in d.get("seeds", [])] or None)
+                for k, d in dist.items() if isinstance(d, dict)}
+    return {k: ([v], None) for k, v in flatten_metrics(results).items() if math.isfinite(v)}
+
+
+def _baseline_samples(m: dict) -> tuple[list[float], list[int] | None]:
+    vals = m.get("values")
+    if isinstance(vals, list) and vals and all(_num(v) is not None for v in vals):
+        seeds = m.get("seeds")
+        return [float(v) for v in vals], ([int(x) for x in seeds] if isinstance(seeds, list) else None)
+    return [float(m["value"])], None
+
+
+def _median(v: list[float]) -> float:
+    import numpy as np
+
+    return float(np.median(v))
+
+
+def _compare_one(name: str, cur: list[float], cur_seeds, base: list[float], base_seeds, tol: float,
+                 better: str, level: float) -> Comparison:
+    from simbench.bench.stats import better_test, worse_test
+
+    bmed = _median(base)
+    if not cur:
+        return Comparison(name, "regression", bmed, None, tol, better, len(base), 0)
+    cmed = _median(cur)
+    test = worse_test(cur, base, tol, better, cur_seeds, base_seeds, level)
+    if test is None:  # one value on a side: the medians against the tolerance
+        worse = cmed > bmed + tol if better == "lower" else cmed < bmed - tol
+        gain = cmed < bmed - tol if better == "lower" else cmed > bmed + tol
+        kind = "regression" if worse else "improvement" if gain else "same"
+        return Comparison(name, kind, bmed, cmed, tol, better, len(base), len(cur))
+    if test.significant:
+        return Comparison(name, "regression", bmed, cmed, tol, better, len(base), len(cur), test)
+    gain = better_test(cur, base, better, cur_seeds, base_seeds, level)
+    if gain is not None and gain.significant:
+        return Comparison(name, "improvement", bmed, cmed, tol, better, len(base), len(cur), gain)
+    return Comparison(name, "same", bmed, cmed, tol, better, len(base), len(cur), test)
+
+
+def compare_distributions(results: dict, baseline: dict, level: float | None = None) -> list[Comparison]:
+    """Every baseline metric compared with the results' distribution (see the module's notes).
 
     A metric that a stage no longer produces (failed or not available) is a
-    regression too: the baseline only holds metrics that were measured.
+    regression: the baseline only holds metrics that were measured.
     """
-    flat = flatten_metrics(results)
-    regressions = []
+    from simbench.bench.stats import VERDICT_LEVEL
+
+    level = VERDICT_LEVEL if level is None else level
+    samples = _samples(results)
+    out = []
     for name, m in sorted(baseline["metrics"].items()):
-        base, tol, better = float(m["value"]), float(m["tolerance"]), m["better"]
-        v = flat.get(name)
-        if v is None or not math.isfinite(v):
-            regressions.append(Regression(name, base, v, tol, better))
-            continue
-        worse = v > base + tol if better == "lower" else v < base - tol
-        if worse:
-            regressions.append(Regression(name, base, v, tol, better))
-    return regressions
+        base, base_seeds = _baseline_samples(m)
+        cur, cur_seeds = samples.get(name, ([], None))
+        cur_ok = [(v, s) for v, s in zip(cur, cur_seeds or [None] * len(cur)) if math.isfinite(v)]
+        out.append(_compare_one(name, [v for v, _ in cur_ok], [s for _, s in cur_ok] if cur_seeds else None,
+                                base, base_seeds, float(m["tolerance"]), m["better"], level))
+    return out
+
+
+def compare_baseline(results: dict, baseline: dict) -> list[Regression]:
+    """The regressions of :func:`compare_distributions` (a missing metric is one)."""
+    return [c.as_regression() for c in compare_distributions(results, baseline) if c.kind == "regression"]
+
+
+def compare_results(current: dict, reference: dict, level: float | None = None) -> list[Comparison]:
+    """Two results documents (of any two builds) compared as a baseline would be: ``reference`` is the baseline.
+
+    Tolerances and directions are those of :data:`METRICS` at the reference's medians.
+    """
+    return compare_distributions(current, make_baseline(reference), level)
 
 
 def make_baseline(results: dict, previous: dict | None = None) -> dict:
-    """A baseline from results: every judged metric with its direction and tolerance.
+    """A baseline from results: every judged metric's distribution with its direction and tolerance.
 
     Tolerances and directions of metrics already in ``previous`` are kept;
-    new ones get ``max(abs_tol, rel_tol * |value|)`` from :data:`METRICS`.
+    new ones get ``max(abs_tol, rel_tol * |median|)`` from :data:`METRICS`.
     """
     prev = (previous or {}).get("metrics", {})
     metrics = {}
-    for name, v in sorted(flatten_metrics(results).items()):
-        if not math.isfinite(v):
+    for name, (vals, seeds) in sorted(_samples(results).items()):
+        keep = [(v, s) for v, s in zip(vals, seeds or [None] * len(vals)) if math.isfinite(v)]
+        if not keep:
             continue
-        spec = _spec_of(name)
+        med = _median([v for v, _ in keep])
+        spec = metric_spec(name)
         old = prev.get(name)
+        entry = {"value": med, "values": [v for v, _ in keep]}
+        if seeds:
+            entry["seeds"] = [s for _, s in keep]
         if old:
-            metrics[name] = {"value": v, "tolerance": float(old["tolerance"]), "better": old["better"]}
+            entry.update(tolerance=float(old["tolerance"]), better=old["better"])
         else:
-            metrics[name] = {"value": v, "tolerance": max(spec.abs_tol, spec.rel_tol * abs(v)),
-                             "better": spec.better}
-    return {"suite": results.get("suite"), "metrics": metrics}
+            entry.update(tolerance=max(spec.abs_tol, spec.rel_tol * abs(med)), better=spec.better)
+        metrics[name] = entry
+    return {"suite": results.get("suite"), "format": 2, "metrics": metrics}
 
 
 def write_baseline(path: str | os.PathLike, baseline: dict) -> None:

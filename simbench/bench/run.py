@@ -22,6 +22,7 @@ and cache state.
 
 from __future__ import annotations
 
+import copy
 import os
 import time
 from dataclasses import dataclass, field
@@ -30,7 +31,8 @@ from typing import Any, Callable, Mapping
 
 from rimproc.errors import InputError, input_error
 from rimproc.executor import Executor, Task, run_tasks
-from simbench.bench.baseline import Regression, compare_baseline, load_baseline, make_baseline, write_json
+from simbench.bench.baseline import (Regression, compare_baseline, flatten_metrics, load_baseline, make_baseline,
+                                     write_json)
 from simbench.bench.cache import code_version, default_cache_dir, render_cached
 from simbench.bench.stages import STAGE_FUNCTIONS, StageFailure
 from simbench.bench.suite import SceneEntry, Suite, load_suite
@@ -65,6 +67,7 @@ class StageJob:
     workdir: str
     roles: tuple[tuple[str, str], ...]
     method: str | None = None
+    seed: int | None = None
 
 
 def run_render(job: RenderJob) -> dict:
@@ -121,13 +124,21 @@ def _readable(reason: str, job: StageJob, kwargs: Mapping[str, Any]) -> str:
     return reason.replace(str(Path(job.workdir).parent.parent.parent) + os.sep, "")
 
 
-def build_graph(suite: Suite, out_dir: Path, cache_dir: Path, version: str) -> dict[str, Task]:
+def stage_key(scene: str, label: str, run: int = 0) -> str:
+    """Task key of a stage: ``stage/<scene>/<label>`` for the first seed, ``...#<run>`` for the others."""
+    return f"stage/{scene}/{label}" + (f"#{run}" if run else "")
+
+
+def build_graph(suite: Suite, out_dir: Path, cache_dir: Path, version: str, seeds: int | None = None,
+                seed_offset: int = 0) -> dict[str, Task]:
     """The suite's task graph: renders first, each stage after the recordings (and calibration) it reads.
 
-    Keys: ``render/<scene>/<seed>``, ``stage/<scene>/<stage>`` (``.../tracking/<method>``).
-    A stage that needs a calibration of another scene (``calibration_from``)
-    depends on that scene's calibration stage. Each task's ``args[0]`` is its
-    :class:`RenderJob` or :class:`StageJob`.
+    Keys: ``render/<scene>/<seed>``, ``stage/<scene>/<stage>`` (``.../tracking/<method>``), with
+    ``#<k>`` appended for the k-th further seed of a scene. ``seeds`` overrides every entry's
+    number of seeds, ``seed_offset`` shifts every seed. Run k of a stage reads run k of the wall
+    and of the calibration it names (modulo their number of seeds). A stage that needs a
+    calibration of another scene (``calibration_from``) depends on that scene's calibration
+    stage. Each task's ``args[0]`` is its :class:`RenderJob` or :class:`StageJob`.
     """
     from simbench.renderers import get_renderer
 
@@ -142,25 +153,31 @@ def build_graph(suite: Suite, out_dir: Path, cache_dir: Path, version: str) -> d
             tasks[key] = Task(key, run_render, (job,), priority=len(STAGE_PRIORITY))
         return key
 
+    def runs(e: SceneEntry) -> list[tuple[int, int]]:
+        return e.seed_list(seeds, seed_offset)
+
     for e in suite.scenes:
-        for stage in e.stages:
-            variants = [(f"stage/{e.name}/tracking/{m}", m) for m in e.methods] \
-                if stage == "tracking" else [(f"stage/{e.name}/{stage}", None)]
-            for key, method in variants:
-                roles = {"rec": render_key(e, e.seed)}
-                if stage in ("distance", "warmup"):
-                    # an existing recording has no other seed: it is scored on itself
-                    roles["holdout"] = render_key(e, e.holdout_seed) if e.scene else roles["rec"]
-                if stage == "distance" and e.wall:
-                    roles["wall"] = render_key(suite.entry(e.wall), suite.entry(e.wall).seed)
-                if stage == "tracking" and e.calibration_from:
-                    src = suite.entry(e.calibration_from)
-                    cal_stage = next(s for s in ("distance", "warmup", "geometry") if s in src.stages)
-                    roles["calibration"] = f"stage/{src.name}/{cal_stage}"
-                workdir = out_dir / "work" / e.name / key.split("/", 2)[2].replace("/", "_")
-                job = StageJob(e.name, stage, str(workdir), tuple(roles.items()), method)
-                tasks[key] = Task(key, run_stage, (job,), tuple(dict.fromkeys(roles.values())),
-                                  STAGE_PRIORITY[stage])
+        for run, (seed, holdout) in enumerate(runs(e)):
+            for stage in e.stages:
+                labels = [(f"tracking/{m}", m) for m in e.methods] if stage == "tracking" else [(stage, None)]
+                for label, method in labels:
+                    key = stage_key(e.name, label, run)
+                    roles = {"rec": render_key(e, seed)}
+                    if stage in ("distance", "warmup"):
+                        # an existing recording has no other seed: it is scored on itself
+                        roles["holdout"] = render_key(e, holdout) if e.scene else roles["rec"]
+                    if stage == "distance" and e.wall:
+                        w = suite.entry(e.wall)
+                        wall_runs = runs(w)
+                        roles["wall"] = render_key(w, wall_runs[run % len(wall_runs)][0])
+                    if stage == "tracking" and e.calibration_from:
+                        src = suite.entry(e.calibration_from)
+                        cal_stage = next(s for s in ("distance", "warmup", "geometry") if s in src.stages)
+                        roles["calibration"] = stage_key(src.name, cal_stage, run % len(runs(src)))
+                    workdir = out_dir / "work" / e.name / (label.replace("/", "_") + (f"_seed{seed}" if run else ""))
+                    job = StageJob(e.name, stage, str(workdir), tuple(roles.items()), method, seed)
+                    tasks[key] = Task(key, run_stage, (job,), tuple(dict.fromkeys(roles.values())),
+                                      STAGE_PRIORITY[stage])
     return tasks
 
 
@@ -182,40 +199,101 @@ def _merge(dst: dict, src: dict) -> None:
             dst[k] = v
 
 
+def _run_of(key: str) -> int:
+    return int(key.rsplit("#", 1)[1]) if "#" in key else 0
+
+
 def assemble_results(suite: Suite, tasks: Mapping[str, Task], done: Mapping[str, dict], out_dir: Path) -> dict:
     """``results.json`` content: per scene the DESIGN result sections, stage statuses and ``timing``.
 
+    The sections at the scene's top level are those of its first seed;
+    ``seeds`` lists every seed it ran at, ``runs`` holds the sections of each
+    (``{str(seed): {SECTION: ...}}``), and the top-level ``distributions``
+    each judged metric over the seeds (:func:`simbench.bench.stats.distribution`).
+    Stage statuses of further seeds are listed as ``<stage>@<seed>``.
     Paths are relative to ``out_dir`` (cache paths are not recorded), so two
     runs of the same suite differ only in ``timing``.
     """
     scenes: dict[str, dict] = {}
     for e in suite.scenes:
-        entry: dict = {"scene": _rel(e.scene or e.recording, suite.path.parent), "seed": e.seed, "frames": e.frames,
-                       "stages": {}, "timing": {}}
-        main = done[f"render/{e.name}/{e.seed}"]
+        jobs = sorted(((_run_of(k), k, t.args[0]) for k, t in tasks.items()
+                       if isinstance(t.args[0], StageJob) and t.args[0].scene == e.name), key=lambda r: r[0])
+        first_seed = next((job.seed for _, _, job in jobs if job.seed is not None), e.seed)
+        entry: dict = {"scene": _rel(e.scene or e.recording, suite.path.parent), "seed": first_seed,
+                       "frames": e.frames, "stages": {}, "timing": {}}
+        main = done.get(f"render/{e.name}/{first_seed}", {"status": "failed", "reason": "not rendered"})
         entry["recording"] = {"status": main["status"], **({"reason": main["reason"]} if "reason" in main else {})}
         if main["status"] == "ok":
             entry["timing"]["render_s"] = main["render_s"]
-        hold = done.get(f"render/{e.name}/{e.holdout_seed}")
+        hold = done.get(f"render/{e.name}/{e.holdout_seed + first_seed - e.seed}")
         if hold is not None and hold["status"] == "ok" and e.needs_holdout:
             entry["timing"]["render_holdout_s"] = hold["render_s"]
-        for key, t in tasks.items():
-            job = t.args[0]
-            if not isinstance(job, StageJob) or job.scene != e.name:
-                continue
+        runs: dict[str, dict] = {}
+        for run, key, job in jobs:
             r = done[key]
-            label = key.split("/", 2)[2]
-            entry["stages"][label] = {"status": r["status"]}
+            label = key.split("/", 2)[2].split("#")[0]
+            shown = label if run == 0 else f"{label}@{job.seed}"
+            entry["stages"][shown] = {"status": r["status"]}
+            runs.setdefault(str(job.seed), {})
             if r["status"] != "ok":
-                entry["stages"][label]["reason"] = r["reason"]
+                entry["stages"][shown]["reason"] = r["reason"]
                 continue
-            _merge(entry, r["sections"])
+            _merge(runs[str(job.seed)], copy.deepcopy(r["sections"]))
             steps = dict(r["timing"])
-            entry["timing"][f"{label.replace('/', '_')}_s"] = steps.pop("stage_s")
-            entry.setdefault("timing_steps", {})[label] = steps
-            entry["stages"][label]["artifacts"] = {k: _rel(v, out_dir) for k, v in r["artifacts"].items()}
+            entry["timing"][f"{shown.replace('/', '_').replace('@', '_seed')}_s"] = steps.pop("stage_s")
+            entry.setdefault("timing_steps", {})[shown] = steps
+            entry["stages"][shown]["artifacts"] = {k: _rel(v, out_dir) for k, v in r["artifacts"].items()}
+            if run == 0:
+                _merge(entry, r["sections"])
+        entry["seeds"] = [int(s) for s in runs] or [first_seed]
+        entry["runs"] = runs
+        geo = geometry_over_seeds(runs)
+        if geo:
+            entry["geometry_over_seeds"] = geo
         scenes[e.name] = entry
-    return {"suite": suite.name, "scenes": scenes}
+    results = {"suite": suite.name, "scenes": scenes}
+    results["distributions"] = distributions(results)
+    return results
+
+
+def distributions(results: dict) -> dict[str, dict]:
+    """Each judged metric over the seeds of its scene: ``{"<scene>.<section>[.<method>].<metric>": distribution}``."""
+    from simbench.bench.baseline import metric_spec
+    from simbench.bench.stats import distribution
+
+    values: dict[str, list[tuple[int, float]]] = {}
+    for scene, entry in results.get("scenes", {}).items():
+        runs = entry.get("runs") or {str(entry.get("seed", 0)): entry}
+        for seed, sections in runs.items():
+            for name, v in flatten_metrics({"scenes": {scene: sections}}).items():
+                values.setdefault(name, []).append((int(seed), v))
+    return {name: distribution([v for _, v in pts], [s for s, _ in pts], metric_spec(name).better)
+            for name, pts in sorted(values.items())}
+
+
+#: Intrinsics whose error over sigma is summarised over seeds.
+GEOMETRY_PARAMS = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2")
+
+
+def geometry_over_seeds(runs: Mapping[str, dict]) -> dict:
+    """Per intrinsic, the RMS over seeds of ``(est - true) / std`` (1 when the reported sigmas are honest).
+
+    ``{param: {"rms_error_over_sigma", "n", "errors_over_sigma": [...]}}``; empty without geometry sections.
+    """
+    import math
+
+    out = {}
+    for p in GEOMETRY_PARAMS:
+        z = []
+        for sections in runs.values():
+            d = (sections.get("geometry") or {}).get(p)
+            if isinstance(d, dict) and all(isinstance(d.get(k), (int, float)) for k in ("est", "std", "true")) \
+                    and d["std"] > 0:
+                z.append((float(d["est"]) - float(d["true"])) / float(d["std"]))
+        if z:
+            out[p] = {"rms_error_over_sigma": math.sqrt(sum(v * v for v in z) / len(z)), "n": len(z),
+                      "errors_over_sigma": z}
+    return out
 
 
 def _rel(path, base: Path) -> str:
@@ -241,7 +319,8 @@ class BenchRun:
 
 def run_bench(suite_path, out_dir, baseline_path=None, update_baseline: bool = False,
               executor: Executor | None = None, cache_dir=None, report: bool = True,
-              progress: Callable[[str, dict], None] | None = None) -> BenchRun:
+              progress: Callable[[str, dict], None] | None = None, seeds: int | None = None,
+              seed_offset: int = 0) -> BenchRun:
     """Render, process, score, write ``results.json`` (+ ``report.html``), compare with the baseline.
 
     Parameters
@@ -259,6 +338,10 @@ def run_bench(suite_path, out_dir, baseline_path=None, update_baseline: bool = F
         Also write ``report.html``.
     progress : callable, optional
         ``progress(task key, result)`` as each task finishes.
+    seeds : int, optional
+        Run every scene at this many seeds (default: each entry's ``seeds``).
+    seed_offset : int
+        Added to every seed (a rerun with other seeds).
     """
     t0 = time.perf_counter()
     executor = executor or Executor()
@@ -271,7 +354,8 @@ def run_bench(suite_path, out_dir, baseline_path=None, update_baseline: bool = F
     if update_baseline and baseline_path is None:
         raise input_error(None, "--update-baseline needs a baseline file (--baseline FILE)")
     version = code_version()
-    tasks = build_graph(suite, out_dir, Path(cache_dir) if cache_dir else default_cache_dir(), version)
+    tasks = build_graph(suite, out_dir, Path(cache_dir) if cache_dir else default_cache_dir(), version, seeds,
+                        seed_offset)
     done = run_graph(tasks, executor, progress)
     results = assemble_results(suite, tasks, done, out_dir)
     results_path = out_dir / "results.json"
@@ -287,7 +371,8 @@ def run_bench(suite_path, out_dir, baseline_path=None, update_baseline: bool = F
     if report:
         from simbench.bench.report import write_report
 
-        recordings = {e.name: done[f"render/{e.name}/{e.seed}"].get("path") for e in suite.scenes}
+        recordings = {e.name: done.get(f"render/{e.name}/{results['scenes'][e.name]['seed']}", {}).get("path")
+                      for e in suite.scenes}
         report_path = write_report(out_dir, results, run_info, baseline, recordings)
     run_info["wall_s"] = time.perf_counter() - t0
     return BenchRun(results, regressions, results_path, report_path,

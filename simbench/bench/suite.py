@@ -1,7 +1,8 @@
 """Suite files: the scenes a bench run renders and the stages that process each.
 
 A *suite* (YAML) has a ``name``, optional ``frames`` (default for every
-scene), optional ``renderer`` (a name of :mod:`simbench.renderers`, default
+scene), optional ``seeds`` (how many seeds every scene runs at, default 1),
+optional ``renderer`` (a name of :mod:`simbench.renderers`, default
 ``simbench``) and ``scenes``: entries naming a scene file (or an existing
 recording), seed, frame count, the *stages* that process it (``decode``,
 ``distance``, ``warmup``, ``geometry``, ``tracking``) and how stages combine
@@ -26,8 +27,8 @@ TRACKING_METHODS = ("condensation", "threshold")
 #: Offset added to a scene's seed for the held-out recording a calibration is scored on.
 HOLDOUT_SEED_OFFSET = 1000
 
-_SUITE_KEYS = {"name", "description", "frames", "renderer", "scenes"}
-_SCENE_KEYS = {"name", "scene", "recording", "seed", "frames", "stages", "methods", "holdout_seed",
+_SUITE_KEYS = {"name", "description", "frames", "seeds", "renderer", "scenes"}
+_SCENE_KEYS = {"name", "scene", "recording", "seed", "seeds", "frames", "stages", "methods", "holdout_seed",
                "wall", "calibration_from", "description"}
 
 
@@ -57,6 +58,10 @@ class SceneEntry:
         Name of another entry whose recording is the wall of the distance calibration.
     calibration_from : str or None
         Name of another entry whose calibration tracking uses.
+    seeds : int
+        Number of seeds the entry runs at: ``seed, seed + 1, ...`` (held-out
+        recordings at ``holdout_seed, holdout_seed + 1, ...``); a recording
+        entry runs once.
     """
 
     name: str
@@ -69,6 +74,12 @@ class SceneEntry:
     holdout_seed: int = 0
     wall: str | None = None
     calibration_from: str | None = None
+    seeds: int = 1
+
+    def seed_list(self, count: int | None = None, offset: int = 0) -> list[tuple[int, int]]:
+        """``(seed, holdout_seed)`` of each run: ``count`` (default :attr:`seeds`) runs, seeds shifted by ``offset``."""
+        n = 1 if self.recording is not None else (self.seeds if count is None else count)
+        return [(self.seed + offset + k, self.holdout_seed + offset + k) for k in range(n)]
 
     @property
     def needs_holdout(self) -> bool:
@@ -111,7 +122,7 @@ def load_suite(path: str | os.PathLike) -> Suite:
         optional ``renderer`` (a registered renderer's name, see
         :mod:`simbench.renderers`; default ``simbench``), and ``scenes``: a list of mappings with ``name``,
         ``scene`` (path relative to the suite file) or ``recording``, and
-        optional ``seed``, ``frames``, ``stages``, ``methods``, ``holdout_seed``,
+        optional ``seed``, ``seeds``, ``frames``, ``stages``, ``methods``, ``holdout_seed``,
         ``wall``, ``calibration_from``.
 
     Returns
@@ -140,12 +151,13 @@ def load_suite(path: str | os.PathLike) -> Suite:
     default_frames = doc.get("frames")
     if default_frames is not None:
         _int(path, "frames", default_frames, 1)
+    default_seeds = _int(path, "seeds", doc.get("seeds", 1), 1)
     renderer = doc.get("renderer", DEFAULT_RENDERER)
     if not isinstance(renderer, str) or renderer not in renderer_names():
         raise input_error(path, f"renderer {renderer!r} is not a registered renderer; renderers: {renderer_names()}")
     entries: list[SceneEntry] = []
     for i, raw in enumerate(scenes):
-        entries.append(_parse_entry(path, i, raw, default_frames))
+        entries.append(_parse_entry(path, i, raw, default_frames, default_seeds))
     names = [e.name for e in entries]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
@@ -163,7 +175,7 @@ def load_suite(path: str | os.PathLike) -> Suite:
     return Suite(path.resolve(), str(doc.get("name", path.stem)), tuple(entries), renderer)
 
 
-def _parse_entry(path: Path, i: int, raw: Any, default_frames: int | None) -> SceneEntry:
+def _parse_entry(path: Path, i: int, raw: Any, default_frames: int | None, default_seeds: int = 1) -> SceneEntry:
     where = f"scenes[{i}]"
     if not isinstance(raw, dict):
         raise input_error(path, f"{where} must be a mapping")
@@ -202,11 +214,16 @@ def _parse_entry(path: Path, i: int, raw: Any, default_frames: int | None) -> Sc
     holdout = _int(path, f"{where}.holdout_seed", raw.get("holdout_seed", seed + HOLDOUT_SEED_OFFSET), 0)
     if holdout == seed:
         raise input_error(path, f"{where}: holdout_seed must differ from seed")
+    seeds = _int(path, f"{where}.seeds", raw.get("seeds", default_seeds), 1)
+    if abs(holdout - seed) < seeds:
+        raise input_error(path, f"{where}: the seeds {seed}..{seed + seeds - 1} and the held-out seeds "
+                                f"{holdout}..{holdout + seeds - 1} overlap")
     for key in ("wall", "calibration_from"):
         if raw.get(key) is not None and not isinstance(raw[key], str):
             raise input_error(path, f"{where}: {key} must be a scene name")
     return SceneEntry(name=name, scene=file_ if scene is not None else None,
                       recording=file_ if recording is not None else None, seed=seed, frames=frames,
                       stages=tuple(dict.fromkeys(stages)), methods=tuple(dict.fromkeys(methods)),
-                      holdout_seed=holdout, wall=raw.get("wall"), calibration_from=raw.get("calibration_from"))
+                      holdout_seed=holdout, wall=raw.get("wall"), calibration_from=raw.get("calibration_from"),
+                      seeds=seeds)
 
