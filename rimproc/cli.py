@@ -72,6 +72,7 @@ def _version(prog: str) -> str:
 def run_cli(argv: list[str] | None, parser: argparse.ArgumentParser) -> int:
     """Parse ``argv`` and run the chosen command, mapping exceptions to exit codes."""
     args = parser.parse_args(argv)
+    _terminate_as_interrupt()
     try:
         return int(args._run(args) or 0)
     except InputError as exc:
@@ -92,6 +93,19 @@ def run_cli(argv: list[str] | None, parser: argparse.ArgumentParser) -> int:
         traceback.print_exc()
         print(f"{parser.prog}: internal error: {type(exc).__name__}: {exc}", file=sys.stderr)
         return 1
+
+
+def _terminate_as_interrupt() -> None:
+    """SIGTERM stops a command like Ctrl-C: temporary files are removed and worker processes stopped."""
+    import signal
+    import threading
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    if threading.current_thread() is threading.main_thread() and \
+            signal.getsignal(signal.SIGTERM) in (signal.SIG_DFL, None):
+        signal.signal(signal.SIGTERM, interrupt)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -32,6 +32,7 @@ from dataclasses import dataclass
 from typing import Any, Callable, Iterable, Mapping
 
 from rimproc.errors import input_error
+from rimproc.worker_life import call_in_worker, die_with_parent
 
 __all__ = ["Task", "Executor", "run_tasks", "dask_client", "worker_environment", "WORKER_ENV", "EXECUTORS"]
 
@@ -176,11 +177,27 @@ def worker_environment():
                 os.environ[k] = v
 
 
+def _stop_pool(pool, grace_s: float = 3.0) -> None:
+    """Stop a process pool now: SIGTERM its workers (they clean up), SIGKILL what is left after ``grace_s``."""
+    import time
+
+    procs = list(getattr(pool, "_processes", {}).values())
+    for p in procs:
+        with contextlib.suppress(Exception):
+            p.terminate()
+    deadline = time.monotonic() + grace_s
+    for p in procs:
+        p.join(max(0.0, deadline - time.monotonic()))
+        if p.is_alive():
+            with contextlib.suppress(Exception):
+                p.kill()
+    pool.shutdown(wait=False, cancel_futures=True)
+
+
 def _run_processes(graph, workers: int, note, on_error) -> dict[str, Any]:
     """A spawn process pool; tasks unfinished when a worker dies go to a fresh pool (twice is a failure)."""
     import concurrent.futures as cf
     import multiprocessing
-    from concurrent.futures.process import BrokenProcessPool
 
     ctx = multiprocessing.get_context("spawn")
     order = _order(graph)
@@ -196,36 +213,50 @@ def _run_processes(graph, workers: int, note, on_error) -> dict[str, Any]:
     while len(done) < len(graph):
         pending = [k for k in order if k not in done]
         broken: list[str] = []
-        with worker_environment(), cf.ProcessPoolExecutor(min(workers, len(pending)), mp_context=ctx) as pool:
-            futures: dict = {}
-            submitted: set[str] = set()
-            while True:
-                for k in pending:
-                    t = graph[k]
-                    if k not in submitted and all(d in done for d in t.deps) and not broken:
-                        submitted.add(k)
-                        futures[pool.submit(t.fn, *t.args, *[done[d] for d in t.deps])] = k
-                if not futures:
-                    break
-                finished, _ = cf.wait(list(futures), return_when=cf.FIRST_COMPLETED)
-                for f in finished:
-                    k = futures.pop(f)
-                    try:
-                        done[k] = f.result()
-                    except BrokenProcessPool as exc:
-                        breaks[k] += 1
-                        if breaks[k] < 2:
-                            broken.append(k)
-                        else:
-                            settle(k, exc)
-                        continue
-                    except Exception as exc:
-                        settle(k, exc)
-                        continue
-                    note(k, done[k])
+        with worker_environment(), cf.ProcessPoolExecutor(min(workers, len(pending)), mp_context=ctx,
+                                                          initializer=die_with_parent,
+                                                          initargs=(os.getpid(),)) as pool:
+            try:
+                _drive_pool(pool, graph, pending, done, breaks, broken, note, settle)
+            except BaseException:           # interrupted (SIGINT, SIGTERM) or failing: stop the workers now
+                _stop_pool(pool)
+                raise
         if broken:
             continue  # a fresh pool for what was in flight (and what waited for it)
     return done
+
+
+def _drive_pool(pool, graph, pending, done, breaks, broken, note, settle) -> None:
+    """Submit ready tasks to ``pool`` and collect results until nothing more can run in it."""
+    import concurrent.futures as cf
+    from concurrent.futures.process import BrokenProcessPool
+
+    futures: dict = {}
+    submitted: set[str] = set()
+    while True:
+        for k in pending:
+            t = graph[k]
+            if k not in submitted and all(d in done for d in t.deps) and not broken:
+                submitted.add(k)
+                futures[pool.submit(call_in_worker, t.fn, *t.args, *[done[d] for d in t.deps])] = k
+        if not futures:
+            break
+        finished, _ = cf.wait(list(futures), return_when=cf.FIRST_COMPLETED)
+        for f in finished:
+            k = futures.pop(f)
+            try:
+                done[k] = f.result()
+            except BrokenProcessPool as exc:
+                breaks[k] += 1
+                if breaks[k] < 2:
+                    broken.append(k)
+                else:
+                    settle(k, exc)
+                continue
+            except Exception as exc:
+                settle(k, exc)
+                continue
+            note(k, done[k])
 
 
 @contextlib.contextmanager
@@ -251,6 +282,9 @@ def dask_client(workers: int | None = None, scheduler: str | None = None, timeou
     with worker_environment(), LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
                                             processes=True, dashboard_address=None, env=dict(WORKER_ENV),
                                             silence_logs=40) as cluster, Client(cluster) as client:
+        from rimproc.dask_worker import DieWithParent
+
+        client.register_plugin(DieWithParent(os.getpid()))   # our own workers go when we go (not a user's)
         yield client
 
 
