@@ -445,7 +445,8 @@ def derive_recording(rec: Recording, path, frame_fn, *, keep: tuple[str, ...] = 
     keep : tuple of str
         Input frame datasets copied unchanged when present and not returned by ``frame_fn``.
     attrs : mapping, optional
-        Root attributes to set or override (the input's are kept).
+        Root attributes to set or override (the input's are kept; ``created`` is the input's
+        unless given, so deriving is byte-reproducible).
     progress : bool
         Show a progress bar.
 
@@ -462,6 +463,8 @@ def derive_recording(rec: Recording, path, frame_fn, *, keep: tuple[str, ...] = 
                   if k not in ("format", "format_version", "sensor", "width", "height", "modulation_hz",
                                "integration_time_s", "frame_rate_hz", "created")}
     root_attrs.update(attrs or {})
+    if not root_attrs.get("created") and rec.attrs.get("created"):
+        root_attrs["created"] = rec.attrs["created"]   # the input's: the same input gives the same bytes
     per_frame_carried: list[str] = []
     static_carried: list[str] = []
     carried_groups = [g for g in _CARRIED_GROUPS if g in h5 and isinstance(h5[g], h5py.Group)]

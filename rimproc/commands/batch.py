@@ -44,7 +44,9 @@ def run(args: argparse.Namespace) -> int:
     import sys
 
     from rimproc.batch import SUMMARY, run_batch
+    from rimproc.commands._outputs import refuse_overwriting_inputs
 
+    refuse_overwriting_inputs(args.output, args.pipeline, *args.inputs)
     summary = run_batch(args.inputs, args.pipeline, args.output, workers=args.workers, scheduler=args.scheduler,
                         quiet=args.quiet)
     failed = [r for r in summary["inputs"] if r["status"] != "ok"]

@@ -24,7 +24,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="time since power-on of the first frame [s]")
     parser.add_argument("--keep-raw", action="store_true", help="copy /raw into the output")
     parser.add_argument("--batch", type=int, default=64, help="frames corrected at a time (default 64)")
-    parser.add_argument("--created", metavar="ISO", help="the output's 'created' attribute (reproducible bytes)")
+    parser.add_argument("--created", metavar="ISO", help="the output's 'created' attribute (default: the input's, so reruns give the same bytes)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar, no summary line")
 
 

@@ -36,6 +36,10 @@ def run(args: argparse.Namespace) -> int:
 
     from rimproc.errors import input_error
 
+    from rimproc.commands._outputs import refuse_overwriting_inputs
+
+    refuse_overwriting_inputs(args.output, args.recording, args.calibration, args.mot_gt, args.mot_tracks,
+                              args.tracks and Path(args.tracks) / "tracks.csv")
     sections: dict = {}
     if args.mot_gt or args.mot_tracks:
         if not (args.mot_gt and args.mot_tracks):

@@ -43,7 +43,7 @@ def run(args: argparse.Namespace) -> int:
     from rimproc.progress import progress_wanted
     from rimproc.stages.track import TrackParams, track_recording, write_tracks
 
-    refuse_overwriting_inputs(args.output, args.recording, args.calibration)
+    refuse_overwriting_inputs(args.output, args.recording, args.calibration, replaces_folder=True)
     progress = None
     if progress_wanted(args.quiet):
         from tqdm import tqdm

@@ -48,7 +48,7 @@ def correct_recording(recording, calibration, output, *, options: CorrectOptions
         warm-up transient removed, ``/camera``, ``/meta`` and ``/truth`` are carried.
     options : CorrectOptions, optional
     created : str, optional
-        Root ``created`` attribute (ISO 8601) of the output; default now.
+        Root ``created`` attribute (ISO 8601) of the output; default the input's (reproducible bytes).
     progress : bool
 
     Returns

@@ -44,7 +44,7 @@ def decode_recording(recording, output, *, options: DecodeOptions | None = None,
         ``/camera``, ``/meta`` and ``/truth`` carried over.
     options : DecodeOptions, optional
     created : str, optional
-        Root ``created`` attribute (ISO 8601) of the output; default now.
+        Root ``created`` attribute (ISO 8601) of the output; default the input's (reproducible bytes).
     progress : bool
         Show a progress bar.
 

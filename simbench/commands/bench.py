@@ -141,6 +141,9 @@ def run(args: argparse.Namespace) -> int:
     suite = args.suite or default_suite()
     if not suite.is_file():
         raise input_error(suite, "no such suite file")
+    from rimproc.commands._outputs import refuse_overwriting_inputs
+
+    refuse_overwriting_inputs(args.output, suite, args.baseline if not args.update_baseline else None)
     executor = executor_from_args(args)
     baseline = _baseline_for(suite, args.baseline)
     if args.update_baseline and baseline is None:

@@ -33,6 +33,9 @@ def run(args: argparse.Namespace) -> int:
     from simbench.commands.bench import executor_from_args
     from simbench.generate import generate_dataset, parse_seeds
 
+    from rimproc.commands._outputs import refuse_overwriting_inputs
+
+    refuse_overwriting_inputs(args.output, args.suite)
     seeds = parse_seeds(args.seeds)
     executor = executor_from_args(args)
     bar = None

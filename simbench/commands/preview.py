@@ -37,6 +37,9 @@ def run(args: argparse.Namespace) -> int:
         raise input_error(out, "output must end in .png or .gif")
     if args.max_frames is not None and args.max_frames < 1:
         raise input_error(None, f"--max-frames must be at least 1, got {args.max_frames}")
+    from rimproc.commands._outputs import refuse_overwriting_inputs
+
+    refuse_overwriting_inputs(out, args.recording)
     with open_recording(args.recording) as rec:
         write_preview(rec, out, args.max_frames)
     if not args.quiet:

@@ -51,6 +51,9 @@ def run(args: argparse.Namespace) -> int:
             raise input_error(None, f"SOURCE_DATE_EPOCH must be an integer, got "
                                     f"{os.environ['SOURCE_DATE_EPOCH']!r}") from None
         created = datetime.fromtimestamp(epoch, timezone.utc).isoformat(timespec="seconds")
+    from rimproc.commands._outputs import refuse_overwriting_inputs
+
+    refuse_overwriting_inputs(args.output, args.scene)
     scene = load_scene(args.scene)
     out = render_scene(scene, args.output, frames=args.frames, seed=args.seed, created=created,
                        progress=progress_wanted(args.quiet))
