@@ -5,6 +5,7 @@ Bounded numbers of examples in the fast suite; many more under ``-m slow``.
 
 from __future__ import annotations
 
+import atexit
 import copy
 import json
 import shutil
@@ -28,6 +29,7 @@ FAST = settings(max_examples=30, deadline=None, suppress_health_check=list(Healt
 SLOW = settings(max_examples=600, deadline=None, suppress_health_check=list(HealthCheck), database=None)
 
 _WORK = Path(tempfile.mkdtemp(prefix="rim-properties-"))
+atexit.register(shutil.rmtree, _WORK, True)
 _REC = write_valid_recording(_WORK / "valid.h5")
 _CAL = valid_calibration(_WORK / "cal" / "valid.yaml")
 _POINTS = valid_points()
