@@ -11,7 +11,9 @@ setup:
 test: setup
 	$(PY) -m pytest -q
 
+# the report screenshot test opens report.html in headless Chromium (Debian's package)
 test-slow: setup
+	@command -v chromium >/dev/null 2>&1 || { [ "$$(id -u)" = 0 ] && DEBIAN_FRONTEND=noninteractive apt-get install -y chromium >/dev/null; } || echo "chromium missing: the report screenshot test will be skipped"
 	$(PY) -m pytest -q -m slow
 
 demo: setup

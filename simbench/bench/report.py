@@ -50,7 +50,9 @@ def summary_rows(results: dict) -> list[list[str]]:
         if entry["recording"]["status"] != "ok" and not entry["stages"]:
             rows.append([scene, "render", entry["recording"]["status"], entry["recording"].get("reason", "")])
         for label, st in entry["stages"].items():
-            section, _, method = label.partition("/")
+            if "@" in label and st["status"] == "ok":
+                continue  # further seeds: their scores are in the distributions
+            section, _, method = label.split("@")[0].partition("/")
             data = entry.get(section, {})
             if method:
                 data = data.get(method, {}) if isinstance(data, dict) else {}
@@ -425,6 +427,11 @@ img{max-width:560px}h2{border-bottom:1px solid #ccc;margin-top:28px}code{font-si
 """
 
 
+def _more_seeds(entry: dict) -> str:
+    seeds = entry.get("seeds") or []
+    return f" (figures and tables; {len(seeds)} seeds in all: {seeds[0]}..{seeds[-1]})" if len(seeds) > 1 else ""
+
+
 def _table(header, rows) -> str:
     h = "".join(f"<th>{html.escape(str(c))}</th>" for c in header)
     body = "".join("<tr>" + "".join(f"<td>{c}</td>" for c in r) + "</tr>" for r in rows)
@@ -466,7 +473,6 @@ def write_report(out_dir, results: dict, run_info: Mapping, baseline: dict | Non
         Where the truth plots read from.
     """
     from rimproc.io import atomic_output
-    from simbench.bench.baseline import flatten_metrics
 
     out_dir = Path(out_dir)
     recordings = recordings or {}
@@ -488,24 +494,23 @@ def write_report(out_dir, results: dict, run_info: Mapping, baseline: dict | Non
                         [[html.escape(r[0]), html.escape(r[1]), _status_cell(r[2]), html.escape(r[3])]
                          for r in summary_rows(results)]))
     if baseline:
-        flat = flatten_metrics(results)
-        rows = []
-        for name, m in sorted(baseline["metrics"].items()):
-            v = flat.get(name)
-            bad = any(str(r).startswith(name + ":") for r in regs)
-            rows.append([html.escape(name), _fmt(v, ".6g"), _fmt(m["value"], ".6g"), _fmt(m["tolerance"], ".3g"),
-                         m["better"], '<span class="failed">regression</span>' if bad else _status_cell("ok")])
+        from simbench.bench.report_seeds import baseline_rows
+
         parts.append("<h2>Against the baseline</h2>")
-        parts.append(_table(["metric", "value", "baseline", "tolerance", "better", "verdict"], rows))
+        parts.append(_table(["metric", "median (n) [95 % CI]", "baseline", "tolerance", "better", "test", "verdict"],
+                            baseline_rows(results, baseline)))
     overview = [f for f in (_tracking_bars(results), _timing_bars(results)) if f]
     if overview:
         parts.append("<h2>Overview</h2>" + "".join(overview))
+    from simbench.bench.report_seeds import seeds_section
+
+    parts.append(seeds_section(results, baseline))
     models = _sensor_model_figures(recordings)
     if models:
         parts.append("<h2>Sensor models</h2>" + "".join(models))
     for scene, entry in results["scenes"].items():
         parts.append(f"<h2>{html.escape(scene)}</h2><p>scene <code>{html.escape(str(entry['scene']))}</code>, "
-                     f"seed {entry['seed']}, frames {entry['frames'] if entry['frames'] else 'all'}</p>")
+                     f"seed {entry['seed']}{_more_seeds(entry)}, frames {entry['frames'] if entry['frames'] else 'all'}</p>")
         st_rows = [[html.escape(k), _status_cell(v["status"]), html.escape(v.get("reason", ""))]
                    for k, v in entry["stages"].items()]
         parts.append(_table(["stage", "status", "reason"], st_rows))
@@ -516,7 +521,7 @@ def write_report(out_dir, results: dict, run_info: Mapping, baseline: dict | Non
             parts.append(_section_table(f"tracking ({method})", sec))
         rec = recordings.get(scene)
         figs: list[str] = []
-        st = entry["stages"]
+        st = {k: v for k, v in entry["stages"].items() if "@" not in k}  # figures of the first seed
         for label, s in st.items():
             if s["status"] != "ok":
                 continue
