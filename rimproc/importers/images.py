@@ -122,9 +122,9 @@ def _check_same_kind(files: list[Path], pattern: str) -> None:
     for f in files[1:]:
         kind = _image_kind(f)
         if kind != first:
-            raise input_error(f, f"is {kind[0]}x{kind[1]} {kind[2]}, but {files[0].name} (the first file {pattern!r} "
-                                 f"matches) is {first[0]}x{first[1]} {first[2]}: narrow the pattern "
-                                 f"(--distance-glob) to the distance images")
+            raise input_error(f, f"mixed sizes or pixel types: {kind[0]}x{kind[1]} {kind[2]}, but {files[0].name} "
+                                 f"(the first file {pattern!r} matches) is {first[0]}x{first[1]} {first[2]}: "
+                                 f"narrow the pattern (--distance-glob) to the distance images")
 
 
 def import_images(folder, out, options: ImagesOptions, quiet: bool = True) -> dict:
