@@ -65,8 +65,9 @@ class MetricSpec:
 METRICS: dict[str, dict[str, MetricSpec]] = {
     "decode": {"rms_error_m": MetricSpec("lower", 0.002), "valid_fraction": MetricSpec("higher", 0.01, 0.0),
                "precision_m": MetricSpec("lower", 0.001)},
-    "distance": {"rms_corrected_m": MetricSpec("lower", 0.002), "max_abs_corrected_m": MetricSpec("lower", 0.005),
-                 "fpn_residual_rms_m": MetricSpec("lower", 0.002)},
+    # tolerances of what matters to a user (the seed paper's mm level); the test over seeds handles the noise
+    "distance": {"rms_corrected_m": MetricSpec("lower", 0.0005), "max_abs_corrected_m": MetricSpec("lower", 0.0015),
+                 "fpn_residual_rms_m": MetricSpec("lower", 0.0005)},
     "warmup": {"drift_residual_rms_m": MetricSpec("lower", 0.001),
                "stable_after_abs_error_s": MetricSpec("lower", 60.0)},
     "geometry": {"reprojection_rms_px": MetricSpec("lower", 0.02),
