@@ -76,5 +76,7 @@ def run(args: argparse.Namespace) -> int:
         fit.write_plots(args.plots)
     if not args.quiet:
         info = fit.model.info
-        print(f"distance model {info.get('selected')} -> {args.output}")
+        est = info.get("selection_estimate_m")
+        note = f" (held-out estimate of the corrected RMS {est * 1e3:.2f} mm)" if est is not None else ""
+        print(f"distance model {info.get('selected')}{note} -> {args.output}")
     return 0

@@ -152,8 +152,11 @@ def stage_distance(rec: str, workdir: Path, holdout: str, wall: str | None = Non
     t0 = time.perf_counter()
     fit = calibrate_distance(rec, wall=wall, camera=true_camera(rec))
     cal = _write_calibration("distance", fit, workdir, timing, t0)
-    return _calibration_result("distance", _scored(score_distance, holdout, fit.calibration, "distance", timing),
-                               cal, workdir, timing)
+    section = _scored(score_distance, holdout, fit.calibration, "distance", timing)
+    # the selection's own held-out estimate beside the independent score it predicts (rms_corrected_m)
+    info = fit.model.info
+    section.update({"selected_model": info.get("selected"), "selection_estimate_m": info.get("selection_estimate_m")})
+    return _calibration_result("distance", section, cal, workdir, timing)
 
 
 def stage_warmup(rec: str, workdir: Path, holdout: str) -> dict:
