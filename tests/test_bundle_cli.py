@@ -126,8 +126,8 @@ def test_bad_inputs_exit_2_with_one_line(tmp_path, capsys):
                                                    capsys)
     same = dict(doc, stations=[dict(st0, name=f"s{k}") for k in range(5)])
     p.write_text(json.dumps(same))
-    assert "under-determined" in _one_line_exit_2(["calibrate", "geometry", "--points", str(p), "-o", cal],
-                                                  capsys)
+    err = _one_line_exit_2(["calibrate", "geometry", "--points", str(p), "-o", cal], capsys)
+    assert "under-determined" in err and "few.json" in err                     # the degenerate file is named
     p.write_text("{not json")
     _one_line_exit_2(["calibrate", "geometry", "--points", str(p), "-o", cal], capsys)
     dark = write_ledfield(tmp_path / "dark.h5", synthetic_network(np.random.default_rng(26), 4),

@@ -294,12 +294,16 @@ def calibrate_geometry(recording=None, *, points=None, images=None,
     obs, sensor, skipped, source, kind = _observations(recording, points, images, opts)
     targets = opts.targets or ("free" if kind == "led" else "known")
     ranged, note = None, ""
-    if targets == "known":
-        sol, full, init = _adjust_known(obs, opts)
-    else:
-        sol, full, ranged, init = _adjust_free(obs, opts)
-        if planar_frame(obs.object_points_m, tol=1e-6) is not None:
-            note = WEAK_PLANAR_NOTE
+    try:
+        if targets == "known":
+            sol, full, init = _adjust_known(obs, opts)
+        else:
+            sol, full, ranged, init = _adjust_free(obs, opts)
+    except InputError as exc:               # a network the adjustment refuses: say which input it came from
+        message = str(exc)
+        raise (exc if message.startswith(source) else input_error(source, message)) from None
+    if targets != "known" and planar_frame(obs.object_points_m, tol=1e-6) is not None:
+        note = WEAK_PLANAR_NOTE
     sections, arrays = calibration_sections(sol, sensor=sensor, image_size=obs.image_size, free=full, ranged=ranged,
                                             stations=list(obs.station_names), skipped=skipped,
                                             target_ids=obs.target_ids, note=note,
