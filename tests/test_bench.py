@@ -357,3 +357,24 @@ def test_a_recording_entry_with_a_calibration_stage_is_scored_on_itself(tmp_path
                                                       "stages": ["warmup"]}]))
     tasks = bench.build_graph(suite, tmp_path / "o", tmp_path / "c", "v")
     assert set(tasks["stage/real/warmup"].deps) == {"render/real/0"}  # the recording is also the held-out one
+
+
+def test_a_failed_bench_leaves_no_report_folder_and_keeps_an_old_one(tiny, tmp_path, monkeypatch):
+    import simbench.bench.report as report
+
+    out = tmp_path / "out"
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("the report failed")
+
+    monkeypatch.setattr(report, "write_report", broken)
+    with pytest.raises(RuntimeError):
+        bench.run_bench(tiny, out, executor=SERIAL, cache_dir=tmp_path / "c")
+    assert not out.exists() and not [p for p in tmp_path.iterdir() if p.name.startswith(".out.")]
+    first = bench.run_bench(tiny, out, executor=SERIAL, cache_dir=tmp_path / "c", report=False)
+    assert first.results_path == out / "results.json" and first.results_path.is_file()
+    before = {p.relative_to(out): p.read_bytes() for p in out.rglob("*") if p.is_file() and p.name != "run.json"}
+    with pytest.raises(RuntimeError):
+        bench.run_bench(tiny, out, executor=SERIAL, cache_dir=tmp_path / "c")
+    after = {p.relative_to(out): p.read_bytes() for p in out.rglob("*") if p.is_file() and p.name != "run.json"}
+    assert after == before                                              # the earlier report, whole

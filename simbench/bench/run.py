@@ -343,39 +343,42 @@ def run_bench(suite_path, out_dir, baseline_path=None, update_baseline: bool = F
     seed_offset : int
         Added to every seed (a rerun with other seeds).
     """
+    from rimproc.io import atomic_directory
+
     t0 = time.perf_counter()
     executor = executor or Executor()
     suite = load_suite(suite_path)
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    final = Path(out_dir)
     baseline = None
     if baseline_path is not None and (not update_baseline or Path(baseline_path).is_file()):
         baseline = load_baseline(baseline_path)
     if update_baseline and baseline_path is None:
         raise input_error(None, "--update-baseline needs a baseline file (--baseline FILE)")
     version = code_version()
-    tasks = build_graph(suite, out_dir, Path(cache_dir) if cache_dir else default_cache_dir(), version, seeds,
-                        seed_offset)
-    done = run_graph(tasks, executor, progress)
-    results = assemble_results(suite, tasks, done, out_dir)
-    results_path = out_dir / "results.json"
-    write_json(results_path, results)
-    regressions: list[Regression] = []
-    if update_baseline:
-        write_json(baseline_path, make_baseline(results, baseline))
-    elif baseline is not None:
-        regressions = compare_baseline(results, baseline)
-    run_info = _run_info(results, done, executor, version, baseline_path, regressions, update_baseline, t0)
-    write_json(out_dir / "run.json", run_info)
-    report_path = None
-    if report:
-        from simbench.bench.report import write_report
+    # the report folder is one unit: built beside its name and swapped in whole when complete, so a failed
+    # or killed bench leaves no folder (and an earlier report stays whole) under the output name
+    with atomic_directory(final) as out_dir:
+        tasks = build_graph(suite, out_dir, Path(cache_dir) if cache_dir else default_cache_dir(), version, seeds,
+                            seed_offset)
+        done = run_graph(tasks, executor, progress)
+        results = assemble_results(suite, tasks, done, out_dir)
+        write_json(out_dir / "results.json", results)
+        regressions: list[Regression] = []
+        if update_baseline:
+            write_json(baseline_path, make_baseline(results, baseline))
+        elif baseline is not None:
+            regressions = compare_baseline(results, baseline)
+        run_info = _run_info(results, done, executor, version, baseline_path, regressions, update_baseline, t0)
+        write_json(out_dir / "run.json", run_info)
+        report_path = None
+        if report:
+            from simbench.bench.report import write_report
 
-        recordings = {e.name: done.get(f"render/{e.name}/{results['scenes'][e.name]['seed']}", {}).get("path")
-                      for e in suite.scenes}
-        report_path = write_report(out_dir, results, run_info, baseline, recordings)
+            recordings = {e.name: done.get(f"render/{e.name}/{results['scenes'][e.name]['seed']}", {}).get("path")
+                          for e in suite.scenes}
+            report_path = final / write_report(out_dir, results, run_info, baseline, recordings).name
     run_info["wall_s"] = time.perf_counter() - t0
-    return BenchRun(results, regressions, results_path, report_path,
+    return BenchRun(results, regressions, final / "results.json", report_path,
                     Path(baseline_path) if update_baseline else None, run_info["wall_s"], run_info)
 
 
