@@ -142,9 +142,12 @@ def test_kill9_of_bench_with_two_dask_workers(tmp_path):
     suite = _slow_suite(tmp_path, stages=["decode"])
     out = tmp_path / "report"
     cache = tmp_path / "cache"
+    # the report folder appears only when complete: watch the render cache, where the workers write
+    cache.mkdir()
     _kill_when_busy([sys.executable, "-c", SIMBENCH_WITH_WALL, "bench", str(suite), "-o", str(out), "--workers",
-                     "2", "--cache-dir", str(cache), "--quiet"], out,
-                    lambda o: cache.exists() and any(p.name.endswith(".tmp") for p in cache.rglob(".*")))
+                     "2", "--cache-dir", str(cache), "--quiet"], cache,
+                    lambda o: any(p.name.endswith(".tmp") for p in cache.rglob(".*")))
+    assert not out.exists()                     # a killed bench leaves no folder under the output name
 
 
 def test_sigterm_of_generate_stops_the_tree_and_leaves_no_temporary(tmp_path):
