@@ -14,6 +14,7 @@ the schema and the body model cannot drift; its own checks are reported under th
 from __future__ import annotations
 
 import dataclasses
+import math
 import types
 import typing
 from dataclasses import dataclass, field
@@ -423,12 +424,58 @@ def _convert(tp, value: Any, path, key: str):
         accepted, expected = _SCALARS[tp]
         if not isinstance(value, accepted) or (isinstance(value, bool) and tp is not bool):
             raise _fail(path, key, f"expected {expected}, got {_show(value)}")
+        if tp is float and not math.isfinite(value):
+            raise _fail(path, key, f"expected a finite number, got {_show(value)}")
         return float(value) if tp is float else value
     raise TypeError(f"schema type {tp!r} not handled")
 
 
+#: Field names whose values are sizes, distances or rates: positive (every element of a size vector too).
+_POSITIVE = ("size_m", "radius_m", "distance_m", "square_m", "led_radius_m", "plate_size_m", "frame_rate_hz",
+             "led_intensity_w_sr", "seat_height_m", "scale", "height_m")
+#: Sensor-model fields a scene may override that must be positive.
+_POSITIVE_OVERRIDES = ("integration_time_s", "modulation_hz", "focal_length_m", "pixel_pitch_m", "full_well_e",
+                       "frame_rate_hz")
+
+
+def _check_physical(obj, path, key: str) -> None:
+    """Physical ranges, by field name, over the whole scene tree: reflectances in [0, 1], sizes and
+    distances positive, a camera with a direction, sensor overrides finite (and positive where a time,
+    a frequency or a size)."""
+    if isinstance(obj, (list, tuple)):
+        for i, v in enumerate(obj):
+            _check_physical(v, path, f"{key}[{i}]")
+        return
+    if not dataclasses.is_dataclass(obj):
+        return
+    for f in dataclasses.fields(obj):
+        v, sub = getattr(obj, f.name), _join(key, f.name)
+        if f.name == "path" or v is None:
+            continue
+        nums = [x for x in (v if isinstance(v, tuple) else (v,)) if isinstance(x, (int, float))
+                and not isinstance(x, bool)]
+        if "reflectance" in f.name and any(not 0.0 <= x <= 1.0 for x in nums):
+            raise _fail(path, sub, f"must be in [0, 1], got {_show(v)}")
+        if f.name in _POSITIVE and nums and any(not x > 0 for x in nums):
+            raise _fail(path, sub, f"must be positive, got {_show(v)}")
+        if f.name == "overrides" and isinstance(v, dict):
+            for name, value in v.items():
+                flat = value.values() if isinstance(value, dict) else [value]
+                for x in flat:
+                    if isinstance(x, (int, float)) and not isinstance(x, bool) and not math.isfinite(x):
+                        raise _fail(path, f"{sub}.{name}", f"must be a finite number, got {_show(x)}")
+                if name in _POSITIVE_OVERRIDES and isinstance(value, (int, float)) and not value > 0:
+                    raise _fail(path, f"{sub}.{name}", f"must be positive, got {_show(value)}")
+        if not isinstance(v, (str, int, float, bool)):
+            _check_physical(v, path, sub)
+    pos, look = getattr(obj, "position_m", None), getattr(obj, "look_at_m", None)
+    if pos is not None and look is not None and math.dist(pos, look) < 1e-9:
+        raise _fail(path, key or "camera", "look_at_m must differ from position_m (the camera needs a direction)")
+
+
 def _check_scene(s: Scene, path) -> None:
     """Cross-field rules the types cannot say."""
+    _check_physical(s, path, "")
     need = {"trackline": "trackline", "wall": "wall", "warmup": "wall", "ledfield": "ledfield"}
     if s.kind in need and getattr(s, need[s.kind]) is None:
         raise _fail(path, need[s.kind], f"missing field (required for kind {s.kind!r})")
@@ -456,6 +503,8 @@ def _check_scene(s: Scene, path) -> None:
         lay = s.ledfield.layout
         if isinstance(lay, LedLayoutSpec) and len(lay.ids) != len(lay.points_m):
             raise _fail(path, "ledfield.layout", "ids and points_m differ in length")
+        if isinstance(lay, LedLayoutSpec) and len(lay.ids) < 4:
+            raise _fail(path, "ledfield.layout", f"needs at least 4 LEDs, got {len(lay.ids)}")
         cb = s.ledfield.checkerboard
         if cb is not None and (cb.cols < 2 or cb.rows < 2 or cb.square_m <= 0 or cb.margin_m < 0
                                or not 0 <= cb.dark_reflectance <= 1 or not 0 <= cb.light_reflectance <= 1):

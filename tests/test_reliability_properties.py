@@ -279,13 +279,6 @@ def _scene_property(mutations):
         path.unlink()
 
 
-#: Not strict: the scene loader's checks of physical ranges were not part of the change that added these
-#: tests; with them in place the property holds and this marker should go.
-_SCENES_NOT_BUILT = pytest.mark.xfail(reason="scene fields checked against their physical ranges: not yet "
-                                             "part of this change", strict=False)
-
-
-@_SCENES_NOT_BUILT
 @FAST
 @given(doc_mutations(_SCENE_DOC))
 def test_scene_loader(mutations):
@@ -293,7 +286,6 @@ def test_scene_loader(mutations):
 
 
 @pytest.mark.slow
-@_SCENES_NOT_BUILT
 @SLOW
 @given(doc_mutations(_SCENE_DOC))
 def test_scene_loader_many(mutations):
