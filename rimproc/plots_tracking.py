@@ -52,7 +52,8 @@ def plot_trajectories(rows, path, truth: dict | None = None, title: str = "") ->
     ax_top.set_ylabel(f"{horiz} [m] ({frame_name})")
     ax_top.set_aspect("equal", adjustable="datalim")
     ax_top.grid(alpha=0.3)
-    ax_top.legend(fontsize=8, loc="best")
+    if ax_top.get_legend_handles_labels()[0]:              # no tracks, no truth: no legend
+        ax_top.legend(fontsize=8, loc="best")
     ax_top.set_title("top view")
     ax_z.set_xlabel("frame")
     ax_z.set_ylabel(f"{'z' if frame_name == 'world' else 'y'} [m] ({frame_name})")
