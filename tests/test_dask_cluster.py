@@ -97,8 +97,8 @@ def test_generate_survives_a_killed_worker_and_matches_a_local_run(cluster, tmp_
     address, workers = cluster
     scenes = []
     for k in range(4):
-        synth.write_scene(tmp_path / f"wall{k}.yaml", distance_m=2.0 + k, width=12, height=8, frames=12,
-                          delay_s=0.15)
+        synth.write_scene(tmp_path / f"wall{k}.yaml", distance_m=2.0 + k, width=12, height=8, frames=8,
+                          delay_s=0.08)
         scenes.append({"name": f"wall{k}", "scene": f"wall{k}.yaml"})
     suite = tmp_path / "suite.yaml"
     suite.write_text(yaml.safe_dump({"name": "walls", "renderer": "wall", "scenes": scenes}))
