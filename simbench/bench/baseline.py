@@ -304,3 +304,35 @@ def make_baseline(results: dict, previous: dict | None = None) -> dict:
 def write_baseline(path: str | os.PathLike, baseline: dict) -> None:
     """Write a baseline (atomically)."""
     write_json(path, baseline)
+
+
+def baseline_for_suite(suite_path, explicit=None):
+    """The baseline a suite is judged against: ``explicit`` when given, else ``baseline.json`` beside the
+    suite when it is that suite's (its ``suite`` name matches), else None."""
+    import yaml
+
+    if explicit is not None:
+        return Path(explicit)
+    suite_path = Path(suite_path)
+    cand = suite_path.parent / "baseline.json"
+    if not cand.is_file():
+        return None
+    try:
+        name = (yaml.safe_load(suite_path.read_text()) or {}).get("name", suite_path.stem)
+        return cand if json.loads(cand.read_text()).get("suite") == name else None
+    except (ValueError, AttributeError, OSError):
+        return cand
+
+
+def read_results(path) -> dict:
+    """A bench ``results.json`` (InputError naming the file when it is missing or not one)."""
+    path = Path(path)
+    if not path.is_file():
+        raise input_error(path, "no such results file")
+    try:
+        doc = json.loads(path.read_text())
+    except ValueError as exc:
+        raise input_error(path, f"not valid JSON ({exc})") from None
+    if not isinstance(doc, dict) or not isinstance(doc.get("scenes"), dict):
+        raise input_error(path, "not a bench results.json (no 'scenes' mapping)")
+    return doc

@@ -64,23 +64,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress output")
 
 
-def _baseline_for(suite_path: Path, explicit: Path | None) -> Path | None:
-    if explicit is not None:
-        return explicit
-    import json
-
-    import yaml
-
-    cand = suite_path.parent / "baseline.json"
-    if not cand.is_file():
-        return None
-    try:
-        name = (yaml.safe_load(suite_path.read_text()) or {}).get("name", suite_path.stem)
-        return cand if json.loads(cand.read_text()).get("suite") == name else None
-    except (ValueError, AttributeError, OSError):
-        return cand
-
-
 def executor_from_args(args: argparse.Namespace):
     """The executor of ``--workers N`` (Dask LocalCluster), ``--scheduler ADDR``, ``--jobs N`` (0: in process)."""
     from rimproc.executor import Executor
@@ -96,26 +79,12 @@ def executor_from_args(args: argparse.Namespace):
     return Executor("processes", args.jobs)
 
 
-def _read_results(path: Path) -> dict:
-    import json
-
-    if not path.is_file():
-        raise input_error(path, "no such results file")
-    try:
-        doc = json.loads(path.read_text())
-    except ValueError as exc:
-        raise input_error(path, f"not valid JSON ({exc})") from None
-    if not isinstance(doc, dict) or not isinstance(doc.get("scenes"), dict):
-        raise input_error(path, "not a bench results.json (no 'scenes' mapping)")
-    return doc
-
-
 def run_compare(a: Path, b: Path) -> int:
     """Print B's regressions and improvements against A; 1 on a regression."""
-    from simbench.bench.baseline import compare_results
+    from simbench.bench.baseline import compare_results, read_results
     from simbench.bench.stats import VERDICT_LEVEL
 
-    comps = compare_results(_read_results(b), _read_results(a))
+    comps = compare_results(read_results(b), read_results(a))
     regs = [c for c in comps if c.kind == "regression"]
     gains = [c for c in comps if c.kind == "improvement"]
     print(f"{b} against {a}: {len(comps)} metrics, one-sided tests at level {VERDICT_LEVEL:g}")
@@ -130,6 +99,7 @@ def run_compare(a: Path, b: Path) -> int:
 
 def run(args: argparse.Namespace) -> int:
     from simbench.bench import run_bench
+    from simbench.bench.baseline import baseline_for_suite
     from simbench.bench.report import summary_table
 
     if args.compare:
@@ -145,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
 
     refuse_overwriting_inputs(args.output, suite, args.baseline if not args.update_baseline else None)
     executor = executor_from_args(args)
-    baseline = _baseline_for(suite, args.baseline)
+    baseline = baseline_for_suite(suite, args.baseline)
     if args.update_baseline and baseline is None:
         baseline = suite.parent / "baseline.json"
 
