@@ -21,7 +21,7 @@ demo: setup
 
 # Run as modules from the repository root. benchmarks.geometry_units is not listed: it needs
 # rendered LED fields as arguments (see its docstring).
-BENCHMARKS := decode sensor render correct bundle track track_scores bench_scaling
+BENCHMARKS := decode sensor render correct bundle track track_scores bench_scaling nanpercentile
 
 bench: setup
 	@for m in $(BENCHMARKS); do echo "== benchmarks.$$m"; $(PY) -m benchmarks.$$m || exit 1; done

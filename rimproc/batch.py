@@ -319,6 +319,9 @@ def _run_batch_locked(inputs, pipeline: Pipeline, out_dir: Path, workers, schedu
             run_tasks(tasks, executor, progress=lambda key, res: record(int(key), res), on_error=crashed)
     finally:
         bar.close()
+    # every input is settled: what is left beside the outputs was written by attempts that died (a killed
+    # worker's task, rerun elsewhere), never to be finished
+    _clean_leftovers(out_dir, names)
     summary = _summary(pipeline, out_dir, results, len(jobs), started, scheduler, nworkers)
     _write_atomic(out_dir / SUMMARY, json.dumps(summary, indent=2))
     return summary

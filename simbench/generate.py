@@ -194,14 +194,15 @@ def generate_dataset(suite_path, seeds: list[int], out_dir, executor: Executor |
 def _generate_locked(suite, seeds: list[int], out: Path, render, executor, progress) -> GenerateRun:
     import simbench
 
-    for stale in [*out.glob("*/.*.tmp"), *out.glob(".manifest/*/.*.tmp"), *out.glob(".*.tmp")]:
-        stale.unlink(missing_ok=True)   # left by a killed run: no other run holds the folder
+    _remove_temporaries(out)            # left by a killed run: no other run holds the folder
     version = code_version()
     items = plan_items(suite, seeds)
     if not items:
         raise input_error(suite.path, "no scene to render (entries given as 'recording' are not rendered)")
     tasks = [Task(f"item/{it.scene_name}/{it.seed}", generate_item, (str(out), it, version, render)) for it in items]
     results = run_tasks(tasks, executor, progress, on_error=lambda key, exc: _crashed(tasks, key, exc, version))
+    _remove_temporaries(out)            # every item is settled: what is left is from attempts that died (a killed
+                                        # worker's item, rendered again elsewhere)
     entries = [r["entry"] for r in results.values() if r["status"] in ("done", "skipped")]
     entries.sort(key=lambda e: (e["scene"], e["seed"]))
     manifest = {"format": MANIFEST_FORMAT, "suite": suite.name, "software_version": simbench.__version__,
@@ -212,6 +213,12 @@ def _generate_locked(suite, seeds: list[int], out: Path, render, executor, progr
     failed = [f"{k.split('/', 1)[1]}: {r.get('reason')}" for k, r in sorted(results.items()) if r["status"] == "failed"]
     return GenerateRun(path, sum(r["status"] == "done" for r in results.values()),
                        sum(r["status"] == "skipped" for r in results.values()), failed)
+
+
+def _remove_temporaries(out: Path) -> None:
+    """Remove our own temporary files (``.NAME.*.tmp``) from a dataset folder that this run holds."""
+    for stale in [*out.glob("*/.*.tmp"), *out.glob(".manifest/*/.*.tmp"), *out.glob(".*.tmp")]:
+        stale.unlink(missing_ok=True)
 
 
 def _crashed(tasks: list[Task], key: str, exc: BaseException, version: str) -> dict:

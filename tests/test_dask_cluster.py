@@ -79,8 +79,9 @@ def _kill_tree(proc: subprocess.Popen) -> None:
 
 
 def _digests(folder: Path, pattern: str) -> dict[str, str]:
+    """sha256 of every file matching ``pattern``, temporaries included (a finished run leaves none)."""
     return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
-            for p in sorted(folder.rglob(pattern)) if ".tmp" not in p.name}
+            for p in sorted(folder.rglob(pattern))}
 
 
 def _run_killing_a_worker(cmd: list[str], workers, started) -> None:
@@ -111,6 +112,7 @@ def test_generate_survives_a_killed_worker_and_matches_a_local_run(cluster, tmp_
     # by generate): everything else, every dataset and attribute, is the same
     from tests.support.h5digest import content_digest
 
+    assert not [p for p in dask_out.rglob(".*") if p.name.endswith(".tmp")]     # the dead attempt's temporary went
     a = {k: content_digest(dask_out / k, exclude_root_attrs=("created",)) for k in _digests(dask_out, "*.h5")}
     b = {k: content_digest(local_out / k, exclude_root_attrs=("created",)) for k in _digests(local_out, "*.h5")}
     assert len(a) == 8 and a == b
@@ -136,6 +138,7 @@ def test_batch_survives_a_killed_worker_and_matches_a_local_run(cluster, tmp_pat
     assert main(["batch", *inputs, "--pipeline", str(pipe), "-o", str(local_out), "--quiet"]) == 0
     for out in (dask_out, local_out):
         assert json.loads((out / "summary.json").read_text())["counts"]["ok"] == 6
+    assert not [p for p in dask_out.iterdir() if ".partial-" in p.name]        # the dead attempt's folder went
     a, b = _digests(dask_out, "tracks.csv"), _digests(local_out, "tracks.csv")
     assert len(a) == 6 and a == b
     a, b = _digests(dask_out, "decoded.h5"), _digests(local_out, "decoded.h5")
