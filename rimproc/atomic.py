@@ -1,7 +1,8 @@
 """Atomic outputs: a temporary file or folder beside the target, renamed onto it only on success.
 
 A failed or killed writer never leaves a half-written output under its name;
-the temporary files a killed run leaves (``.NAME.XXXX<suffix>.tmp``) are
+the temporary files a killed run leaves (a dot, the output's file name, the random part
+``tempfile`` adds, the suffix and ``.tmp``, e.g. ``.walk.h5.k3x9q1.h5.tmp``) are
 removed by the next write to the same name. A full disk is bad circumstance,
 not a crash: writers check the free space before they write and turn
 ``ENOSPC`` into an :class:`~rimproc.errors.InputError` naming the output.
@@ -26,7 +27,7 @@ PROCESS_START = time.time()
 
 
 def remove_stale_temps(path, suffix: str | None = None) -> int:
-    """Remove temporary files of our naming for ``path`` (``.NAME.XXXX<suffix>.tmp``) left by killed runs.
+    """Remove temporary files of our naming for ``path`` (``.<file name>.<random><suffix>.tmp``) left by killed runs.
 
     Only those last modified before this process started go (a writer that is
     alive keeps touching its own); returns how many were removed.

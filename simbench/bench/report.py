@@ -11,10 +11,11 @@ from __future__ import annotations
 import base64
 import csv
 import html
-import io
 import math
 from pathlib import Path
 from typing import Mapping
+
+from simbench.bench.report_html import img as _img, png as _png, table as _table
 
 __all__ = ["write_report", "summary_table", "summary_rows"]
 
@@ -80,18 +81,6 @@ def summary_table(results: dict) -> str:
 # ---------------------------------------------------------------------------------------------
 # figures
 # ---------------------------------------------------------------------------------------------
-def _png(fig) -> str:
-    import matplotlib.pyplot as plt
-
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=90, bbox_inches="tight")
-    plt.close(fig)
-    return base64.b64encode(buf.getvalue()).decode()
-
-
-def _img(b64: str, caption: str) -> str:
-    return (f'<figure><img alt="{html.escape(caption)}" src="data:image/png;base64,{b64}">'
-            f"<figcaption>{html.escape(caption)}</figcaption></figure>")
 
 
 def _figure(nrows=1, ncols=1, size=(5.0, 3.4)):
@@ -431,12 +420,6 @@ img{max-width:560px}h2{border-bottom:1px solid #ccc;margin-top:28px}code{font-si
 def _more_seeds(entry: dict) -> str:
     seeds = entry.get("seeds") or []
     return f" (figures and tables; {len(seeds)} seeds in all: {seeds[0]}..{seeds[-1]})" if len(seeds) > 1 else ""
-
-
-def _table(header, rows) -> str:
-    h = "".join(f"<th>{html.escape(str(c))}</th>" for c in header)
-    body = "".join("<tr>" + "".join(f"<td>{c}</td>" for c in r) + "</tr>" for r in rows)
-    return f"<table><tr>{h}</tr>{body}</table>"
 
 
 def _status_cell(s: str) -> str:
