@@ -5,6 +5,8 @@ Bounded numbers of examples in the fast suite; many more under ``-m slow``.
 
 from __future__ import annotations
 
+import itertools
+
 import atexit
 import copy
 import json
@@ -25,7 +27,8 @@ from rimproc.io import open_recording
 from tests.support.sample_files import valid_calibration, valid_points, write_valid_recording
 
 ROOT = Path(__file__).resolve().parents[1]
-FAST = settings(max_examples=30, deadline=None, suppress_health_check=list(HealthCheck), database=None)
+FAST = settings(max_examples=30, deadline=None, suppress_health_check=list(HealthCheck), database=None,
+                derandomize=True)   # the fast suite draws the same examples every run (fixed seeds)
 SLOW = settings(max_examples=600, deadline=None, suppress_health_check=list(HealthCheck), database=None)
 
 _WORK = Path(tempfile.mkdtemp(prefix="rim-properties-"))
@@ -115,11 +118,16 @@ def _open_and_read(path: Path):
         return rec.summary()
 
 
+_COUNT = itertools.count()
+
+
 def _recording_property(mutations):
-    path = _WORK / f"mut-{np.random.default_rng().integers(1 << 62)}.h5"
+    path = _WORK / f"mut-{next(_COUNT)}.h5"
     shutil.copy(_REC, path)
     try:
-        for m in mutations:
+        # structural edits through h5py first, byte-level damage last: libhdf5 can crash the process when it
+        # is asked to *write* into a file whose bytes are already damaged (the reader only ever reads)
+        for m in sorted(mutations, key=lambda m: m[0] in ("truncate", "flip")):
             _mutate_recording(path, m)
         _outcome(_open_and_read, path)
     finally:

@@ -10,7 +10,6 @@ import numpy as np
 
 from rimproc.calibration import Calibration, provenance_entry
 from rimproc.errors import input_error
-from rimproc.calibration import Calibration
 from rimproc.io import as_recording
 
 __all__ = ["WarmupOptions", "WarmupFit", "calibrate_warmup"]
