@@ -87,10 +87,11 @@ def test_calibration_recovers_the_true_camera(rendered, tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason="fx and fy come out 1.4-2.5 of their sigmas low on most seeds (seeds "
-                   "101-103: -2.5, -1.4, -1.9): the corners are found ~0.07 px per 100 px of radius too close "
-                   "to the image centre (vignetting pulls a corner towards the brighter side), a bias the "
-                   "sigmas do not carry; not yet corrected")
+@pytest.mark.xfail(strict=False, reason="fx and fy come out low on 9 of 10 seeds (mean -0.11 %, RMS of error / "
+                   "sigma 1.5): the lens' cos^4 vignetting pulls the detected corners; with vignetting switched "
+                   "off, or the amplitude divided by the true cos^4 map, seeds 101 and 105 give -0.04..-0.08 % "
+                   "(error / sigma -0.5..-1.1) instead of -0.21 / -0.18 %. A flat field fitted to the board's "
+                   "squares over-corrects (+0.07..+0.37 %), so no correction is applied yet")
 def test_sigmas_are_honest_over_ten_seeds(tmp_path):
     """RMS over 10 seeds of (estimate - truth) / sigma for fx, fy, cx, cy within 0.7..1.3."""
     z = []
