@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from rimproc.io import open_recording
-from rimproc.stages.geometry import calibrate_geometry
+from rimproc.stages.geometry import GeometryOptions, calibrate_geometry
 
 pytest.importorskip("simbench.sensor")
 
@@ -86,20 +86,72 @@ def test_calibration_recovers_the_true_camera(rendered, tmp_path):
     assert geo["fx"]["true"] == true["fx"] and geo["fx"]["est"] == pytest.approx(sol.params["fx"])
 
 
+@pytest.fixture(scope="module")
+def wall(tmp_path_factory):
+    """The distance calibration's wall (scenes/wall_sr3000.yaml), seen by the same SR-3000 unit."""
+    from simbench.cli import main as simbench_main
+
+    out = tmp_path_factory.mktemp("wall") / "wall.h5"
+    scene = SCENE.parent / "wall_sr3000.yaml"
+    assert simbench_main(["render", str(scene), "-o", str(out), "--quiet"]) == 0
+    return out
+
+
+def test_the_walls_gain_is_the_cameras(wall, rendered):
+    """The gain measured on the wall against the renderer's own: vignetting x emitter cone x PRNU."""
+    from rimproc.calib.wall_gain import gain_from_wall
+
+    gain = gain_from_wall(wall)
+    with open_recording(wall) as rec:
+        true = np.asarray(rec.truth["sensor/relative_illumination"]) * np.asarray(rec.truth["sensor/prnu"])
+    true /= np.median(true)
+    dev = gain / true - 1.0
+    assert np.ptp(true) > 0.75  # the SR-3000's gain falls to ~0.2 of its centre's at the corners
+    assert float(np.sqrt(np.mean(dev ** 2))) < 0.025  # 0.0145 measured (100 frames of shot noise)
+
+
+def test_calibration_with_the_walls_gain(rendered, wall, tmp_path, capsys):
+    """``rimproc calibrate geometry REC.h5 --wall WALL.h5``: the truth within 3 sigma (fx's sigma is ~0.09 %
+    here), the wall in the provenance; --wall on a recording without a board is refused."""
+    from rimproc.calibration import Calibration
+    from rimproc.cli import main
+    from tests.support.refusal import assert_refused
+
+    cal = tmp_path / "cal.yaml"
+    assert main(["calibrate", "geometry", str(rendered), "--wall", str(wall), "-o", str(cal), "--quiet"]) == 0
+    written = Calibration.read(cal)
+    true = _truth(rendered)
+    sol = calibrate_geometry(rendered, options=GeometryOptions(wall=wall)).solution
+    for n in INTRINSICS + DISTORTION:
+        assert abs(sol.params[n] - true[n]) <= 3 * sol.std[n], (n, sol.params[n], true[n], sol.std[n])
+    assert written.camera.intrinsics.fx == pytest.approx(sol.params["fx"])
+    assert str(wall) in written.sections["provenance"][-1]["inputs"]
+    out2 = tmp_path / "c2.yaml"
+    assert_refused(main, ["calibrate", "geometry", str(wall), "--wall", str(wall), "-o", str(out2)], capsys,
+                   names=wall, problem="has no board", inputs=[wall], output=out2)
+
+
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason="fx and fy come out low on 9 of 10 seeds (mean -0.11 %, RMS of error / "
-                   "sigma 1.5): the lens' cos^4 vignetting pulls the detected corners; with vignetting switched "
-                   "off, or the amplitude divided by the true cos^4 map, seeds 101 and 105 give -0.04..-0.08 % "
-                   "(error / sigma -0.5..-1.1) instead of -0.21 / -0.18 %. A flat field fitted to the board's "
-                   "squares over-corrects (+0.07..+0.37 %), so no correction is applied yet")
-def test_sigmas_are_honest_over_ten_seeds(tmp_path):
-    """RMS over 10 seeds of (estimate - truth) / sigma for fx, fy, cx, cy within 0.7..1.3."""
+@pytest.mark.xfail(strict=False, reason="with the wall's gain fx and fy are honest (RMS of error / sigma 0.73, "
+                   "0.77) but cx is not (1.46; 0.99 without the gain): cx errs by the same sign with and "
+                   "without the gain on each seed, 1.5x larger with it, an error of the stations' geometry "
+                   "that the sigmas do not carry (5 x 5 point samples a pixel alias the square edges: at "
+                   "11 x 11, noise-free, the corner error falls from 0.033 to 0.027 px)")
+def test_sigmas_are_honest_over_ten_seeds(tmp_path, wall):
+    """RMS over 10 seeds of (estimate - truth) / sigma for fx, fy, cx, cy within 0.7..1.3.
+
+    The corners are found on the amplitude divided by the camera's gain measured on the wall
+    (``--wall``): without it, the vignetting pulls the corners and fx and fy come out low on 9 of
+    the 10 seeds (mean -0.11 %, RMS of error / sigma 1.5).
+    """
     z = []
+    opts = GeometryOptions(wall=wall)
     for seed in range(100, 110):
         path = _render(tmp_path / f"checker{seed}.h5", seed)
-        sol, true = calibrate_geometry(path).solution, _truth(path)
+        sol, true = calibrate_geometry(path, options=opts).solution, _truth(path)
         z.append([(sol.params[n] - true[n]) / sol.std[n] for n in INTRINSICS])
         path.unlink()
     rms = np.sqrt(np.mean(np.square(z), axis=0))
+    print("error / sigma per seed (fx, fy, cx, cy):", np.round(z, 2).tolist())
     print("RMS of error / sigma (fx, fy, cx, cy):", np.round(rms, 2))
     assert np.all((rms >= 0.7) & (rms <= 1.3)), rms

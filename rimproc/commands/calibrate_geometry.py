@@ -38,6 +38,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--board", metavar="chessboard:COLSxROWS:SQUARE_M",
                         help="the chessboard (inner corners across x down, square side in metres) in --images or "
                              "in the recording's amplitude images (default: the recording's own board attribute)")
+    parser.add_argument("--wall", metavar="WALL.h5",
+                        help="a recording of a flat uniform wall by the same camera: a chessboard recording's "
+                             "amplitude is divided by the camera's gain measured on it before the corners are "
+                             "found (the emitter's cone and the vignetting otherwise pull the corners and shorten "
+                             "the focal length by about 0.1 %%)")
     parser.add_argument("--free-targets", action="store_true",
                         help="free network (targets unknown, weak priors; GTSAM) instead of known targets")
     parser.add_argument("--target-sigma", type=float, default=None, metavar="M",
@@ -81,7 +86,9 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--board is for --images or a recording, not --points")
     if args.free_targets and args.target_sigma is not None:
         raise InputError("--target-sigma is for known targets; it cannot go with --free-targets")
-    refuse_overwriting_inputs(args.output, args.recording, args.points)
+    if args.wall and not args.recording:
+        raise InputError("--wall is for a chessboard recording (REC.h5), not --points or --images")
+    refuse_overwriting_inputs(args.output, args.recording, args.points, args.wall)
     fixed = None
     if args.fix is not None:
         fixed = () if args.fix.strip().lower() == "none" else tuple(n.strip() for n in args.fix.split(",") if n.strip())
@@ -90,7 +97,7 @@ def run(args: argparse.Namespace) -> int:
                            range_sigma_m=args.range_sigma, ranges=not args.no_ranges,
                            fix_insignificant=args.fix_insignificant,
                            targets="free" if args.free_targets else None, target_sigma_m=args.target_sigma,
-                           fixed=fixed, board=args.board)
+                           fixed=fixed, board=args.board, wall=args.wall)
     result = calibrate_geometry(args.recording, points=args.points, images=args.images, options=opts)
     result.calibration.merge_into(args.output)
     if args.plots:

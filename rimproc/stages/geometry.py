@@ -57,6 +57,13 @@ class GeometryOptions:
         ``chessboard:COLSxROWS:SQUARE_M``: find this board in the images or the
         recording's amplitude frames (a recording names its own in the root
         attribute ``board``).
+    wall : path-like or None
+        A recording of a flat uniform wall by the same camera (the distance
+        calibration's wall): a chessboard recording's amplitude images are
+        divided by the camera's gain measured on it
+        (:func:`rimproc.calib.wall_gain.gain_from_wall`) before the corners are
+        found, so the emitter's cone and the vignetting do not pull them. Only
+        for chessboard recordings.
     """
 
     threshold: str = "tophat"
@@ -70,6 +77,7 @@ class GeometryOptions:
     target_sigma_m: float | None = None
     fixed: tuple[str, ...] | None = None
     board: str | None = None
+    wall: str | Path | None = None
 
     def __post_init__(self) -> None:
         for name in ("centroid_sigma_px", "point_prior_sigma_m", "range_sigma_m", "target_sigma_m"):
@@ -200,9 +208,19 @@ def _observations(recording, points, images, opts: GeometryOptions):
         spec = opts.board or rec.attrs.get("board")
         if spec is not None:
             spec = spec.decode() if isinstance(spec, bytes) else str(spec)
-            obs, skipped = observations_from_amplitude(rec, Chessboard.parse(spec))
+            gain = None
+            if opts.wall is not None:
+                from rimproc.calib.wall_gain import gain_from_wall
+                gain = gain_from_wall(opts.wall)
+                if gain.shape != (rec.height, rec.width):
+                    raise input_error(opts.wall, f"is {gain.shape[1]}x{gain.shape[0]} px, the chessboard "
+                                                 f"recording {rec.width}x{rec.height} px: not the same camera")
+            obs, skipped = observations_from_amplitude(rec, Chessboard.parse(spec), gain=gain)
             kind = "board"
         else:
+            if opts.wall is not None:
+                raise input_error(rec.path, "a wall's gain (--wall) is for chessboard recordings; this one "
+                                            "has no board")
             obs, skipped = observations_from_recording(rec, params=TargetParams(threshold=opts.threshold),
                                                        with_ranges=opts.ranges)
             kind = "led"
@@ -309,6 +327,7 @@ def calibrate_geometry(recording=None, *, points=None, images=None,
                                             target_ids=obs.target_ids, note=note,
                                             board=opts.board if kind == "board" else None)
     sections = dict(sections)
-    sections["provenance"] = [provenance_entry("geometry", [source], fixed=list(sol.fixed))]
+    inputs = [source] + ([str(opts.wall)] if opts.wall is not None else [])
+    sections["provenance"] = [provenance_entry("geometry", inputs, fixed=list(sol.fixed))]
     cal = Calibration.from_sections(sections, arrays)
     return GeometryResult(sol, full, ranged, init, obs, list(skipped), cal, note)

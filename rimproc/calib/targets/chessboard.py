@@ -208,13 +208,16 @@ def observations_from_images(pattern, board: Chessboard):
     return _observations(names, corners, board, common), skipped
 
 
-def observations_from_amplitude(rec, board: Chessboard):
+def observations_from_amplitude(rec, board: Chessboard, gain: np.ndarray | None = None):
     """Corners of a chessboard in a ToF recording's amplitude images, one station a ``/meta/station`` value.
 
     The amplitude (``/amplitude``, else decoded from ``/raw``) of a station's
     frames is averaged; images narrower than SMALL_IMAGE_PX are searched
     enlarged (:func:`find_chessboard_small`), larger ones by
     :func:`find_chessboard` refined on the averaged amplitude itself.
+    ``gain`` (H, W): the camera's amplitude gain
+    (:func:`rimproc.calib.wall_gain.gain_from_wall`); the images are divided
+    by it first.
 
     Returns
     -------
@@ -234,6 +237,8 @@ def observations_from_amplitude(rec, board: Chessboard):
     for s in np.unique(station):
         idx = np.flatnonzero(station == s)
         amp = np.nanmean(_amplitude(rec, idx), axis=0)
+        if gain is not None:
+            amp = amp / gain
         name = f"station{int(s):03d}"
         if rec.width < SMALL_IMAGE_PX:
             c = find_chessboard_small(amp, board)
