@@ -37,7 +37,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="chessboard images (a quoted glob pattern) instead of a recording; needs --board")
     parser.add_argument("--board", metavar="chessboard:COLSxROWS:SQUARE_M",
                         help="the chessboard (inner corners across x down, square side in metres) in --images or "
-                             "in the recording's amplitude images (default: the recording's own board attribute)")
+                             "in the recording's amplitude images (default: the recording's own board attribute); "
+                             "or, for --images, a ChArUco board charuco:SXxSY:SQUARE_M:MARKER_M:DICT (squares "
+                             "across x down, square and marker side in metres, OpenCV's dictionary such as "
+                             "DICT_6X6_250)")
     parser.add_argument("--wall", metavar="WALL.h5",
                         help="a recording of a flat uniform wall by the same camera: a chessboard recording's "
                              "amplitude is divided by the camera's gain measured on it before the corners are "
@@ -81,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
     if len(given) != 1:
         raise InputError("give one of: a recording (REC.h5), --points POINTS.json, or --images 'DIR/*.png'")
     if args.images and not args.board:
-        raise InputError("--images needs --board chessboard:COLSxROWS:SQUARE_M")
+        raise InputError("--images needs --board chessboard:COLSxROWS:SQUARE_M or charuco:SXxSY:SQUARE_M:MARKER_M:DICT")
     if args.points and args.board:
         raise InputError("--board is for --images or a recording, not --points")
     if args.free_targets and args.target_sigma is not None:

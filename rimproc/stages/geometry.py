@@ -56,7 +56,9 @@ class GeometryOptions:
     board : str or None
         ``chessboard:COLSxROWS:SQUARE_M``: find this board in the images or the
         recording's amplitude frames (a recording names its own in the root
-        attribute ``board``).
+        attribute ``board``); or ``charuco:SXxSY:SQUARE_M:MARKER_M:DICT`` for
+        images (:mod:`rimproc.calib.targets.charuco`: views of part of the
+        board count).
     wall : path-like or None
         A recording of a flat uniform wall by the same camera (the distance
         calibration's wall): a chessboard recording's amplitude images are
@@ -199,8 +201,13 @@ def _observations(recording, points, images, opts: GeometryOptions):
         return read_points_json(points), "external", [], str(points), "points"
     if images is not None:
         if opts.board is None:
-            raise InputError("images need the board: give --board chessboard:COLSxROWS:SQUARE_M")
-        obs, skipped = observations_from_images(images, Chessboard.parse(opts.board))
+            raise InputError("images need the board: give --board chessboard:COLSxROWS:SQUARE_M "
+                             "or charuco:SXxSY:SQUARE_M:MARKER_M:DICT")
+        if opts.board.strip().startswith("charuco:"):
+            from rimproc.calib.targets.charuco import CharucoBoard, observations_from_charuco_images
+            obs, skipped = observations_from_charuco_images(images, CharucoBoard.parse(opts.board))
+        else:
+            obs, skipped = observations_from_images(images, Chessboard.parse(opts.board))
         source = str(images) if isinstance(images, (str, Path)) else "images"
         obs.validate(source)
         return obs, "external", skipped, source, "board"
@@ -208,6 +215,9 @@ def _observations(recording, points, images, opts: GeometryOptions):
         spec = opts.board or rec.attrs.get("board")
         if spec is not None:
             spec = spec.decode() if isinstance(spec, bytes) else str(spec)
+            if spec.strip().startswith("charuco:"):
+                raise input_error(rec.path, "ChArUco boards are for --images: a ToF amplitude image is too "
+                                            "coarse for the markers")
             gain = None
             if opts.wall is not None:
                 from rimproc.calib.wall_gain import gain_from_wall

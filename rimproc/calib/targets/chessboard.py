@@ -30,7 +30,7 @@ import numpy as np
 
 from rimproc.errors import InputError, input_error
 
-__all__ = ["Chessboard", "find_chessboard", "find_chessboard_small", "SMALL_IMAGE_PX", "to_gray_u8", "observations_from_images",
+__all__ = ["Chessboard", "find_chessboard", "find_chessboard_small", "read_images", "SMALL_IMAGE_PX", "to_gray_u8", "observations_from_images",
            "observations_from_amplitude"]
 
 
@@ -153,6 +153,41 @@ def _observations(names, corners, board: Chessboard, image_size):
     return Observations(tuple(int(v) for v in image_size), board.ids, board.points_m, tuple(names), si, ti, uv)
 
 
+def read_images(pattern):
+    """The image files of a calibration, of one size: ``(where, [(name, image)], (W, H), skipped)``.
+
+    ``pattern`` is a glob pattern or the files. Images of another size than
+    the most common one are left out and listed in ``skipped`` as
+    ``"NAME (WxH, not W0xH0)"``; ``where`` names the input in messages.
+    InputError when no file matches or a file is not an image.
+    """
+    import cv2
+
+    if isinstance(pattern, (str, Path)):
+        files = sorted(glob.glob(str(pattern)), key=_natural_key)
+        where = str(pattern)
+    else:
+        files = [str(p) for p in pattern]
+        where = ", ".join(files[:3]) + (" ..." if len(files) > 3 else "")
+    if not files:
+        raise input_error(where, "no image file matches")
+    images = []
+    for f in files:
+        img = cv2.imread(f, cv2.IMREAD_UNCHANGED)
+        if img is None:
+            raise input_error(f, "not a readable image")
+        images.append((Path(f).name, img))
+    sizes = [(im.shape[1], im.shape[0]) for _, im in images]
+    common = max(set(sizes), key=lambda s: (sizes.count(s), -sizes.index(s)))
+    kept, skipped = [], []
+    for (name, img), size in zip(images, sizes):
+        if size != common:
+            skipped.append(f"{name} ({size[0]}x{size[1]}, not {common[0]}x{common[1]})")
+        else:
+            kept.append((name, img))
+    return where, kept, common, skipped
+
+
 def observations_from_images(pattern, board: Chessboard):
     """Corners of a chessboard in image files.
 
@@ -174,29 +209,9 @@ def observations_from_images(pattern, board: Chessboard):
     InputError
         No file matches, a file is not an image, or no image shows the board.
     """
-    import cv2
-
-    if isinstance(pattern, (str, Path)):
-        files = sorted(glob.glob(str(pattern)), key=_natural_key)
-        where = str(pattern)
-    else:
-        files = [str(p) for p in pattern]
-        where = ", ".join(files[:3]) + (" ..." if len(files) > 3 else "")
-    if not files:
-        raise input_error(where, "no image file matches")
-    images = []
-    for f in files:
-        img = cv2.imread(f, cv2.IMREAD_UNCHANGED)
-        if img is None:
-            raise input_error(f, "not a readable image")
-        images.append((Path(f).name, img))
-    sizes = [(im.shape[1], im.shape[0]) for _, im in images]
-    common = max(set(sizes), key=lambda s: (sizes.count(s), -sizes.index(s)))
-    names, corners, skipped = [], [], []
-    for (name, img), size in zip(images, sizes):
-        if size != common:
-            skipped.append(f"{name} ({size[0]}x{size[1]}, not {common[0]}x{common[1]})")
-            continue
+    where, images, common, skipped = read_images(pattern)
+    names, corners = [], []
+    for name, img in images:
         c = find_chessboard(to_gray_u8(img), board)
         if c is None:
             skipped.append(f"{name} (no board)")
