@@ -325,7 +325,10 @@ class Renderer:
             center, vis = tru.target_truth(pts_w, nrm_w, T, intr, dist, self.width, self.height, first)
             lf = self.scene.ledfield
             emit = 0.0
-            if lf.checkerboard is None:
+            if lf.checkerboard is None and self.scene.optics is not None:
+                emit = tru.led_spots_through_lens(pts_w, nrm_w, vis, T, intr, dist, self.width, self.height,
+                                                  lf.led_radius_m, self._led_total_e, self.scene.optics, self.sensor)
+            elif lf.checkerboard is None:
                 emit = tru.led_emitter_electrons(pts_w, nrm_w, vis, T, intr, dist, self.width, self.height,
                                                  lf.led_radius_m, self._led_total_e, LED_COVERAGE_SAMPLES)
             self._led_cache = {key: (center, vis, emit)}
@@ -348,7 +351,13 @@ class Renderer:
         samples = PixelSamples(range_m=tr["range_sub_m"], reflectance=tr["reflectance_sub"],
                                cos_incidence=tr["cos_sub"], ambient_w_m2=float(self.scene.ambient_w_m2),
                                emitter_e=tr.get("emitter_e", 0.0))
-        taps = simulate_taps(samples, float(self.plan.time_since_power_on_s[i]), self.sensor, rng)
+        if self.scene.optics is not None:
+            from simbench.sensor_optics import simulate_taps_through_lens
+
+            taps = simulate_taps_through_lens(samples, float(self.plan.time_since_power_on_s[i]), self.sensor,
+                                              self.scene.optics, rng)
+        else:
+            taps = simulate_taps(samples, float(self.plan.time_since_power_on_s[i]), self.sensor, rng)
         return taps, tr
 
 

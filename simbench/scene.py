@@ -23,6 +23,7 @@ from typing import Any, Literal, Union
 
 from rimproc.errors import InputError, input_error
 from simbench.person_path import PersonSpec
+from simbench.optics import LensOptics
 
 __all__ = ["Scene", "SensorSpec", "CameraSpec", "CameraKey", "RoomSpec", "BoxSpec", "SphereSpec",
            "PlaneSpec", "ChairSpec", "MeshSpec", "TracklineSpec", "WallSpec",
@@ -266,6 +267,7 @@ class Scene:
     trackline: TracklineSpec | None = None
     wall: WallSpec | None = None
     ledfield: LedFieldSpec | None = None
+    optics: LensOptics | None = None
     description: str = ""
     path: str = ""
 
@@ -432,7 +434,7 @@ def _convert(tp, value: Any, path, key: str):
 
 #: Field names whose values are sizes, distances or rates: positive (every element of a size vector too).
 _POSITIVE = ("size_m", "radius_m", "distance_m", "square_m", "led_radius_m", "plate_size_m", "frame_rate_hz",
-             "led_intensity_w_sr", "seat_height_m", "scale", "height_m")
+             "led_intensity_w_sr", "seat_height_m", "scale", "height_m", "focus_distance_m")
 #: Sensor-model fields a scene may override that must be positive.
 _POSITIVE_OVERRIDES = ("integration_time_s", "modulation_hz", "focal_length_m", "pixel_pitch_m", "full_well_e",
                        "frame_rate_hz")
@@ -495,6 +497,8 @@ def _check_scene(s: Scene, path) -> None:
         tl = s.trackline
         if not (0 < tl.start_m < tl.stop_m) or tl.step_m <= 0 or tl.frames_per_step < 1:
             raise _fail(path, "trackline", "needs 0 < start_m < stop_m, step_m > 0, frames_per_step >= 1")
+    if s.optics is not None and (s.optics.aberration_sigma_px < 0 or not 0 <= s.optics.blooming_column_fraction <= 1):
+        raise _fail(path, "optics", "needs aberration_sigma_px >= 0 and blooming_column_fraction in [0, 1]")
     if s.ledfield is not None:
         st = s.ledfield.stations
         if st.count < 1 or st.frames_per_station < 1 or not (0 < st.distance_min_m <= st.distance_max_m):

@@ -199,3 +199,61 @@ def led_emitter_electrons(points_world: np.ndarray, normals_world: np.ndarray, v
         keep = (uu >= 0) & (uu < width) & (vv >= 0) & (vv < height)
         np.add.at(out, (vv[keep], uu[keep]), e[keep])
     return out
+
+
+#: Points standing for an LED's emitting disc in :func:`led_spots_through_lens`.
+LED_DISC_POINTS = 32
+
+
+def led_spots_through_lens(points_world: np.ndarray, normals_world: np.ndarray, visible: np.ndarray,
+                           T_world_cam: np.ndarray, intr: Intrinsics, dist: Distortion, width: int, height: int,
+                           radius_m: float, total_e, optics, sensor) -> np.ndarray:
+    """Unmodulated electrons of LED discs imaged through the lens' PSF onto the pixels' sensitive areas.
+
+    Parameters
+    ----------
+    points_world, normals_world, visible, T_world_cam, intr, dist, width, height, radius_m, total_e
+        As :func:`led_emitter_electrons`.
+    optics : simbench.optics.LensOptics
+        Switches: ``psf`` (defocus at each LED's depth, diffraction, aberrations), ``fill_factor``.
+    sensor : simbench.sensor.SensorModel
+        Lens (focal length, f-number), wavelength, pixel pitch and fill factor.
+
+    Returns
+    -------
+    (H, W) float
+        Extra electrons per tap [e-] for ``PixelSamples.emitter_e``.
+
+    Notes
+    -----
+    The disc's :data:`LED_DISC_POINTS` equal-area points (on the board, so
+    foreshortened by the view) are projected through the true camera
+    (distortion included) and each blurred by the PSF
+    (:func:`simbench.optics.point_source_image`).
+    """
+    from simbench import optics as opt
+
+    out = np.zeros((height, width))
+    R, c = T_world_cam[:3, :3], T_world_cam[:3, 3]
+    disc = opt.disc_points(LED_DISC_POINTS) * float(radius_m)
+    sigma = opt.psf_sigma_px(optics, sensor) if optics.psf else 0.0
+    ff = float(sensor.fill_factor) if optics.fill_factor else 1.0
+    for p, n, vis in zip(np.asarray(points_world, float), np.asarray(normals_world, float), visible):
+        if not vis:
+            continue
+        n = n / np.linalg.norm(n)
+        a = np.cross(n, [0.0, 0.0, 1.0] if abs(n[2]) < 0.9 else [1.0, 0.0, 0.0])
+        a /= np.linalg.norm(a)
+        b = np.cross(n, a)
+        pts_w = p + disc[:, :1] * a + disc[:, 1:] * b
+        p_cam = (pts_w - c) @ R
+        centre_cam = R.T @ (p - c)
+        uv = project(p_cam, intr, dist)
+        d_m = float(np.linalg.norm(centre_cam))
+        cos_e = float(-(R @ centre_cam) @ n / d_m)
+        blur_px = 0.0
+        if optics.psf:
+            blur_px = float(opt.defocus_diameter_m(centre_cam[2], optics.focus_distance_m, sensor.focal_length_m,
+                                                   sensor.f_number)) / sensor.pixel_pitch_m
+        out += opt.point_source_image(uv, float(total_e(max(cos_e, 0.0), d_m)), width, height, blur_px, sigma, ff)
+    return out

@@ -1,0 +1,80 @@
+"""The four-tap chain with the lens between the light and the pixels: tap means, PSF, noise, blooming, ADC.
+
+:func:`simulate_taps_through_lens` is :func:`simbench.sensor.simulate_taps`
+with :mod:`simbench.optics` applied: the reflected light's tap means are
+blurred by the lens kernel at the frame's typical distance, the emitters'
+light (already imaged through the lens, see
+:func:`simbench.truth.led_spots_through_lens`) is added, then shot and read
+noise, blooming and the ADC.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from simbench.optics import LensOptics, apply_psf, bloom, defocus_diameter_m, image_kernel, psf_sigma_px
+from simbench.sensor_model import PixelSamples, SensorModel, electrons_to_dn
+
+__all__ = ["simulate_taps_through_lens", "lens_kernel"]
+
+
+def lens_kernel(optics: LensOptics, sensor: SensorModel, distance_m: float) -> np.ndarray:
+    """Pixel-grid kernel of the lens for an extended scene at ``distance_m`` (see :func:`simbench.optics.image_kernel`)."""
+    blur_px, sigma = 0.0, 0.0
+    if optics.psf:
+        blur_px = float(defocus_diameter_m(distance_m, optics.focus_distance_m, sensor.focal_length_m,
+                                           sensor.f_number)) / sensor.pixel_pitch_m
+        sigma = psf_sigma_px(optics, sensor)
+    ff = float(sensor.fill_factor) if optics.fill_factor else 1.0
+    return image_kernel(blur_px, sigma, ff)
+
+
+def simulate_taps_through_lens(samples: PixelSamples, time_since_power_on_s: float, sensor: SensorModel,
+                               optics: LensOptics, rng: np.random.Generator) -> np.ndarray:
+    """Four-tap raw samples of one frame seen through the lens.
+
+    Parameters
+    ----------
+    samples : PixelSamples
+        One frame, arrays [H, W, S]; ``emitter_e`` already through the lens.
+    time_since_power_on_s : float
+    sensor : SensorModel
+    optics : LensOptics
+    rng : numpy.random.Generator
+
+    Returns
+    -------
+    uint16 [4, H, W]
+
+    Notes
+    -----
+    The kernel is the lens' at the median range of the frame's returns (the
+    defocus varies slowly with distance; one kernel a frame). It acts on the
+    tap means after the pixel effects of :func:`simbench.sensor.tap_means`
+    (FPN, PRNU, dark charge are smoothed with the light: a small error of
+    this order). Shot noise is Poisson (numpy), read noise Gaussian; the
+    charge then blooms (switch ``optics.blooming``) and the ADC clips at the
+    full well (``sensor.saturation``).
+    """
+    from simbench.sensor import _per_pixel, _static_maps, tap_means
+
+    h, w = sensor.height, sensor.width
+    bare = PixelSamples(samples.range_m, samples.reflectance, samples.cos_incidence, samples.ambient_w_m2, 0.0)
+    mean, removed = tap_means(bare, time_since_power_on_s, sensor)
+    rng_m = np.asarray(samples.range_m, dtype=float)
+    finite = rng_m[np.isfinite(rng_m)]
+    distance_m = float(np.median(finite)) if finite.size else float(optics.focus_distance_m)
+    kernel = lens_kernel(optics, sensor, distance_m)
+    mean = apply_psf(mean, kernel)
+    removed = apply_psf(removed, kernel)
+    emit = _static_maps(sensor).prnu.reshape(h, w) * _per_pixel(samples.emitter_e, sensor, "emitter_e").reshape(h, w)
+    mean = mean + emit[None]
+    removed = removed + sensor.background_suppression * emit
+    e = rng.poisson(np.maximum(mean, 0.0)).astype(float) if sensor.shot_noise else mean.copy()
+    if sensor.read_noise and sensor.read_noise_e > 0:
+        e += float(sensor.read_noise_e) * rng.standard_normal(e.shape)
+    e = np.maximum(e - removed[None], 0.0)
+    if optics.blooming and sensor.saturation:
+        e = bloom(e, sensor.full_well_e, optics.blooming_column_fraction)
+    return electrons_to_dn(e, sensor)
+
