@@ -50,9 +50,9 @@ def simulate_taps_through_lens(samples: PixelSamples, time_since_power_on_s: flo
     -----
     The kernel is the lens' at the median range of the frame's returns (the
     defocus varies slowly with distance; one kernel a frame). It acts on the
-    tap means after the pixel effects of :func:`simbench.sensor.tap_means`
-    (FPN, PRNU, dark charge are smoothed with the light: a small error of
-    this order). Shot noise is Poisson (numpy), read noise Gaussian; the
+    light of :func:`simbench.sensor.tap_means`: the pixels' gains (PRNU) are
+    divided out before and applied after, the dark charge is left out; the
+    per-pixel phase delay (FPN) is smoothed with the light (a small error). Shot noise is Poisson (numpy), read noise Gaussian; the
     charge then blooms (switch ``optics.blooming``) and the ADC clips at the
     full well (``sensor.saturation``).
     """
@@ -65,9 +65,13 @@ def simulate_taps_through_lens(samples: PixelSamples, time_since_power_on_s: flo
     finite = rng_m[np.isfinite(rng_m)]
     distance_m = float(np.median(finite)) if finite.size else float(optics.focus_distance_m)
     kernel = lens_kernel(optics, sensor, distance_m)
-    mean = apply_psf(mean, kernel)
-    removed = apply_psf(removed, kernel)
-    emit = _static_maps(sensor).prnu.reshape(h, w) * _per_pixel(samples.emitter_e, sensor, "emitter_e").reshape(h, w)
+    # the lens blurs the light before the pixels' gains (PRNU) and without their dark charge
+    prnu = _static_maps(sensor).prnu.reshape(h, w).astype(float)
+    inv = np.where(prnu > 0, 1.0 / np.where(prnu > 0, prnu, 1.0), 0.0)
+    dark_e = sensor.dark_current_e_per_s * sensor.integration_time_s if sensor.dark else 0.0
+    mean = apply_psf((mean - dark_e) * inv, kernel) * prnu + dark_e
+    removed = apply_psf(removed * inv, kernel) * prnu
+    emit = prnu * _per_pixel(samples.emitter_e, sensor, "emitter_e").reshape(h, w)
     mean = mean + emit[None]
     removed = removed + sensor.background_suppression * emit
     e = rng.poisson(np.maximum(mean, 0.0)).astype(float) if sensor.shot_noise else mean.copy()
