@@ -2,12 +2,13 @@
 # pitch) and an orientation-cue LED, seen from 35 stations spread in depth
 # (0.8 - 2.2 m), viewing angle (up to 1.0 rad off the board normal), roll (0,
 # +-90, 180 deg) and image position. The LEDs are bright unmodulated emitters.
-# LED discs of 10 mm radius (a diffused LED): the simulated lens has no blur, so
-# 5 mm discs image onto 1-3 pixels and even the disc-coverage fit (rimproc's
-# default for sharp discs) cannot place them (their centroids lock to the pixel
-# grid: 0.055 px RMS against 0.025 px for 10 mm; the fit brings 10 mm to 0.015 px). Closer, more oblique stations than a shallow
-# 0.9 - 2.6 m / 0.55 rad network halve the focal length's standard deviation
-# (0.23 -> 0.12 px at that centroid noise), which the 0.1 % goal needs.
+# The LEDs are seen as a real SR-2 sees them (the `optics` mapping, README "Optics"): 5 mm
+# NIR LEDs with a 3 mm emitting area (radius 1.5 mm) and a cos^4 cone (half intensity at
+# 33 deg), imaged through the 8 mm f/1.4 lens focused at 1.5 m (defocus 0.2-0.7 px, diffraction,
+# aberrations sigma 0.3 px = 12 um, MTF ~0.6 at the pixels' Nyquist frequency), onto pixels
+# sensitive over half their area; bright enough to saturate and bloom at the near stations
+# (60 % of the frames hold a saturated tap). Closer, more oblique stations than a shallow
+# 0.9 - 2.6 m / 0.55 rad network halve the focal length's standard deviation.
 name: ledfield_sr2
 kind: ledfield
 seed: 41
@@ -27,8 +28,8 @@ ledfield:
   layout: default  # rimproc.calib.targets.LedBoard.default(): 5 x 5 grid, 0.10 m pitch, cue LED
   plate_size_m: [0.8, 0.6]
   plate_reflectance: 0.1
-  led_radius_m: 0.010
-  led_intensity_w_sr: 3.0e-6
+  led_radius_m: 0.0015
+  led_intensity_w_sr: 1.0e-5
   led_cos_power: 4.0
   stations:
     count: 35
@@ -38,3 +39,9 @@ ledfield:
     rolls_rad: [0.0, 1.5707963267948966, -1.5707963267948966, 3.141592653589793]
     frames_per_station: 2
     station_interval_s: 10.0
+optics:  # simbench.optics.LensOptics
+  psf: true
+  focus_distance_m: 1.5
+  aberration_sigma_px: 0.3
+  fill_factor: true
+  blooming: true

@@ -2,8 +2,9 @@
 GTSAM self-calibrating bundle adjustment, against the recording's truth (true camera, true centres).
 
 Tolerances come from the data: the detections' error against truth is bounded by the error the
-same extractor makes on an ideal image of the same LED discs (pixel coverage only: the
-pixelisation of a sharp disc) combined with the noise seen between a station's two frames; the
+same extractor makes on an ideal image of the same LED discs (through the scene's lens onto the
+pixels' sensitive areas, or pixel coverage for a scene without optics: the pixelisation of the spot)
+combined with the noise seen between a station's two frames; the
 adjustment must recover the true focal lengths and principal point within 3 of its own sigmas.
 """
 
@@ -58,13 +59,16 @@ def _errors(rec, obs):
 
 
 def _ideal_error_rms(rec) -> float:
-    """RMS error of the extractor on ideal images of the same LED discs (coverage only, no sensor)."""
+    """RMS error of the extractor on ideal images of the same LED discs (no sensor): through the scene's
+    lens onto the pixels' sensitive areas when it has one (unsaturated), else by pixel coverage."""
     from simbench import geometry as geo
     from simbench import truth as tru
-    from simbench.render import led_layout
+    from simbench.render import build_sensor, led_layout
     from simbench.scene import load_scene
 
-    lf = load_scene(SCENE).ledfield
+    scene = load_scene(SCENE)
+    lf = scene.ledfield
+    sensor, _ = build_sensor(scene)
     T_wb = geo.board_pose(lf.center_m, lf.normal, lf.up)
     _, pts_b = led_layout(lf)
     pts_w = pts_b @ T_wb[:3, :3].T + T_wb[:3, 3]
@@ -78,8 +82,13 @@ def _ideal_error_rms(rec) -> float:
     errs = []
     for s in np.unique(station):
         i0 = int(np.flatnonzero(station == s)[0])
-        light = tru.led_emitter_electrons(pts_w, normals, np.ones(len(pts_w), bool), poses[i0], intr, dist,
-                                          rec.width, rec.height, lf.led_radius_m, lambda c, d: 2.0e4)
+        if scene.optics is not None:
+            light = tru.led_spots_through_lens(pts_w, normals, np.ones(len(pts_w), bool), poses[i0], intr, dist,
+                                               rec.width, rec.height, lf.led_radius_m, lambda c, d: 2.0e4,
+                                               scene.optics, sensor.replace(intrinsics=intr, distortion=dist))
+        else:
+            light = tru.led_emitter_electrons(pts_w, normals, np.ones(len(pts_w), bool), poses[i0], intr, dist,
+                                              rec.width, rec.height, lf.led_radius_m, lambda c, d: 2.0e4)
         img = 100.0 + light + rng.normal(0.0, 1.0, light.shape)
         found = extract_station(img)
         if found is not None:

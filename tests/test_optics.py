@@ -122,3 +122,39 @@ def test_saturation_clips_at_the_full_well_and_blooming_keeps_the_clipped_charge
     col = opt.bloom(e[:1], fw, column_fraction=1.0)[0]
     assert np.allclose(col[:, :24], e[0, :, :24]) and np.allclose(col[:, 26:], e[0, :, 26:])
     assert col[:, 25].sum() == pytest.approx(e[0, :, 25].sum())
+
+
+def test_rendered_led_spots_keep_their_light_and_sit_on_the_true_projections():
+    """The LED field's spots through the lens (no dead area): each LED's charge is its radiometric total
+    and its light centroid is the truth's projected centre (distortion included) to 0.01 px."""
+    from pathlib import Path
+
+    from simbench import geometry as geo
+    from simbench import truth as tru
+    from simbench.frame_plan import build_sensor, led_layout, plan_frames
+    from simbench.scene import load_scene
+
+    scene = load_scene(Path(__file__).resolve().parents[1] / "scenes" / "ledfield_sr2.yaml")
+    sensor, _ = build_sensor(scene)
+    lf = scene.ledfield
+    plan = plan_frames(scene, sensor.intrinsics, sensor.distortion, sensor.width, sensor.height, 6)
+    T_wb = geo.board_pose(lf.center_m, lf.normal, lf.up)
+    _, pts_b = led_layout(lf)
+    pts_w = pts_b @ T_wb[:3, :3].T + T_wb[:3, 3]
+    nrm = np.tile(T_wb[:3, 2], (len(pts_w), 1))
+    lens = opt.LensOptics(aberration_sigma_px=0.5, fill_factor=False)
+    checked = 0
+    for T in plan.T_world_cam[::2]:
+        centre, vis = tru.target_truth(pts_w, nrm, T, sensor.intrinsics, sensor.distortion, sensor.width,
+                                       sensor.height)
+        inner = vis & np.all((centre > 5) & (centre < np.array([sensor.width, sensor.height]) - 6), axis=1)
+        for k in np.flatnonzero(inner):  # spots wholly on the image
+            one = np.zeros(len(pts_w), bool)
+            one[k] = True
+            img = tru.led_spots_through_lens(pts_w, nrm, one, T, sensor.intrinsics, sensor.distortion,
+                                             sensor.width, sensor.height, lf.led_radius_m, lambda c, d: 1.0e5,
+                                             lens, sensor)
+            assert img.sum() == pytest.approx(1.0e5, rel=1e-6)
+            assert np.max(np.abs(_centroid(img) - centre[k])) < 0.01, (k, _centroid(img), centre[k])
+            checked += 1
+    assert checked >= 60

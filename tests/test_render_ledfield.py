@@ -20,8 +20,12 @@ CAM = SR2.replace(intrinsics=INTR, distortion=DIST)  # tangential terms too, unl
 W, H = CAM.width, CAM.height
 
 
-def _renderer(stations=None):
+def _renderer(stations=None, **optics):
     scene = load_scene(SCENE)
+    if optics:
+        import dataclasses
+
+        scene = dataclasses.replace(scene, optics=dataclasses.replace(scene.optics, **optics))
     plan = plan_frames(scene, INTR, DIST, W, H, stations)
     return scene, Renderer(scene, CAM, plan), plan
 
@@ -61,7 +65,9 @@ def test_stations_spread_in_depth_angle_and_roll_with_all_leds_in_view():
 
 
 def test_led_light_sits_on_the_true_centres():
-    scene, r, plan = _renderer(4)
+    # the lens as shipped, but whole pixels collect (with dead areas a spot's total varies with its
+    # sub-pixel place; tests/test_optics.py bounds that)
+    scene, r, plan = _renderer(4, fill_factor=False)
     lf = scene.ledfield
     for i in (0, 2 * lf.stations.frames_per_station):
         tr = r.trace(i)
@@ -75,7 +81,8 @@ def test_led_light_sits_on_the_true_centres():
             assert w.sum() > 0
             cu, cv = (w * u).sum() / w.sum(), (w * v).sum() / w.sum()
             assert abs(cu - uv[0]) < 0.15 and abs(cv - uv[1]) < 0.15
-        assert np.count_nonzero(e) < 26 * 30  # light only where the LEDs are
+        # light only where the LEDs are (the PSF's Gaussian tails leave < 1e-4 of a spot further out)
+        assert np.count_nonzero(e > 1e-4 * e.max()) < 26 * 30
         # all the light of the LEDs lands on the pixels: sum = point-source electrons of each
         T = plan.T_world_cam[i]
         d = np.linalg.norm(r.leds[1] - T[:3, 3], axis=1)
