@@ -48,7 +48,7 @@ def main(argv=None) -> None:
         a.bar(x + (k - 1) * 0.27, med, 0.27, label=model)
     a.set_yscale("log")
     a.set_xticks(x, labels, rotation=30, ha="right")
-    a.set_ylabel("centroid error RMS vs true projection [px]")
+    a.set_ylabel("centroid error RMS [px]")
     a.legend(title="spot model")
     for k, axis in enumerate(("x", "y", "depth")):
         vals = [r["object_point_std_mm"]["median"][k] for _, r in runs]
@@ -56,7 +56,7 @@ def main(argv=None) -> None:
         b.axhline(SEED_MM[k], color=f"C{k}", ls="--", lw=1)
     b.set_yscale("log")
     b.set_xticks(x, labels, rotation=30, ha="right")
-    b.set_ylabel("object-point precision [mm] (dashed: seed)")
+    b.set_ylabel("object-point std [mm]; dashed: seed")
     b.legend()
     fig.tight_layout()
     args.output.parent.mkdir(parents=True, exist_ok=True)
