@@ -1,7 +1,8 @@
 """HDF5 recordings: the appending atomic writer and the validating lazy reader.
 
-The format (``format="rim-recording"``, ``format_version=1``) is documented in
-the README. Nothing else in the project opens recording files directly.
+The format (``format="rim-recording"``, ``format_version=2``; version 1, the
+same without ``/flags`` and ``/truth/motion_mixed``, still reads) is documented
+in the README. Nothing else in the project opens recording files directly.
 
 Writer: frames are appended (chunked one frame a chunk, gzip-compressed) to a
 temporary file beside the target, which is renamed over the target only when
@@ -164,6 +165,12 @@ class RecordingWriter:
         for k, v in (attrs or {}).items():
             ds.attrs[k] = v
 
+    def set_dataset_attrs(self, name: str, attrs: Mapping) -> None:
+        """Set attributes on an existing dataset (e.g. the bit names of ``"flags"``)."""
+        ds = self._h5[name]
+        for k, v in attrs.items():
+            ds.attrs[k] = v
+
     def set_attrs(self, group: str, attrs: Mapping) -> None:
         """Set attributes on a group (created if needed), e.g. ``"truth/sensor"``."""
         g = self._h5.require_group(group)
@@ -277,6 +284,30 @@ class Recording:
         return self._get("intensity")
 
     @property
+    def flags(self) -> h5py.Dataset | None:
+        """``uint8 [T, H, W]`` per-pixel quality bits (lazy; see :mod:`rimproc.flags`), or None."""
+        return self._get("flags")
+
+    def flag_bits(self) -> dict[str, int]:
+        """Flag name -> bit as ``/flags`` names them in its attributes ({} without ``/flags``)."""
+        from rimproc.flags import flag_bits_of
+
+        return flag_bits_of(self._h5["flags"].attrs) if "flags" in self._h5 else {}
+
+    def flag_counts(self, batch: int = 256) -> dict[str, int] | None:
+        """Pixels over all frames with each flag set (and ``any``), or None without ``/flags``."""
+        from rimproc.flags import flag_counts
+
+        if self.flags is None:
+            return None
+        bits = self.flag_bits()
+        total = dict.fromkeys([*bits, "any"], 0)
+        for _, block in self.iter_frames("flags", batch):
+            for k, v in flag_counts(block, bits).items():
+                total[k] += v
+        return total
+
+    @property
     def truth(self) -> h5py.Group | None:
         """The ``/truth`` group (simulated recordings), or None."""
         return self._get("truth")
@@ -313,7 +344,9 @@ class Recording:
                "camera": self.sensor.intrinsics.as_dict() if self.sensor.intrinsics else None,
                "camera_source": str(self._h5["camera"].attrs.get("source", "nominal")) if "camera" in self._h5 else None,
                "meta": sorted(self._h5["meta"]) if "meta" in self._h5 else [],
-               "ground_truth": self.has_truth}
+               "ground_truth": self.has_truth,
+               "format_version": int(self.attrs.get("format_version", 1)),
+               "flags": self.flag_counts()}
         for key in ("scene", "scene_kind", "seed"):
             if key in self.attrs:
                 v = self.attrs[key]
@@ -429,7 +462,8 @@ _CARRIED_GROUPS = ("meta", "truth")
 
 
 def derive_recording(rec: Recording, path, frame_fn, *, keep: tuple[str, ...] = ("raw",), batch: int = 64,
-                     attrs: Mapping | None = None, progress: bool = False, desc: str = "frames") -> Path:
+                     attrs: Mapping | None = None, progress: bool = False, desc: str = "frames",
+                     dataset_attrs: Mapping[str, Mapping] | None = None) -> Path:
     """Write a new recording computed block by block from ``rec``, carrying its truth along.
 
     Parameters
@@ -449,6 +483,9 @@ def derive_recording(rec: Recording, path, frame_fn, *, keep: tuple[str, ...] = 
         unless given, so deriving is byte-reproducible).
     progress : bool
         Show a progress bar.
+    dataset_attrs : mapping of str to mapping, optional
+        Attributes of output frame datasets (``{"flags": {"saturated": 1, ...}}``); a
+        kept dataset keeps its input's attributes unless given here.
 
     Returns
     -------
@@ -491,12 +528,18 @@ def derive_recording(rec: Recording, path, frame_fn, *, keep: tuple[str, ...] = 
             sl = slice(start, min(start + batch, rec.num_frames))
             blocks = {n: rec.read(n, sl) for n in inputs}
             frames = dict(frame_fn(start, blocks))
-            for n in keep:
-                if n in blocks and n not in frames:
-                    frames[n] = blocks[n]
+            kept = [n for n in keep if n in blocks and n not in frames]
+            for n in kept:
+                frames[n] = blocks[n]
             for name in per_frame_carried:
                 frames[name] = rec.read(name, sl)
             w.append(rec.time_s[sl], frames)
+            if start == 0:
+                for n in kept:
+                    if n not in (dataset_attrs or {}):
+                        w.set_dataset_attrs(n, {k: v for k, v in h5[n].attrs.items() if k != "per_frame"})
+                for n, a in (dataset_attrs or {}).items():
+                    w.set_dataset_attrs(n, a)
             bar.update(sl.stop - sl.start)
         bar.close()
     return Path(path)

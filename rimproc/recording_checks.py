@@ -22,13 +22,18 @@ import numpy as np
 
 from rimproc.errors import input_error
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "FRAME_DATASETS", "REQUIRED_ATTRS", "validate_recording"]
+__all__ = ["FORMAT", "FORMAT_VERSION", "READABLE_VERSIONS", "FRAME_DATASETS", "REQUIRED_ATTRS",
+           "validate_recording"]
 
 FORMAT = "rim-recording"
-FORMAT_VERSION = 1
+#: The version written. 2 added ``/flags`` (per-pixel quality bits) and ``/truth/motion_mixed``.
+FORMAT_VERSION = 2
+#: Versions this reader reads (a version-1 file is a version-2 file without the additions).
+READABLE_VERSIONS = (1, 2)
 
 #: Frame datasets at the top level and their per-frame shapes (H, W filled in).
-FRAME_DATASETS = {"raw": (4, "H", "W"), "distance": ("H", "W"), "amplitude": ("H", "W"), "intensity": ("H", "W")}
+FRAME_DATASETS = {"raw": (4, "H", "W"), "distance": ("H", "W"), "amplitude": ("H", "W"), "intensity": ("H", "W"),
+                  "flags": ("H", "W")}
 REQUIRED_ATTRS = ("sensor", "width", "height", "modulation_hz", "integration_time_s", "frame_rate_hz")
 #: Acquisition metadata that processing reads, with its per-frame shape.
 _META_SHAPES = {"reference_distance_m": (), "time_since_power_on_s": (), "station": (), "camera_pose": (4, 4)}
@@ -102,6 +107,9 @@ def _check_dtype(path: Path, name: str, ds: h5py.Dataset) -> None:
         if kind != "u" or size > 2:
             raise input_error(path, f"/raw must hold unsigned integers of at most 16 bits (the ADC range), "
                                     f"got {ds.dtype}")
+    elif name == "flags":
+        if ds.dtype != np.uint8:
+            raise input_error(path, f"/flags must hold uint8 bit sets, got {ds.dtype}")
     elif name == "time_s":
         if kind not in "fiu":
             raise input_error(path, f"/time_s must hold numbers, got {ds.dtype}")
@@ -117,8 +125,11 @@ def _check_root(path: Path, h5: h5py.File) -> tuple[int, int]:
     if fmt != FORMAT:
         raise input_error(path, f"format is {fmt!r}, expected {FORMAT!r}")
     ver = _scalar(path, attrs, "format_version") if "format_version" in attrs else None
-    if isinstance(ver, bool) or ver != FORMAT_VERSION:
-        raise input_error(path, f"format_version is {ver!r}, this reader reads {FORMAT_VERSION}")
+    if isinstance(ver, bool) or ver not in READABLE_VERSIONS:
+        raise input_error(path, f"format_version is {ver!r}, this reader reads "
+                                f"{', '.join(map(str, READABLE_VERSIONS))}")
+    if ver == 1 and "flags" in h5:
+        raise input_error(path, "has /flags but format_version 1 (flags came with version 2)")
     for a in REQUIRED_ATTRS:
         if a not in attrs:
             raise input_error(path, f"missing root attribute {a!r}")

@@ -384,7 +384,7 @@ def render_scene(scene: Scene, out_path, frames: int | None = None, seed: int | 
     from tqdm import tqdm
 
     from rimproc.io import RecordingWriter
-    from simbench.sensor import sensor_truth
+    from simbench.sensor import noise_model, sensor_truth
 
     seed = scene.seed if seed is None else int(seed)
     sensor, nominal = build_sensor(scene)
@@ -403,6 +403,7 @@ def render_scene(scene: Scene, out_path, frames: int | None = None, seed: int | 
     with Renderer(scene, sensor, plan) as r, RecordingWriter(out_path, info, attrs=attrs, compression="gzip") as w:
         s_attrs, s_data = sensor_truth(sensor)
         w.set_attrs("truth/sensor", s_attrs)
+        w.set_attrs("meta", noise_model(sensor).as_attrs())   # what a datasheet states: for the flags
         for name, arr in s_data.items():
             w.write(f"truth/sensor/{name}", arr)
         if r.humans:

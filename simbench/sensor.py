@@ -71,7 +71,7 @@ from simbench.sensor_model import (EFFECTS, GAUSSIAN_MIN_ELECTRONS, PLANCK_J_S, 
 __all__ = ["SensorModel", "SR2", "SR3000", "PRESETS", "PixelSamples", "simulate_taps", "simulate_taps_batch",
            "sensor_truth", "expected_distance_sigma_m", "tap_means", "cyclic_error_m", "warmup_offset_m",
            "warmup_intensity_factor", "warmup_stable_after_s", "amplitude_offset_m", "wall_samples",
-           "decode_params", "fpn_map_m", "prnu_map", "point_source_electrons", "EFFECTS",
+           "decode_params", "noise_model", "fpn_map_m", "prnu_map", "point_source_electrons", "EFFECTS",
            "GAUSSIAN_MIN_ELECTRONS"]
 
 # ---------------------------------------------------------------------------
@@ -248,6 +248,20 @@ def point_source_electrons(intensity_w_sr, distance_m, sensor: SensorModel) -> n
     power_w = np.asarray(intensity_w_sr, float) / np.asarray(distance_m, float) ** 2 * aperture_m2
     return power_w * sensor.lens_transmission * sensor.integration_time_s * sensor.quantum_efficiency \
         / photon_j / 4.0
+
+
+def noise_model(sensor: SensorModel):
+    """The taps' noise model as a datasheet or a photon-transfer measurement states it (for the flags).
+
+    Conversion gain [e-/DN], read noise [e-] and ADC step [DN] of this unit
+    (read noise 0 with ``read_noise`` off); written to ``/meta`` so that
+    processing can derive its noise thresholds without reading ``/truth``.
+    """
+    from rimproc.flags import NoiseModel
+
+    return NoiseModel(gain_e_per_dn=float(sensor.adc_gain_e_per_dn),
+                      read_noise_e=float(sensor.read_noise_e if sensor.read_noise else 0.0),
+                      quantisation_step_dn=float(sensor.quantisation_step_dn))
 
 
 def decode_params(sensor: SensorModel, min_amplitude: float = 5.0) -> DecodeParams:

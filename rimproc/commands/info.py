@@ -2,8 +2,8 @@
 
 Prints the sensor, image size, frame count, time span, the datasets with their
 shapes, the camera model and where it comes from (nominal, a device's factory
-calibration, ...), the acquisition metadata (/meta) and whether ground truth is
-present. With --json, strict JSON (unknown numbers are null). Exit 2 with one
+calibration, ...), the acquisition metadata (/meta), whether ground truth is
+present and, when the recording has /flags, how many pixels carry each flag. With --json, strict JSON (unknown numbers are null). Exit 2 with one
 line when the file is not a valid recording.
 """
 
@@ -49,6 +49,9 @@ def run(args: argparse.Namespace) -> int:
     if info["meta"]:
         print(f"meta       {', '.join(info['meta'])}")
     print(f"truth      {'yes' if info['ground_truth'] else 'no ground truth'}")
+    if info["flags"] is not None:
+        total = info["frames"] * info["width"] * info["height"]
+        print("flags      " + "  ".join(f"{k} {v} ({100.0 * v / total:.3g} %)" for k, v in info["flags"].items()))
     print("datasets")
     for name, shape in info["datasets"].items():
         print(f"  /{name:<28} {shape}")

@@ -1,14 +1,16 @@
-"""Stage: decode the four taps of a recording into distance, amplitude and intensity."""
+"""Stage: decode the four taps of a recording into distance, amplitude, intensity and per-pixel flags."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import json
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from rimproc.errors import input_error
+from rimproc.flags import FLAG_BITS, FlagParams, NoiseModel
 from rimproc.io import as_recording
 
-__all__ = ["DecodeOptions", "decode_recording"]
+__all__ = ["DecodeOptions", "decode_recording", "recording_noise_model"]
 
 
 @dataclass(frozen=True)
@@ -23,16 +25,41 @@ class DecodeOptions:
         Copy ``/raw`` into the output.
     batch : int
         Frames decoded at a time.
+    noise : NoiseModel or None
+        The taps' noise model for the flags; default the recording's
+        (``/meta`` attributes ``noise_gain_e_per_dn``, ...), else none (see
+        :func:`rimproc.flags.pixel_flags` for what is then left out).
+    flags : FlagParams
+        Thresholds of the flags.
     """
 
     min_amplitude: float = 5.0
     keep_raw: bool = True
     batch: int = 64
+    noise: NoiseModel | None = None
+    flags: FlagParams = field(default_factory=FlagParams)
+
+
+def recording_noise_model(rec) -> NoiseModel | None:
+    """The noise model a recording states in its ``/meta`` attributes, or None.
+
+    Raises
+    ------
+    InputError
+        The attributes are there but not a valid model.
+    """
+    meta = rec.meta
+    if meta is None:
+        return None
+    try:
+        return NoiseModel.from_attrs(meta.attrs)
+    except (TypeError, ValueError) as exc:
+        raise input_error(rec.path, f"/meta noise attributes: {exc}") from None
 
 
 def decode_recording(recording, output, *, options: DecodeOptions | None = None, created: str | None = None,
                      progress: bool = False) -> Path:
-    """Decode ``/raw`` with the seed paper's eq. (1)-(2) into a new recording.
+    """Decode ``/raw`` with the seed paper's eq. (1)-(2) into a new recording, with per-pixel flags.
 
     Parameters
     ----------
@@ -40,8 +67,10 @@ def decode_recording(recording, output, *, options: DecodeOptions | None = None,
         Input with ``/raw`` taps.
     output : path-like
         Output recording (written atomically): ``/distance`` [m] (NaN where
-        saturated or below ``min_amplitude``), ``/amplitude``, ``/intensity``;
-        ``/camera``, ``/meta`` and ``/truth`` carried over.
+        saturated or below ``min_amplitude``), ``/amplitude``, ``/intensity``,
+        ``/flags`` (uint8 bits named in its attributes, :mod:`rimproc.flags`);
+        ``/camera``, ``/meta`` and ``/truth`` carried over. The root attribute
+        ``flags_params`` (JSON) records the thresholds and the noise model used.
     options : DecodeOptions, optional
     created : str, optional
         Root ``created`` attribute (ISO 8601) of the output; default the input's (reproducible bytes).
@@ -54,6 +83,7 @@ def decode_recording(recording, output, *, options: DecodeOptions | None = None,
         ``output``.
     """
     from rimproc.decode import DecodeParams, decode
+    from rimproc.flags import pixel_flags
     from rimproc.io import derive_recording
 
     opts = options or DecodeOptions()
@@ -63,11 +93,18 @@ def decode_recording(recording, output, *, options: DecodeOptions | None = None,
         if rec.raw is None:
             raise input_error(rec.path, "has no /raw taps to decode (depth-only recording)")
         params = DecodeParams(modulation_hz=rec.sensor.modulation_hz, min_amplitude=opts.min_amplitude)
+        noise = opts.noise if opts.noise is not None else recording_noise_model(rec)
 
         def decode_block(start, blocks):
             out = decode(blocks["raw"], params)
-            return {"distance": out.distance_m, "amplitude": out.amplitude, "intensity": out.offset}
+            return {"distance": out.distance_m, "amplitude": out.amplitude, "intensity": out.offset,
+                    "flags": pixel_flags(blocks["raw"], out, noise, opts.flags)}
 
+        attrs = {"flags_params": json.dumps({**asdict(opts.flags), "tap_z": opts.flags.tap_z,
+                                             "min_amplitude": opts.min_amplitude,
+                                             "noise_model": asdict(noise) if noise else None}, sort_keys=True)}
+        if created:
+            attrs["created"] = created
         return derive_recording(rec, output, decode_block, keep=("raw",) if opts.keep_raw else (),
-                                batch=opts.batch, attrs={"created": created} if created else None,
-                                progress=progress, desc="decode")
+                                batch=opts.batch, attrs=attrs, progress=progress, desc="decode",
+                                dataset_attrs={"flags": dict(FLAG_BITS)})
