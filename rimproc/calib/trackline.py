@@ -14,6 +14,7 @@ import numpy as np
 
 from rimproc.calib.distance import StepData, WallData, unambiguous_range_m, wrap_residual_m
 from rimproc.errors import input_error
+from rimproc.flags import DEFAULT_SKIP, skip_flagged
 
 __all__ = ["read_frames", "frames_from_blocks", "step_slices", "ray_z", "aggregate_trackline", "aggregate_wall",
            "OUTLIER_MIN_M", "range_edges"]
@@ -30,12 +31,13 @@ EDGE_NOISE_FACTOR = 5.0
 WRAP_MARGIN_M = 0.1
 
 
-def read_frames(rec, start: int, stop: int):
+def read_frames(rec, start: int, stop: int, skip_flags: int = DEFAULT_SKIP):
     """Distance [m], amplitude and intensity of frames ``start:stop`` of a recording.
 
     ``/distance`` is used when present (depth-only imports, corrected files),
     otherwise ``/raw`` is decoded. Amplitude and intensity come from their
-    datasets, or from the decoder, or are None.
+    datasets, or from the decoder, or are None. Where the recording has
+    ``/flags``, pixels with any of the ``skip_flags`` bits read NaN (0 keeps them).
 
     Returns
     -------
@@ -44,16 +46,17 @@ def read_frames(rec, start: int, stop: int):
     intensity : (n, H, W) float32 or None
     """
     sl = slice(start, stop)
-    names = [n for n in ("raw", "distance", "amplitude", "intensity") if getattr(rec, n) is not None]
+    names = [n for n in ("raw", "distance", "amplitude", "intensity", "flags") if getattr(rec, n) is not None]
     if rec.distance is not None and rec.amplitude is not None:
         names = [n for n in names if n != "raw"]
-    return frames_from_blocks({n: rec.read(n, sl) for n in names}, rec.sensor.modulation_hz)
+    return frames_from_blocks({n: rec.read(n, sl) for n in names}, rec.sensor.modulation_hz, skip_flags)
 
 
-def frames_from_blocks(blocks: dict, modulation_hz: float):
+def frames_from_blocks(blocks: dict, modulation_hz: float, skip_flags: int = DEFAULT_SKIP):
     """Distance [m], amplitude, intensity from a dict of frame blocks (``"raw"``, ``"distance"``, ...).
 
-    ``/distance`` wins over decoding ``/raw``; see :func:`read_frames`.
+    ``/distance`` wins over decoding ``/raw``; a ``"flags"`` block NaNs the
+    distance of pixels with any ``skip_flags`` bit; see :func:`read_frames`.
     """
     dec = None
     if "distance" not in blocks or ("amplitude" not in blocks and "raw" in blocks):
@@ -66,7 +69,7 @@ def frames_from_blocks(blocks: dict, modulation_hz: float):
            else (dec.amplitude if dec is not None else None))
     inten = (np.asarray(blocks["intensity"], dtype=np.float32) if "intensity" in blocks
              else (dec.offset if dec is not None else None))
-    return dist, amp, inten
+    return skip_flagged(dist, blocks.get("flags"), skip_flags), amp, inten
 
 
 def step_slices(reference_m: np.ndarray, tol_m: float = 1e-6) -> list[slice]:
@@ -85,7 +88,7 @@ def ray_z(width: int, height: int, intrinsics, distortion) -> np.ndarray:
     return pixel_rays(width, height, intrinsics, distortion)[:, :, 0, 2]
 
 
-def _step_stats(rec, sl: slice, expected_m: np.ndarray, modulation_hz: float):
+def _step_stats(rec, sl: slice, expected_m: np.ndarray, modulation_hz: float, skip_flags: int = DEFAULT_SKIP):
     """Per-pixel mean error, its variance, count, mean ln amplitude and mean expected range of a step.
 
     ``expected_m`` (H, W): the plane's range ``d / z``. Pixels at a range edge
@@ -93,7 +96,7 @@ def _step_stats(rec, sl: slice, expected_m: np.ndarray, modulation_hz: float):
     ``EDGE_JUMP_M``: mixed pixels at the target's rim) are left out; what
     else is off the target goes with the outliers of :func:`aggregate_trackline`.
     """
-    dist, amp, _ = read_frames(rec, sl.start, sl.stop)
+    dist, amp, _ = read_frames(rec, sl.start, sl.stop, skip_flags)
     exp = np.broadcast_to(expected_m[None], dist.shape)
     err = wrap_residual_m(dist.astype(float) - exp, modulation_hz)
     ok = np.isfinite(err)
@@ -162,7 +165,8 @@ def _weights(var: np.ndarray, n: np.ndarray) -> np.ndarray:
     return n.astype(float)
 
 
-def aggregate_trackline(rec, reference_m: np.ndarray, z_map: np.ndarray, progress=None) -> StepData:
+def aggregate_trackline(rec, reference_m: np.ndarray, z_map: np.ndarray, progress=None,
+                        skip_flags: int = DEFAULT_SKIP) -> StepData:
     """Average each track-line step per pixel.
 
     Parameters
@@ -198,7 +202,7 @@ def aggregate_trackline(rec, reference_m: np.ndarray, z_map: np.ndarray, progres
     for s, sl in enumerate(step_slices(reference_m)):
         d = float(reference_m[sl.start])
         refs.append(d)
-        mean, var, n, la, expected = _step_stats(rec, sl, d / z_map, mod)
+        mean, var, n, la, expected = _step_stats(rec, sl, d / z_map, mod, skip_flags)
         wts = _weights(var, n)
         ok = np.isfinite(mean) & (n > 0) & np.isfinite(expected) & (expected < u - WRAP_MARGIN_M)
         if ok.any():
@@ -224,7 +228,7 @@ def aggregate_trackline(rec, reference_m: np.ndarray, z_map: np.ndarray, progres
                     cat["weight"], cat["log_amplitude"] if has_amp else None, np.asarray(refs), (h, w))
 
 
-def aggregate_wall(rec, distance_m: float, z_map: np.ndarray) -> WallData:
+def aggregate_wall(rec, distance_m: float, z_map: np.ndarray, skip_flags: int = DEFAULT_SKIP) -> WallData:
     """Average a wall recording at perpendicular distance ``distance_m`` per pixel (rays ``z_map``).
 
     Raises
@@ -233,7 +237,8 @@ def aggregate_wall(rec, distance_m: float, z_map: np.ndarray) -> WallData:
         When no pixel has a valid reading.
     """
     plane = distance_m / z_map
-    mean, var, n, la, expected = _step_stats(rec, slice(0, rec.num_frames), plane, rec.sensor.modulation_hz)
+    mean, var, n, la, expected = _step_stats(rec, slice(0, rec.num_frames), plane, rec.sensor.modulation_hz,
+                                             skip_flags)
     if not np.isfinite(mean).any():
         raise input_error(rec.path, "the wall recording has no valid distance readings")
     ok = np.isfinite(mean)

@@ -36,6 +36,8 @@ from __future__ import annotations
 
 import argparse
 
+from rimproc.commands._flags import add_keep_flags
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``rimproc calibrate distance``."""
@@ -53,6 +55,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "lut,bspline,bspline-0.25m,harmonic)")
     parser.add_argument("--no-reflectivity", action="store_true", help="do not try a reflectivity term")
     parser.add_argument("--quiet", action="store_true", help="no progress bar, no summary line")
+    add_keep_flags(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -60,6 +63,7 @@ def run(args: argparse.Namespace) -> int:
     from rimproc.calibration import Calibration
     from rimproc.commands._outputs import refuse_overwriting_inputs
     from rimproc.progress import progress_bar
+    from rimproc.commands._flags import skip_flags
     from rimproc.stages.distance import DistanceOptions, calibrate_distance
 
     refuse_overwriting_inputs(args.output, args.trackline, args.wall, args.reference)
@@ -69,7 +73,8 @@ def run(args: argparse.Namespace) -> int:
     fit = calibrate_distance(args.trackline, wall=args.wall, reference=args.reference,
                              camera=existing if existing.camera is not None else None,
                              options=DistanceOptions(args.wall_mode, args.wall_distance_m, models,
-                                                     not args.no_reflectivity), progress=bar.update)
+                                                     not args.no_reflectivity, skip_flags(args)),
+                             progress=bar.update)
     bar.close()
     fit.calibration.merge_into(args.output)
     if args.plots:

@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import argparse
 
+from rimproc.commands._flags import add_keep_flags
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``rimproc calibrate warmup``."""
@@ -29,18 +31,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--threshold-m", type=float, default=0.002,
                         help="remaining drift that counts as stable [m] (default 0.002)")
     parser.add_argument("--quiet", action="store_true", help="no summary line")
+    add_keep_flags(parser)
 
 
 def run(args: argparse.Namespace) -> int:
     """Fit and write the warm-up model."""
     from rimproc.calibration import Calibration
     from rimproc.commands._outputs import refuse_overwriting_inputs
+    from rimproc.commands._flags import skip_flags
     from rimproc.stages.warmup import WarmupOptions, calibrate_warmup
 
     refuse_overwriting_inputs(args.output, args.recording)
     existing = Calibration.read_or_empty(args.output)
     fit = calibrate_warmup(args.recording, existing,
-                           options=WarmupOptions(args.time_since_power_on, args.threshold_m))
+                           options=WarmupOptions(args.time_since_power_on, args.threshold_m, skip_flags(args)))
     fit.calibration.merge_into(args.output)
     if args.plots:
         fit.write_plots(args.plots)

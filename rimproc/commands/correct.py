@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import argparse
 
+from rimproc.commands._flags import add_keep_flags
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``rimproc correct``."""
@@ -26,17 +28,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--batch", type=int, default=64, help="frames corrected at a time (default 64)")
     parser.add_argument("--created", metavar="ISO", help="the output's 'created' attribute (default: the input's, so reruns give the same bytes)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar, no summary line")
+    add_keep_flags(parser)
 
 
 def run(args: argparse.Namespace) -> int:
     """Correct the recording."""
     from rimproc.commands._outputs import refuse_overwriting_inputs
     from rimproc.progress import progress_wanted
+    from rimproc.commands._flags import skip_flags
     from rimproc.stages.correct import CorrectOptions, correct_recording
 
     refuse_overwriting_inputs(args.output, args.recording, args.calibration)
     out = correct_recording(args.recording, args.calibration, args.output,
-                            options=CorrectOptions(args.time_since_power_on, args.keep_raw, args.batch),
+                            options=CorrectOptions(args.time_since_power_on, args.keep_raw, args.batch,
+                                                   skip_flags(args)),
                             created=args.created, progress=progress_wanted(args.quiet))
     if not args.quiet:
         print(f"wrote {out}")

@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import argparse
 
+from rimproc.commands._flags import add_keep_flags
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Command-line options of ``rimproc track``."""
@@ -35,12 +37,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="random seed of the particle filter (default 0)")
     parser.add_argument("--no-plots", action="store_true", help="skip trajectories.png and overlay.gif")
     parser.add_argument("--quiet", action="store_true", help="no progress bar, no summary line")
+    add_keep_flags(parser)
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the tracker and write TRACKS_DIR."""
     from rimproc.commands._outputs import refuse_overwriting_inputs
     from rimproc.progress import progress_wanted
+    from rimproc.commands._flags import skip_flags
     from rimproc.stages.track import TrackParams, track_recording, write_tracks
 
     refuse_overwriting_inputs(args.output, args.recording, args.calibration, replaces_folder=True)
@@ -50,7 +54,8 @@ def run(args: argparse.Namespace) -> int:
 
         progress = lambda it: tqdm(it, desc="track", unit="frame")  # noqa: E731
     tracks = track_recording(args.recording, args.calibration,
-                             TrackParams(args.method, args.particles, args.background_frames, args.seed),
+                             TrackParams(args.method, args.particles, args.background_frames, args.seed,
+                                         skip_flags=skip_flags(args)),
                              progress=progress)
     out = write_tracks(tracks, args.output, plots=not args.no_plots)
     if not args.quiet:

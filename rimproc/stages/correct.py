@@ -7,6 +7,7 @@ from pathlib import Path
 
 from rimproc.errors import input_error
 from rimproc.calibration import Calibration
+from rimproc.flags import DEFAULT_SKIP
 from rimproc.io import as_recording
 
 __all__ = ["CorrectOptions", "correct_recording"]
@@ -26,11 +27,15 @@ class CorrectOptions:
         Copy ``/raw`` into the output.
     batch : int
         Frames corrected at a time.
+    skip_flags : int
+        Pixels of a recording's ``/flags`` with any of these bits read NaN in the output (``/flags`` itself is carried over)
+        (default :data:`rimproc.flags.DEFAULT_SKIP`; 0 keeps every pixel).
     """
 
     time_since_power_on_s: float | None = None
     keep_raw: bool = False
     batch: int = 64
+    skip_flags: int = DEFAULT_SKIP
 
 
 def correct_recording(recording, calibration, output, *, options: CorrectOptions | None = None,
@@ -74,7 +79,7 @@ def correct_recording(recording, calibration, output, *, options: CorrectOptions
 
         def block(start, blocks):
             n = next(iter(blocks.values())).shape[0]
-            dist, amp, inten = frames_from_blocks(blocks, rec.sensor.modulation_hz)
+            dist, amp, inten = frames_from_blocks(blocks, rec.sensor.modulation_hz, opts.skip_flags)
             t = t_on[start:start + n] if t_on is not None else None
             out = {"distance": correct_distance(dist, amp, t, tables)}
             if amp is not None:
@@ -86,5 +91,6 @@ def correct_recording(recording, calibration, output, *, options: CorrectOptions
         attrs = {"corrected_with": str(cal.path) if cal.path else "calibration"}
         if created:
             attrs["created"] = created
-        return derive_recording(rec, output, block, keep=("raw",) if opts.keep_raw else (), batch=opts.batch,
+        return derive_recording(rec, output, block, keep=("raw", "flags") if opts.keep_raw else ("flags",),
+                                batch=opts.batch,
                                 attrs=attrs, progress=progress, desc="correct")

@@ -12,6 +12,8 @@ from rimproc.calibration import CameraModel, Calibration, provenance_entry
 from rimproc.errors import input_error
 from rimproc.io import as_recording
 
+from rimproc.flags import DEFAULT_SKIP
+
 __all__ = ["DistanceOptions", "DistanceFit", "calibrate_distance", "read_reference_csv", "reference_distances"]
 
 
@@ -31,12 +33,16 @@ class DistanceOptions:
         :data:`rimproc.calib.distance.CYCLIC_VARIANTS`).
     reflectivity : bool
         Try a reflectivity term in ln(amplitude).
+    skip_flags : int
+        Pixels of a recording's ``/flags`` with any of these bits are left out
+        (default :data:`rimproc.flags.DEFAULT_SKIP`; 0 keeps every pixel).
     """
 
     wall_mode: str = "fpn"
     wall_distance_m: float | None = None
     models: tuple[str, ...] | None = None
     reflectivity: bool = True
+    skip_flags: int = DEFAULT_SKIP
 
 
 @dataclass(frozen=True)
@@ -155,7 +161,8 @@ def _wall_data(wall, rec, camera, opts: DistanceOptions):
         if not (np.isfinite(d_wall) and d_wall > 0):
             raise input_error(wrec.path, f"wall distance must be positive, got {d_wall}")
         cam, _ = _camera(wrec, camera)
-        data = aggregate_wall(wrec, d_wall, ray_z(wrec.width, wrec.height, cam.intrinsics, cam.distortion))
+        data = aggregate_wall(wrec, d_wall, ray_z(wrec.width, wrec.height, cam.intrinsics, cam.distortion),
+                              opts.skip_flags)
         return data, d_wall, str(wrec.path)
 
 
@@ -206,7 +213,7 @@ def calibrate_distance(trackline, wall=None, reference=None, *, camera: CameraMo
         cam, cam_source = _camera(rec, camera)
         wall_data, d_wall, wall_source = _wall_data(wall, rec, camera, opts) if wall is not None else (None, None, None)
         data = aggregate_trackline(rec, ref, ray_z(rec.width, rec.height, cam.intrinsics, cam.distortion),
-                                   progress=progress)
+                                   progress=progress, skip_flags=opts.skip_flags)
         if len(np.unique(data.step)) < 2:
             raise input_error(rec.path, "a track line needs valid data at two or more reference distances")
         model = fit_from_steps(data, rec.sensor.modulation_hz, wall=wall_data, reflectivity=opts.reflectivity,

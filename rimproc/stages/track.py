@@ -12,6 +12,7 @@ import numpy as np
 
 from rimproc.errors import input_error
 from rimproc.calibration import Calibration
+from rimproc.flags import DEFAULT_SKIP
 from rimproc.io import as_recording, atomic_directory
 
 __all__ = ["TrackParams", "Tracks", "track_recording", "write_tracks"]
@@ -37,6 +38,9 @@ class TrackParams:
     tracker : rimproc.track.multi.TrackerParams or None
         Every other parameter of the tracker (default its defaults); ``method``
         and ``particles`` above override its fields.
+    skip_flags : int
+        Pixels of the recording's ``/flags`` with any of these bits are left out
+        (default :data:`rimproc.flags.DEFAULT_SKIP`; 0 keeps every pixel).
     """
 
     method: str = "condensation"
@@ -44,6 +48,7 @@ class TrackParams:
     background_frames: int | None = None
     seed: int = 0
     tracker: object | None = None
+    skip_flags: int = DEFAULT_SKIP
 
     def tracker_params(self):
         """The :class:`~rimproc.track.multi.TrackerParams` these parameters make."""
@@ -151,7 +156,7 @@ def track_recording(recording, calibration=None, params: TrackParams | None = No
             rows, _ = run_tracker(rec, tp, np.random.default_rng(p.seed),
                                   camera.intrinsics if camera else None, camera.distortion if camera else None,
                                   background_frames=p.background_frames, progress=progress,
-                                  correction=_correction(rec, cal))
+                                  correction=_correction(rec, cal), skip_flags=p.skip_flags)
         rate = float(rec.sensor.frame_rate_hz)
         return Tracks(rows, tp, Path(rec.path), rec.num_frames, rate if math.isfinite(rate) and rate > 0 else None,
                       cal)

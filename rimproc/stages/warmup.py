@@ -10,6 +10,7 @@ import numpy as np
 
 from rimproc.calibration import Calibration, provenance_entry
 from rimproc.errors import input_error
+from rimproc.flags import DEFAULT_SKIP
 from rimproc.io import as_recording
 
 __all__ = ["WarmupOptions", "WarmupFit", "calibrate_warmup"]
@@ -27,10 +28,14 @@ class WarmupOptions:
         recording starts at power-on).
     threshold_m : float
         Remaining drift that counts as stable [m].
+    skip_flags : int
+        Pixels of a recording's ``/flags`` with any of these bits are left out
+        (default :data:`rimproc.flags.DEFAULT_SKIP`; 0 keeps every pixel).
     """
 
     time_since_power_on_s: float | None = None
     threshold_m: float = 0.002
+    skip_flags: int = DEFAULT_SKIP
 
 
 @dataclass(frozen=True)
@@ -80,7 +85,7 @@ def calibrate_warmup(recording, calibration=None, *, options: WarmupOptions | No
         t, t_source = power_on_times(rec, opts.time_since_power_on_s)
         if t is None:
             t, t_source = rec.time_s - rec.time_s[0], "time_s (taken as starting at power-on)"
-        dist, amp, inten = read_frames(rec, 0, rec.num_frames)
+        dist, amp, inten = read_frames(rec, 0, rec.num_frames, opts.skip_flags)
         linearised = existing is not None and existing.distance is not None
         if linearised:
             existing.check_recording(rec)

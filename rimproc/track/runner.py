@@ -23,6 +23,7 @@ from typing import Callable
 import numpy as np
 
 from rimproc.errors import input_error
+from rimproc.flags import DEFAULT_SKIP, skip_flagged
 from rimproc.io import Recording, atomic_output
 from rimproc.model import Distortion, Intrinsics
 from rimproc.track.background import Background, OnlineBackground, background_from_frames
@@ -62,8 +63,11 @@ def median_filtered(distance_m: np.ndarray, size_px: int) -> np.ndarray:
 
 
 def read_distance(rec: Recording, batch: int = 64, median_px: int = 1, with_raw: bool = False,
-                  correction=None):
+                  correction=None, skip_flags: int = DEFAULT_SKIP):
     """Yield ``(index, distance_m (H, W))`` of every frame: /distance, or /raw decoded.
+
+    Where the recording has ``/flags``, pixels with any ``skip_flags`` bit are
+    NaN (before the median filter; 0 keeps them).
 
     ``median_px`` > 1 applies :func:`median_filtered` to every frame;
     ``with_raw`` yields ``(index, filtered, unfiltered)``. ``correction``, a
@@ -86,6 +90,8 @@ def read_distance(rec: Recording, batch: int = 64, median_px: int = 1, with_raw:
 
     if rec.distance is not None:
         for start, block in rec.iter_frames("distance", batch):
+            if rec.flags is not None and skip_flags:
+                block = skip_flagged(block, rec.read("flags", slice(start, start + len(block))), skip_flags)
             amp = None
             if correction is not None and rec.amplitude is not None:
                 amp = rec.amplitude[start:start + len(block)]
@@ -97,18 +103,22 @@ def read_distance(rec: Recording, batch: int = 64, median_px: int = 1, with_raw:
     for start, block in rec.iter_frames("raw", batch):
         dec = decode(block, params)
         dist = np.where(dec.valid, dec.distance_m, np.nan)
+        if rec.flags is not None and skip_flags:
+            dist = skip_flagged(dist, rec.read("flags", slice(start, start + len(dist))), skip_flags)
         yield from items(start, dist, dec.amplitude)
 
 
-def _background(rec: Recording, params: TrackerParams, first_frames: int | None, correction=None) -> Background:
+def _background(rec: Recording, params: TrackerParams, first_frames: int | None, correction=None,
+                skip_flags: int = DEFAULT_SKIP) -> Background:
     if first_frames:
         acc = OnlineBackground((rec.height, rec.width), params.background.min_sigma_m)
-        for i, frame in read_distance(rec, median_px=params.median_px, correction=correction):
+        for i, frame in read_distance(rec, median_px=params.median_px, correction=correction, skip_flags=skip_flags):
             if i >= first_frames:
                 break
             acc.update(frame)
         return acc.result()
-    frames = np.stack([f for _, f in read_distance(rec, median_px=params.median_px, correction=correction)]) if rec.num_frames else np.zeros((0, rec.height, rec.width))
+    frames = np.stack([f for _, f in read_distance(rec, median_px=params.median_px, correction=correction,
+                                                   skip_flags=skip_flags)]) if rec.num_frames else np.zeros((0, rec.height, rec.width))
     return background_from_frames(frames, params.background)
 
 
@@ -126,7 +136,8 @@ def camera_pose(rec: Recording) -> np.ndarray | None:
 def run_tracker(rec: Recording, params: TrackerParams, rng: np.random.Generator,
                     intrinsics: Intrinsics | None = None, distortion: Distortion | None = None,
                     T_world_cam: np.ndarray | None = None, background_frames: int | None = None,
-                    progress: Callable | None = None, correction=None) -> tuple[list[TrackRow], Background]:
+                    progress: Callable | None = None, correction=None,
+                    skip_flags: int = DEFAULT_SKIP) -> tuple[list[TrackRow], Background]:
     """Track the people of a recording.
 
     Parameters
@@ -146,6 +157,8 @@ def run_tracker(rec: Recording, params: TrackerParams, rng: np.random.Generator,
         Wraps the frame iterator (e.g. tqdm).
     correction : (CorrectionTables, (T,) float or None), optional
         Distance calibration applied to every frame (see :func:`read_distance`).
+    skip_flags : int
+        ``/flags`` bits whose pixels are left out (NaN; see :func:`read_distance`).
 
     Returns
     -------
@@ -159,10 +172,11 @@ def run_tracker(rec: Recording, params: TrackerParams, rng: np.random.Generator,
         T_world_cam = np.asarray(T_world_cam, float)
     else:
         T_world_cam = camera_pose(rec)
-    background = _background(rec, params, background_frames, correction)
+    background = _background(rec, params, background_frames, correction, skip_flags)
     tracker = MultiTracker(background, intr, dist, params, rng)
     rows: list[TrackRow] = []
-    frames = read_distance(rec, median_px=params.median_px, with_raw=True, correction=correction)
+    frames = read_distance(rec, median_px=params.median_px, with_raw=True, correction=correction,
+                           skip_flags=skip_flags)
     if progress is not None:
         frames = progress(frames)
     for i, frame, raw in frames:
