@@ -196,6 +196,17 @@ class Renderer:
                     self.close()
                     raise input_error(scene.path or None, f"people[{j}]: {exc}") from None
         self._led_cache: dict[bytes, tuple] = {}
+        #: Instants [s] of each tap relative to the frame time, [4, M]; None without tap timing.
+        self.tap_offsets_s = None
+        if scene.sensor.tap_timing:
+            from simbench.tap_timing import sample_offsets_s, tap_timing_for
+
+            try:
+                timing = tap_timing_for(sensor.name)
+            except KeyError as exc:
+                self.close()
+                raise input_error(scene.path or None, f"sensor.tap_timing: {exc.args[0]}") from None
+            self.tap_offsets_s = sample_offsets_s(timing, sensor.integration_time_s, scene.sensor.time_subsamples)
 
     def close(self) -> None:
         """Release the humanoids (pybullet clients)."""
@@ -214,15 +225,15 @@ class Renderer:
         """Ids of the scene's people, (N,) int."""
         return np.array([p.id for p in self.scene.people], dtype=int)
 
-    def dynamic_parts(self, i: int) -> list[geo.Part]:
-        """Moving geometry of frame ``i``: the track-line plate and the people present."""
+    def dynamic_parts(self, i: int, time_s: float | None = None) -> list[geo.Part]:
+        """Moving geometry of frame ``i`` (at ``time_s``, default the frame's time): track-line plate, people."""
         parts = []
         sc = self.scene
         if sc.kind == "trackline":
             tl = sc.trackline
             parts += geo.trackline_plate_parts(self.plan.T_world_cam[i], float(self.plan.reference_distance_m[i]),
                                                tl.plate_size_m, tl.reflectance_left, tl.reflectance_right, tl.id)
-        t = float(self.plan.time_s[i])
+        t = float(self.plan.time_s[i]) if time_s is None else float(time_s)
         for p, h in self.humans:  # before start_s a person stands at the first waypoint
             parts.append(geo.Part(h.mesh_at(t), p.id, p.reflectance))
         return parts
@@ -236,8 +247,8 @@ class Renderer:
             self._static_key = key
         return self._static
 
-    def trace(self, i: int) -> dict:
-        """Geometry of frame ``i`` (no sensor): sub-ray and centre-ray results and truth.
+    def trace(self, i: int, time_s: float | None = None) -> dict:
+        """Geometry of frame ``i`` (no sensor) at ``time_s`` (default the frame's time): rays and truth.
 
         Returns
         -------
@@ -257,7 +268,7 @@ class Renderer:
         T = self.plan.T_world_cam[i]
         c = T[:3, 3]
         dirs, st = self._static_hits(T)
-        dyn = self.dynamic_parts(i)
+        dyn = self.dynamic_parts(i, time_s)
         parts = self.static + dyn
         rng_all = np.where(np.isnan(st.range_m), np.inf, st.range_m)
         part_all = st.part.copy()
@@ -297,6 +308,8 @@ class Renderer:
             part_c = part_sub[:, :, self.center_index]
         out = {"range_sub_m": rng_sub, "reflectance_sub": refl_lut[part_sub], "cos_sub": cos_sub,
                "range_m": rng_c, "reflectance": refl_lut[part_c], "instance": inst_lut[part_c]}
+        if time_s is not None:            # an instant inside the frame (tap timing): geometry only
+            return out
         out.update(self._people_truth(i, unoccluded, out["instance"]))
         out.update(self._target_truth(i, T, self.static_o3d + dyn_o3d))
         return out
@@ -345,11 +358,21 @@ class Renderer:
         from simbench.sensor import PixelSamples, simulate_taps
 
         tr = self.trace(i)
+        amb, emit = float(self.scene.ambient_w_m2), tr.get("emitter_e", 0.0)
         samples = PixelSamples(range_m=tr["range_sub_m"], reflectance=tr["reflectance_sub"],
-                               cos_incidence=tr["cos_sub"], ambient_w_m2=float(self.scene.ambient_w_m2),
-                               emitter_e=tr.get("emitter_e", 0.0))
-        taps = simulate_taps(samples, float(self.plan.time_since_power_on_s[i]), self.sensor, rng)
-        return taps, tr
+                               cos_incidence=tr["cos_sub"], ambient_w_m2=amb, emitter_e=emit)
+        t_on = float(self.plan.time_since_power_on_s[i])
+        if self.tap_offsets_s is None:
+            return simulate_taps(samples, t_on, self.sensor, rng), tr
+        from simbench.motion import timed_samples
+
+        timed = timed_samples(lambda t: self.trace(i, t), float(self.plan.time_s[i]), self.tap_offsets_s)
+        tr["motion_mixed"], tr["motion_range_span_m"] = timed.motion_mixed, timed.motion_range_span_m
+        if timed.per_tap is None:             # nothing moved within the frame: one instant, the same bytes
+            return simulate_taps(samples, t_on, self.sensor, rng), tr
+        per_tap = [PixelSamples(range_m=s["range_sub_m"], reflectance=s["reflectance_sub"],
+                                cos_incidence=s["cos_sub"], ambient_w_m2=amb, emitter_e=emit) for s in timed.per_tap]
+        return simulate_taps(per_tap, t_on, self.sensor, rng), tr
 
 
 def frame_rng(seed: int, index: int) -> np.random.Generator:
@@ -412,6 +435,12 @@ def render_scene(scene: Scene, out_path, frames: int | None = None, seed: int | 
             w.write("truth/targets/ids", np.array(r.leds[0], dtype="S"))
             w.write("truth/targets/position_m", r.leds[1])
         n = plan.time_s.shape[0]
+        timing_attrs = None
+        if r.tap_offsets_s is not None:
+            from simbench.tap_timing import tap_timing_for
+
+            timing_attrs = {"scheme": tap_timing_for(sensor.name).scheme, "tap_offsets_s": r.tap_offsets_s,
+                            "rule": "instance of the centre ray differs between the taps' instants"}
         for i in tqdm(range(n), desc=scene.name, unit="frame", disable=not progress):
             taps, tr = r.render(i, frame_rng(seed, i))
             fr = {"raw": taps[None],
@@ -426,6 +455,9 @@ def render_scene(scene: Scene, out_path, frames: int | None = None, seed: int | 
             if plan.reference_distance_m is not None:
                 fr["truth/reference_distance_m"] = plan.reference_distance_m[i:i + 1]
                 fr["meta/reference_distance_m"] = plan.reference_distance_m[i:i + 1]
+            if r.tap_offsets_s is not None:
+                fr["truth/motion_mixed"] = tr["motion_mixed"][None].astype(bool)
+                fr["truth/motion_range_span_m"] = tr["motion_range_span_m"][None].astype(np.float32)
             if r.humans:
                 fr["truth/people/position_m"] = tr["people_position_m"][None]
                 fr["truth/people/box_px"] = tr["people_box_px"][None]
@@ -436,4 +468,6 @@ def render_scene(scene: Scene, out_path, frames: int | None = None, seed: int | 
                 fr["truth/station"] = plan.step[i:i + 1]
                 fr["meta/station"] = plan.step[i:i + 1]
             w.append(time_s=plan.time_s[i:i + 1], frames=fr)
+            if i == 0 and timing_attrs is not None:
+                w.set_dataset_attrs("truth/motion_mixed", timing_attrs)
     return Path(out_path)

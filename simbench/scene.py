@@ -40,13 +40,17 @@ class SensorSpec:
 
     ``overrides`` maps :class:`simbench.sensor.SensorModel` field names to values
     (``intrinsics`` / ``distortion`` as mappings of their coefficients); they are
-    checked against the model's fields when the sensor is built.
+    checked against the model's fields when the sensor is built. ``tap_timing``
+    renders each tap at its own instants within the frame (the preset's scheme,
+    :mod:`simbench.tap_timing`), ``time_subsamples`` of them a tap.
     """
 
     preset: str
     effects: bool = True
     subsamples: int = 1
     overrides: dict[str, Any] = field(default_factory=dict)
+    tap_timing: bool = False
+    time_subsamples: int = 1
 
 
 @dataclass(frozen=True)
@@ -488,6 +492,7 @@ def _check_scene(s: Scene, path) -> None:
                               (s.frames is not None and s.frames < 1, "frames", "must be at least 1"),
                               (s.duration_s is not None and s.duration_s < 0, "duration_s", "must not be negative"),
                               (s.sensor.subsamples < 1, "sensor.subsamples", "must be at least 1"),
+                              (s.sensor.time_subsamples < 1, "sensor.time_subsamples", "must be at least 1"),
                               (s.time_since_power_on_s < 0, "time_since_power_on_s", "must not be negative")):
         if bad:
             raise _fail(path, key, problem)
