@@ -31,11 +31,17 @@ class Part:
         Id written to ``truth/instance`` where this part is hit (0 = background).
     reflectance : float
         Diffuse NIR reflectance (albedo) in [0, 1].
+    materials : tuple of simbench.materials.Material
+        Empty: plain Lambertian ``reflectance``. One: the whole part. Several:
+        ``face_material`` (int [F]) picks one for each face.
+    face_material : int array or None
     """
 
     mesh: object
     instance: int
     reflectance: float
+    materials: tuple = ()
+    face_material: object = None
 
 
 def _unit(v) -> np.ndarray:
@@ -201,7 +207,13 @@ def object_parts(objects, base_dir: Path | str = ".", scene_path=None) -> list[P
             m.apply_transform(_yaw(o.yaw_rad, o.position_m))
         else:  # the schema admits no other kind
             raise ValueError(o.kind)
-        parts.append(Part(m, o.id, o.reflectance))
+        if getattr(o, "material", None):
+            from simbench.materials import material
+
+            mat = material(o.material)
+            parts.append(Part(m, o.id, mat.reflectance, (mat,)))
+        else:
+            parts.append(Part(m, o.id, o.reflectance))
     return parts
 
 

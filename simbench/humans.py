@@ -375,6 +375,25 @@ class Humanoid:
         """Link index (into :attr:`link_names`) of every vertex, shape (V,) int."""
         return self._vertex_link
 
+    def face_body_parts(self) -> np.ndarray:
+        """Body part of every face: 0 clothes, 1 skin (face, hands), 2 hair (top and back of the head).
+
+        The head is the ``neck`` link's sphere (model frame: y up, x forward):
+        hair where a face's centre lies above 0.3 of the radius or behind -0.4 of it
+        (and not below -0.3); the rest of the head and the ``*_wrist`` links are skin.
+        """
+        link_of_face = self._vertex_link[self.faces[:, 0]]
+        centre = self._local_vertices[self.faces].mean(axis=1)       # link frame [model m]
+        out = np.zeros(len(self.faces), np.int64)
+        head = link_of_face == self.link_names.index("neck")
+        radius = float(np.max(np.abs(self._local_vertices[self._vertex_link == self.link_names.index("neck")])))
+        hands = np.isin(link_of_face, [self.link_names.index(n) for n in ("left_wrist", "right_wrist")])
+        out[head | hands] = 1
+        behind = (centre[:, 0] < -0.4 * radius) & (centre[:, 1] > -0.3 * radius)
+        hair = head & ((centre[:, 1] > 0.3 * radius) | behind)
+        out[hair] = 2
+        return out
+
     @property
     def num_vertices(self) -> int:
         """Number of vertices of the body mesh (the same at every time)."""

@@ -56,6 +56,10 @@ class PersonSpec:
         onto it; to walk up to a chair and sit, give the heading turned round).
     reflectance : float
         NIR albedo of the clothes, in [0, 1] (used by the renderer).
+    materials : bool
+        Body parts of their own materials (:mod:`simbench.materials`): skin on the
+        face and hands, dark hair on the top and back of the head, clothes
+        (albedo ``reflectance``) elsewhere. Off: the whole body is clothes.
     pauses_s : tuple of float
         Time [s] the person stands still at each waypoint before walking on,
         in waypoint order (missing entries are 0): ``[0, 8]`` walks to the
@@ -75,6 +79,7 @@ class PersonSpec:
     final_heading_rad: float | None = None
     reflectance: float = 0.45
     pauses_s: tuple[float, ...] = ()
+    materials: bool = False
 
     def __post_init__(self):
         set_ = object.__setattr__

@@ -49,11 +49,14 @@ class Hits:
         Index into the part list; -1 = no hit.
     cos_incidence : float
         ``|cos|`` of the angle between ray and surface normal (0 = no hit).
+    primitive : int
+        Index of the triangle hit within its part (0 where no hit).
     """
 
     range_m: np.ndarray
     part: np.ndarray
     cos_incidence: np.ndarray
+    primitive: np.ndarray | None = None
 
 
 def _o3d_mesh(mesh):
@@ -95,7 +98,8 @@ class RayScene:
         gid = res["geometry_ids"].numpy().astype(np.int64)
         part = np.where(hit, self._lut[np.where(hit, gid, len(self._lut) - 1)], -1)
         cos = np.abs(np.einsum("nj,nj->n", res["primitive_normals"].numpy(), rays[:, 3:]))
-        return Hits(np.where(hit, t, np.nan), part, np.where(hit, cos, 0.0))
+        prim = np.where(hit, res["primitive_ids"].numpy().astype(np.int64), 0)
+        return Hits(np.where(hit, t, np.nan), part, np.where(hit, cos, 0.0), prim)
 
 
 def cast_parts(meshes_o3d: list, origins: np.ndarray, dirs: np.ndarray) -> Hits:
@@ -196,6 +200,15 @@ class Renderer:
                     self.close()
                     raise input_error(scene.path or None, f"people[{j}]: {exc}") from None
         self._led_cache: dict[bytes, tuple] = {}
+        self._body_materials = []
+        for p, h in self.humans:
+            if p.materials:
+                from simbench.materials import MATERIALS, Material
+
+                clothes = Material("clothing", p.reflectance)
+                self._body_materials.append(((clothes, MATERIALS["skin"], MATERIALS["hair"]), h.face_body_parts()))
+            else:
+                self._body_materials.append(((), None))
         #: Instants [s] of each tap relative to the frame time, [4, M]; None without tap timing.
         self.tap_offsets_s = None
         if scene.sensor.tap_timing:
@@ -234,8 +247,9 @@ class Renderer:
             parts += geo.trackline_plate_parts(self.plan.T_world_cam[i], float(self.plan.reference_distance_m[i]),
                                                tl.plate_size_m, tl.reflectance_left, tl.reflectance_right, tl.id)
         t = float(self.plan.time_s[i]) if time_s is None else float(time_s)
-        for p, h in self.humans:  # before start_s a person stands at the first waypoint
-            parts.append(geo.Part(h.mesh_at(t), p.id, p.reflectance))
+        for j, (p, h) in enumerate(self.humans):  # before start_s a person stands at the first waypoint
+            mats, faces = self._body_materials[j]
+            parts.append(geo.Part(h.mesh_at(t), p.id, p.reflectance, mats, faces))
         return parts
 
     def _static_hits(self, T: np.ndarray):
@@ -273,6 +287,7 @@ class Renderer:
         rng_all = np.where(np.isnan(st.range_m), np.inf, st.range_m)
         part_all = st.part.copy()
         cos_all = st.cos_incidence.copy()
+        prim_all = st.primitive.copy()
         n_static = len(self.static)
         h, w, s = self.height, self.width, self.k * self.k
         nsub = self.n_pix * s
@@ -291,6 +306,7 @@ class Renderer:
             rng_all[idx] = hits.range_m[nearer]
             part_all[idx] = n_static + j
             cos_all[idx] = hits.cos_incidence[nearer]
+            prim_all[idx] = hits.primitive[nearer]
             centre = (sel >= nsub) if self.center_index is None else \
                 (sel < nsub) & (sel % s == self.center_index)
             unoccluded[p.instance] = int(np.count_nonzero(hit & centre))
@@ -308,7 +324,11 @@ class Renderer:
             part_c = part_sub[:, :, self.center_index]
         out = {"range_sub_m": rng_sub, "reflectance_sub": refl_lut[part_sub], "cos_sub": cos_sub,
                "range_m": rng_c, "reflectance": refl_lut[part_c], "instance": inst_lut[part_c]}
+        if any(p.materials for p in parts):
+            out.update(_with_materials(parts, part_all, prim_all, rng_all, cos_all, refl_lut, nsub,
+                                       (h, w, s), self.center_index))
         if time_s is not None:            # an instant inside the frame (tap timing): geometry only
+            out["instance_sub"] = inst_lut[part_sub]
             return out
         out.update(self._people_truth(i, unoccluded, out["instance"]))
         out.update(self._target_truth(i, T, self.static_o3d + dyn_o3d))
@@ -368,11 +388,24 @@ class Renderer:
 
         timed = timed_samples(lambda t: self.trace(i, t), float(self.plan.time_s[i]), self.tap_offsets_s)
         tr["motion_mixed"], tr["motion_range_span_m"] = timed.motion_mixed, timed.motion_range_span_m
+        tr["motion_mixed_fraction"] = timed.motion_mixed_fraction
         if timed.per_tap is None:             # nothing moved within the frame: one instant, the same bytes
             return simulate_taps(samples, t_on, self.sensor, rng), tr
         per_tap = [PixelSamples(range_m=s["range_sub_m"], reflectance=s["reflectance_sub"],
                                 cos_incidence=s["cos_sub"], ambient_w_m2=amb, emitter_e=emit) for s in timed.per_tap]
         return simulate_taps(per_tap, t_on, self.sensor, rng), tr
+
+
+def _with_materials(parts, part_all, prim_all, rng_all, cos_all, refl_lut, nsub, shape, center_index) -> dict:
+    """Sub-ray ranges and reflectances with the parts' materials (:mod:`simbench.materials`), and the
+    centre ray's range bias (``material_bias_m``); the true ``range_m`` stays geometric."""
+    from simbench.materials import apply_materials
+
+    rng, refl, bias = apply_materials(parts, part_all, prim_all, rng_all, refl_lut[part_all], cos_all)
+    h, w, s = shape
+    centre = bias[nsub:].reshape(h, w) if center_index is None else bias[:nsub].reshape(h, w, s)[:, :, center_index]
+    return {"range_sub_m": rng[:nsub].reshape(h, w, s), "reflectance_sub": refl[:nsub].reshape(h, w, s),
+            "material_bias_m": centre}
 
 
 def frame_rng(seed: int, index: int) -> np.random.Generator:
@@ -440,7 +473,7 @@ def render_scene(scene: Scene, out_path, frames: int | None = None, seed: int | 
             from simbench.tap_timing import tap_timing_for
 
             timing_attrs = {"scheme": tap_timing_for(sensor.name).scheme, "tap_offsets_s": r.tap_offsets_s,
-                            "rule": "instance of the centre ray differs between the taps' instants"}
+                            "rule": "a ray of the pixel footprint hits another instance at another tap instant"}
         for i in tqdm(range(n), desc=scene.name, unit="frame", disable=not progress):
             taps, tr = r.render(i, frame_rng(seed, i))
             fr = {"raw": taps[None],
@@ -455,9 +488,12 @@ def render_scene(scene: Scene, out_path, frames: int | None = None, seed: int | 
             if plan.reference_distance_m is not None:
                 fr["truth/reference_distance_m"] = plan.reference_distance_m[i:i + 1]
                 fr["meta/reference_distance_m"] = plan.reference_distance_m[i:i + 1]
+            if "material_bias_m" in tr:
+                fr["truth/material_bias_m"] = tr["material_bias_m"][None].astype(np.float32)
             if r.tap_offsets_s is not None:
                 fr["truth/motion_mixed"] = tr["motion_mixed"][None].astype(bool)
                 fr["truth/motion_range_span_m"] = tr["motion_range_span_m"][None].astype(np.float32)
+                fr["truth/motion_mixed_fraction"] = tr["motion_mixed_fraction"][None].astype(np.float32)
             if r.humans:
                 fr["truth/people/position_m"] = tr["people_position_m"][None]
                 fr["truth/people/box_px"] = tr["people_box_px"][None]

@@ -95,6 +95,7 @@ class BoxSpec:
     size_m: Vec3
     yaw_rad: float = 0.0
     reflectance: float = 0.5
+    material: str | None = None
 
 
 @dataclass(frozen=True)
@@ -106,6 +107,7 @@ class SphereSpec:
     center_m: Vec3
     radius_m: float
     reflectance: float = 0.5
+    material: str | None = None
     subdivisions: int = 6
 
 
@@ -120,6 +122,7 @@ class PlaneSpec:
     size_m: Vec2
     up: Vec3 = (0.0, 0.0, 1.0)
     reflectance: float = 0.5
+    material: str | None = None
 
 
 @dataclass(frozen=True)
@@ -132,6 +135,7 @@ class ChairSpec:
     yaw_rad: float = 0.0
     seat_height_m: float = 0.45
     reflectance: float = 0.35
+    material: str | None = None
 
 
 @dataclass(frozen=True)
@@ -145,6 +149,7 @@ class MeshSpec:
     yaw_rad: float = 0.0
     scale: float = 1.0
     reflectance: float = 0.5
+    material: str | None = None
 
 
 ObjectSpec = Union[BoxSpec, SphereSpec, PlaneSpec, ChairSpec, MeshSpec]
@@ -528,3 +533,9 @@ def _check_scene(s: Scene, path) -> None:
         seen.add(o.id)
         if not 0.0 <= o.reflectance <= 1.0:
             raise _fail(path, f"objects[{i}].reflectance", "must be in [0, 1]")
+        if o.material is not None:
+            from simbench.materials import MATERIALS
+
+            if o.material not in MATERIALS:
+                raise _fail(path, f"objects[{i}].material", f"unknown material {o.material!r} "
+                                                            f"(known: {', '.join(sorted(MATERIALS))})")

@@ -48,7 +48,7 @@ def test_step_edge_moving_within_the_frame_mixes_taps_in_proportion_of_time(pres
         pick = {k: np.where(sees_a, surf["A"][j], surf["B"][j]) for j, k in
                 enumerate(("range_sub_m", "reflectance_sub", "cos_sub"))}
         out = {k: v[..., None].astype(np.float32) for k, v in pick.items()}
-        out.update(range_m=pick["range_sub_m"], instance=np.where(sees_a, 1, 2).astype(np.uint16))
+        out["instance_sub"] = np.where(sees_a, 1, 2).astype(np.uint16)[..., None]
         return out
 
     timed = timed_samples(trace_at, 0.0, sample_offsets_s(timing, t_int, m))
@@ -80,7 +80,8 @@ def _same_content_but_motion_truth(a, b):
         fa.visit(names_a.append)
         fb.visit(names_b.append)
         extra = sorted(set(names_b) - set(names_a))
-        assert set(names_a) <= set(names_b) and extra == ["truth/motion_mixed", "truth/motion_range_span_m"]
+        assert set(names_a) <= set(names_b) and extra == ["truth/motion_mixed", "truth/motion_mixed_fraction",
+                                                          "truth/motion_range_span_m"]
         assert dict(fa.attrs) == dict(fb.attrs)
         for n in names_a:
             if isinstance(fa[n], h5py.Dataset):
