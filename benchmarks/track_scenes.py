@@ -7,9 +7,13 @@ and method, the median and the worst over the seeds of MOTA, IDF1, identity
 switches, 3D RMSE and the standing IoU (the smallest IoU of the best track
 box with a true box while that person stands still; "-" when nobody stands).
 The last line is one JSON object ``{scene: {method: [per-seed scores]}}``.
+With ``--flags`` each recording is decoded first (``rimproc decode``: per-pixel
+``/flags``) and each method runs twice: ``METHOD+flags`` leaves the flagged
+pixels out (the default of ``rimproc track``), ``METHOD-keep`` keeps them
+(``--keep-flags``).
 
 Usage: python -m benchmarks.track_scenes SCENE.yaml ... [--seeds 5] [--calibration CAL.yaml]
-       [--work DIR] [--render-only]
+       [--work DIR] [--render-only] [--flags]
 """
 
 from __future__ import annotations
@@ -68,16 +72,31 @@ def stand_iou_min(rec_path: Path, rows) -> float | None:
     return worst
 
 
-def evaluate(rec_path: Path, calibration=None) -> dict:
-    """``{method: scores}`` of one recording."""
-    from rimproc import TrackParams, score_tracking, track_recording
+def decoded(rec_path: Path) -> Path:
+    """``rec_path`` decoded with per-pixel flags beside it (decoded when missing)."""
+    from rimproc.stages.decode import DecodeOptions, decode_recording
 
+    out = rec_path.with_name(rec_path.stem + "_decoded.h5")
+    if not out.exists():
+        decode_recording(rec_path, out, options=DecodeOptions(keep_raw=False))
+    return out
+
+
+def evaluate(rec_path: Path, calibration=None, flags: bool = False) -> dict:
+    """``{method: scores}`` of one recording (with ``flags``: ``{method+flags, method-keep: scores}``)."""
+    from rimproc import TrackParams, score_tracking, track_recording
+    from rimproc.flags import DEFAULT_SKIP
+
+    variants = [("", DEFAULT_SKIP)] if not flags else [("+flags", DEFAULT_SKIP), ("-keep", 0)]
+    if flags:
+        rec_path = decoded(rec_path)
     out = {}
     for method in ("condensation", "threshold"):
-        tracks = track_recording(rec_path, calibration, TrackParams(method=method))
-        s = score_tracking(rec_path, tracks)
-        s["stand_iou_min"] = stand_iou_min(rec_path, tracks.rows)
-        out[method] = s
+        for suffix, skip in variants:
+            tracks = track_recording(rec_path, calibration, TrackParams(method=method, skip_flags=skip))
+            s = score_tracking(rec_path, tracks)
+            s["stand_iou_min"] = stand_iou_min(rec_path, tracks.rows)
+            out[method + suffix] = s
     return out
 
 
@@ -98,6 +117,7 @@ def main() -> None:
     ap.add_argument("--calibration", metavar="CAL.yaml", default=None)
     ap.add_argument("--work", metavar="DIR", default=None, help="keep the recordings here (default: a temporary folder)")
     ap.add_argument("--render-only", action="store_true")
+    ap.add_argument("--flags", action="store_true", help="decode first; track with flagged pixels left out and kept")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(args.work or tmp)
@@ -109,7 +129,7 @@ def main() -> None:
             recs = [render(scene, base + k, work) for k in range(args.seeds)]
             if args.render_only:
                 continue
-            per = [evaluate(r, args.calibration) for r in recs]
+            per = [evaluate(r, args.calibration, args.flags) for r in recs]
             results[scene.stem] = {m: [p[m] for p in per] for m in per[0]}
             for m, runs in results[scene.stem].items():
                 cells = []

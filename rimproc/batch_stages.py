@@ -179,6 +179,16 @@ IMPORT_KINDS: dict[str, dict[str, Option]] = {
 # ---------------------------------------------------------------------------------------------
 # recordings
 # ---------------------------------------------------------------------------------------------
+def _skip(opts: dict) -> int:
+    """``/flags`` bits a stage leaves out: option ``keep_flags`` ("all" or flag names), as ``--keep-flags``."""
+    from rimproc.flags import skip_bits
+
+    try:
+        return skip_bits(opts.get("keep_flags"))
+    except ValueError as exc:
+        raise input_error(None, f"keep_flags: {exc}") from None
+
+
 def run_decode(io: StageIO, opts: dict) -> list:
     """Decode the current recording's taps."""
     from rimproc.stages.decode import DecodeOptions, decode_recording
@@ -194,7 +204,7 @@ def run_correct(io: StageIO, opts: dict) -> list:
     from rimproc.stages.correct import CorrectOptions, correct_recording
 
     o = CorrectOptions(time_since_power_on_s=opts.get("time_since_power_on"), keep_raw=opts.get("keep_raw", False),
-                       batch=opts.get("batch", 64))
+                       batch=opts.get("batch", 64), skip_flags=_skip(opts))
     correct_recording(io.recording, opts.get("calibration") or io.calibration, io.out, options=o)
     return []
 
@@ -220,7 +230,7 @@ def run_calibrate_distance(io: StageIO, opts: dict) -> list:
     if isinstance(models, str):
         models = tuple(k.strip() for k in models.split(",") if k.strip())
     o = DistanceOptions(opts.get("wall_mode", "fpn"), opts.get("wall_distance_m"), models,
-                        not opts.get("no_reflectivity", False))
+                        not opts.get("no_reflectivity", False), _skip(opts))
     fit = calibrate_distance(io.recording, wall=opts.get("wall"), reference=opts.get("reference"),
                              camera=existing if existing.camera is not None else None, options=o)
     return _merge_calibration(io, fit, opts)
@@ -231,7 +241,7 @@ def run_calibrate_warmup(io: StageIO, opts: dict) -> list:
     from rimproc.calibration import Calibration
     from rimproc.stages.warmup import WarmupOptions, calibrate_warmup
 
-    o = WarmupOptions(opts.get("time_since_power_on"), opts.get("threshold_m", 0.002))
+    o = WarmupOptions(opts.get("time_since_power_on"), opts.get("threshold_m", 0.002), _skip(opts))
     fit = calibrate_warmup(io.recording, Calibration.read_or_empty(io.out), options=o)
     return _merge_calibration(io, fit, opts)
 
@@ -255,7 +265,7 @@ def run_track(io: StageIO, opts: dict) -> list:
     from rimproc.stages.track import TrackParams, track_recording, write_tracks
 
     p = TrackParams(opts.get("method", "condensation"), opts.get("particles", 1028), opts.get("background_frames"),
-                    opts.get("seed", 0))
+                    opts.get("seed", 0), skip_flags=_skip(opts))
     tracks = track_recording(io.recording, opts.get("calibration") or io.calibration, p)
     write_tracks(tracks, io.out, plots=not opts.get("no_plots", False))
     return []
@@ -280,6 +290,8 @@ def run_score(io: StageIO, opts: dict) -> list:
 
 
 _PLOTS = {"plots": Option("bool")}
+#: ``keep_flags: all`` or ``keep_flags: tap_inconsistent,low_amplitude``: use those flagged pixels.
+_KEEP_FLAGS = {"keep_flags": Option("str")}
 
 #: The stages a pipeline may name.
 STAGES: dict[str, StageSpec] = {
@@ -290,12 +302,13 @@ STAGES: dict[str, StageSpec] = {
         "min_amplitude": Option("float"), "no_raw": Option("bool"), "batch": Option("int")}),
     "correct": StageSpec(run_correct, "recording", "corrected.h5", ("recording", "calibration"), {
         "calibration": Option("path"), "time_since_power_on": Option("float"), "keep_raw": Option("bool"),
-        "batch": Option("int")}),
+        "batch": Option("int"), **_KEEP_FLAGS}),
     "calibrate distance": StageSpec(run_calibrate_distance, "calibration", "calibration.yaml", options={
         "wall": Option("path"), "wall_mode": Option("str", ("fpn", "joint")), "wall_distance_m": Option("float"),
-        "reference": Option("path"), "models": Option("str"), "no_reflectivity": Option("bool"), **_PLOTS}),
+        "reference": Option("path"), "models": Option("str"), "no_reflectivity": Option("bool"), **_PLOTS,
+        **_KEEP_FLAGS}),
     "calibrate warmup": StageSpec(run_calibrate_warmup, "calibration", "calibration.yaml", options={
-        "time_since_power_on": Option("float"), "threshold_m": Option("float"), **_PLOTS}),
+        "time_since_power_on": Option("float"), "threshold_m": Option("float"), **_PLOTS, **_KEEP_FLAGS}),
     "calibrate geometry": StageSpec(run_calibrate_geometry, "calibration", "calibration.yaml", options={
         "fix_insignificant": Option("bool"), "threshold": Option("str", ("tophat", "global", "adaptive")),
         "centroid_sigma": Option("float"), "point_prior": Option("float"),
@@ -304,7 +317,7 @@ STAGES: dict[str, StageSpec] = {
     "track": StageSpec(run_track, "tracks", "tracks", options={
         "calibration": Option("path"), "method": Option("str", ("condensation", "threshold")),
         "particles": Option("int"), "background_frames": Option("int"), "seed": Option("int"),
-        "no_plots": Option("bool")}),
+        "no_plots": Option("bool"), **_KEEP_FLAGS}),
     "score": StageSpec(run_score, "scores", "scores.json", ("recording", "tracks or calibration"), {
         "tracks": Option("path"), "calibration": Option("path")}),
 }

@@ -33,7 +33,7 @@ import numpy as np
 
 __all__ = ["FLAG_BITS", "SATURATED", "LOW_AMPLITUDE", "TAP_INCONSISTENT", "NEAR_WRAP", "INVALID",
            "DEFAULT_SKIP", "NoiseModel", "FlagParams", "pixel_flags", "tap_residual_sigma", "flag_counts",
-           "skip_flagged", "flag_bits_of"]
+           "skip_flagged", "flag_bits_of", "skip_bits"]
 
 SATURATED = 1
 LOW_AMPLITUDE = 2
@@ -230,6 +230,23 @@ def flag_bits_of(attrs) -> dict[str, int]:
         if b > 0 and b & (b - 1) == 0 and b < 256:
             out[str(k)] = b
     return out
+
+
+def skip_bits(keep: str | None) -> int:
+    """The bits to skip that a ``keep`` choice leaves: None = :data:`DEFAULT_SKIP`, ``"all"`` = 0,
+    else a comma-separated list of flag names kept (ValueError naming an unknown one)."""
+    if keep is None:
+        return DEFAULT_SKIP
+    if keep == "all":
+        return 0
+    names = [n.strip() for n in keep.split(",") if n.strip()]
+    unknown = [n for n in names if n not in FLAG_BITS]
+    if unknown:
+        raise ValueError(f"unknown flag {unknown[0]!r} (flags: {', '.join(FLAG_BITS)})")
+    bits = 0
+    for n in names:
+        bits |= FLAG_BITS[n]
+    return DEFAULT_SKIP & ~bits
 
 
 def skip_flagged(distance_m: np.ndarray, flags: np.ndarray | None, skip: int = DEFAULT_SKIP) -> np.ndarray:

@@ -106,3 +106,18 @@ def test_a_scene_that_does_not_move_renders_the_same_bytes_with_timing_on_or_off
     on = render_scene(timed, tmp_path / "on.h5", **kw)
     mixed, span = _same_content_but_motion_truth(off, on)
     assert not mixed.any() and np.nanmax(span) == 0.0
+
+
+@pytest.mark.slow
+def test_running_person_motion_mixed_pixels_are_found_by_the_tap_consistency_flag(tmp_path):
+    """scenes/run_sr3000_25hz.yaml at its seed: precision >= 0.9 and recall >= 0.8 against
+    /truth/motion_mixed (rule: MotionTruthRule, half the footprint changing surface, 5 cm apart)."""
+    from rimproc.score.flags import score_motion_flags
+    from rimproc.stages.decode import decode_recording
+    from simbench.render import render_scene
+    from simbench.scene import load_scene
+
+    rec = render_scene(load_scene(SCENES / "run_sr3000_25hz.yaml"), tmp_path / "run.h5")
+    s = score_motion_flags(decode_recording(rec, tmp_path / "run_dec.h5"))
+    assert s["positives"] > 5000
+    assert s["precision"] >= 0.9 and s["recall"] >= 0.8, s

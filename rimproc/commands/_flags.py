@@ -17,18 +17,9 @@ def add_keep_flags(parser: argparse.ArgumentParser) -> None:
 def skip_flags(args: argparse.Namespace) -> int:
     """The bits to skip that ``--keep-flags`` leaves (InputError for an unknown flag name)."""
     from rimproc.errors import input_error
-    from rimproc.flags import DEFAULT_SKIP, FLAG_BITS
+    from rimproc.flags import skip_bits
 
-    keep = getattr(args, "keep_flags", None)
-    if keep is None:
-        return DEFAULT_SKIP
-    if keep == "all":
-        return 0
-    names = [n.strip() for n in keep.split(",") if n.strip()]
-    unknown = [n for n in names if n not in FLAG_BITS]
-    if unknown:
-        raise input_error(None, f"--keep-flags: unknown flag {unknown[0]!r} (flags: {', '.join(FLAG_BITS)})")
-    bits = 0
-    for n in names:
-        bits |= FLAG_BITS[n]
-    return DEFAULT_SKIP & ~bits
+    try:
+        return skip_bits(getattr(args, "keep_flags", None))
+    except ValueError as exc:
+        raise input_error(None, f"--keep-flags: {exc}") from None

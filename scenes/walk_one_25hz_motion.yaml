@@ -1,0 +1,31 @@
+# The same as walk_one_25hz.yaml with tap timing and body materials on (motion artefacts, skin, hair).
+name: walk_one_25hz_motion
+kind: people
+seed: 52
+frame_rate_hz: 25.0
+duration_s: 8.0
+sensor:
+  preset: SR3000
+  subsamples: 3  # 3 x 3 sub-rays a pixel: mixed (flying) pixels at body edges
+  tap_timing: true     # each tap sees the scene at its own instants: motion artefacts at moving edges
+  time_subsamples: 2
+time_since_power_on_s: 3600.0
+ambient_w_m2: 0.5
+camera:  # high in a room corner, looking down into the room
+  position_m: [0.15, 0.15, 2.4]
+  look_at_m: [3.6, 2.9, 0.5]
+room:
+  size_m: [6.0, 5.0, 2.6]
+  floor_reflectance: 0.3
+  wall_reflectance: 0.6
+objects:
+  - {kind: box, id: 101, center_m: [5.6, 1.0, 0.45], size_m: [0.6, 1.2, 0.9], reflectance: 0.5}   # cabinet
+  - {kind: box, id: 102, center_m: [1.0, 4.5, 0.37], size_m: [1.4, 0.7, 0.74], reflectance: 0.4}  # desk
+  - {kind: box, id: 104, center_m: [5.3, 4.3, 1.3], size_m: [1.4, 1.4, 2.6], reflectance: 0.45}  # wardrobe in the far corner
+people:
+  - id: 1
+    waypoints_m: [[4.4, 1.8], [4.9, 3.1], [3.4, 4.3], [2.3, 3.0], [3.6, 1.8],
+                  [4.4, 1.8], [4.9, 3.1], [3.4, 4.3], [2.3, 3.0], [3.6, 1.8]]
+    speed_m_s: 1.2
+    height_m: 1.78
+    materials: true      # skin (face, hands), dark hair, clothes
