@@ -10,10 +10,11 @@ The last line is one JSON object ``{scene: {method: [per-seed scores]}}``.
 With ``--flags`` each recording is decoded first (``rimproc decode``: per-pixel
 ``/flags``) and each method runs twice: ``METHOD+flags`` leaves the flagged
 pixels out (the default of ``rimproc track``), ``METHOD-keep`` keeps them
-(``--keep-flags``).
+(``--keep-flags``). ``--noise-from-recording`` decodes with the flags' noise
+model scaled per pixel by the recording's own tap residuals.
 
 Usage: python -m benchmarks.track_scenes SCENE.yaml ... [--seeds 5] [--calibration CAL.yaml]
-       [--work DIR] [--render-only] [--flags]
+       [--work DIR] [--render-only] [--flags [--noise-from-recording]]
 """
 
 from __future__ import annotations
@@ -72,24 +73,25 @@ def stand_iou_min(rec_path: Path, rows) -> float | None:
     return worst
 
 
-def decoded(rec_path: Path) -> Path:
+def decoded(rec_path: Path, noise_from_recording: bool = False) -> Path:
     """``rec_path`` decoded with per-pixel flags beside it (decoded when missing)."""
     from rimproc.stages.decode import DecodeOptions, decode_recording
 
-    out = rec_path.with_name(rec_path.stem + "_decoded.h5")
+    out = rec_path.with_name(rec_path.stem + ("_decoded_rn.h5" if noise_from_recording else "_decoded.h5"))
     if not out.exists():
-        decode_recording(rec_path, out, options=DecodeOptions(keep_raw=False))
+        decode_recording(rec_path, out, options=DecodeOptions(keep_raw=False,
+                                                              noise_from_recording=noise_from_recording))
     return out
 
 
-def evaluate(rec_path: Path, calibration=None, flags: bool = False) -> dict:
+def evaluate(rec_path: Path, calibration=None, flags: bool = False, noise_from_recording: bool = False) -> dict:
     """``{method: scores}`` of one recording (with ``flags``: ``{method+flags, method-keep: scores}``)."""
     from rimproc import TrackParams, score_tracking, track_recording
     from rimproc.flags import DEFAULT_SKIP
 
     variants = [("", DEFAULT_SKIP)] if not flags else [("+flags", DEFAULT_SKIP), ("-keep", 0)]
     if flags:
-        rec_path = decoded(rec_path)
+        rec_path = decoded(rec_path, noise_from_recording)
     out = {}
     for method in ("condensation", "threshold"):
         for suffix, skip in variants:
@@ -118,6 +120,8 @@ def main() -> None:
     ap.add_argument("--work", metavar="DIR", default=None, help="keep the recordings here (default: a temporary folder)")
     ap.add_argument("--render-only", action="store_true")
     ap.add_argument("--flags", action="store_true", help="decode first; track with flagged pixels left out and kept")
+    ap.add_argument("--noise-from-recording", action="store_true",
+                    help="with --flags: scale the flags' noise model by the recording's own residuals")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(args.work or tmp)
@@ -129,7 +133,7 @@ def main() -> None:
             recs = [render(scene, base + k, work) for k in range(args.seeds)]
             if args.render_only:
                 continue
-            per = [evaluate(r, args.calibration, args.flags) for r in recs]
+            per = [evaluate(r, args.calibration, args.flags, args.noise_from_recording) for r in recs]
             results[scene.stem] = {m: [p[m] for p in per] for m in per[0]}
             for m, runs in results[scene.stem].items():
                 cells = []

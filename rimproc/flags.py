@@ -33,7 +33,7 @@ import numpy as np
 
 __all__ = ["FLAG_BITS", "SATURATED", "LOW_AMPLITUDE", "TAP_INCONSISTENT", "NEAR_WRAP", "INVALID",
            "DEFAULT_SKIP", "NoiseModel", "FlagParams", "pixel_flags", "tap_residual_sigma", "flag_counts",
-           "skip_flagged", "flag_bits_of", "skip_bits"]
+           "skip_flagged", "flag_bits_of", "skip_bits", "variance_scale_map"]
 
 SATURATED = 1
 LOW_AMPLITUDE = 2
@@ -136,7 +136,7 @@ class FlagParams:
         return float(norm.isf(self.tap_alpha / 2.0))
 
 
-def tap_residual_sigma(taps: np.ndarray, noise: NoiseModel) -> tuple[np.ndarray, np.ndarray]:
+def tap_residual_sigma(taps: np.ndarray, noise: NoiseModel, variance_scale=None) -> tuple[np.ndarray, np.ndarray]:
     """The four-tap redundancy residual and its standard deviation, both [DN].
 
     Parameters
@@ -144,6 +144,8 @@ def tap_residual_sigma(taps: np.ndarray, noise: NoiseModel) -> tuple[np.ndarray,
     taps : [..., 4, H, W]
         Tap samples [DN].
     noise : NoiseModel
+    variance_scale : float [H, W], optional
+        Per-pixel factor on the model's variance (see :func:`variance_scale_map`).
 
     Returns
     -------
@@ -160,11 +162,53 @@ def tap_residual_sigma(taps: np.ndarray, noise: NoiseModel) -> tuple[np.ndarray,
     c = np.asarray(taps, dtype=np.float32)
     residual = (c[..., 0, :, :] + c[..., 2, :, :]) - (c[..., 1, :, :] + c[..., 3, :, :])
     var = noise.tap_variance_dn2(c).sum(axis=-3)
+    if variance_scale is not None:
+        var = var * np.asarray(variance_scale, np.float32)
     return residual, np.sqrt(var).astype(np.float32)
 
 
+def variance_scale_map(taps: np.ndarray, noise: NoiseModel) -> np.ndarray:
+    """Per-pixel factor (>= 1) by which the residual's variance exceeds the model, from a recording.
+
+    Parameters
+    ----------
+    taps : [T, 4, H, W]
+        Frames of one camera pose (a still camera), T >= 8; saturated taps are left out.
+    noise : NoiseModel
+
+    Returns
+    -------
+    float32 [H, W]
+        ``max(median(z^2) / 0.4549, 1)`` over the frames and the pixel's 3 x 3
+        neighbourhood (9 T samples), z the residual over the model's sigma
+        (0.4549 is the median of chi-square with one degree of freedom): robust
+        to the minority of frames in which something moves through a pixel.
+
+    Notes
+    -----
+    For the noise the model leaves out (the shot noise of charge removed by
+    background suppression under ambient light, :class:`NoiseModel`). It is
+    the still scene's factor: on a person in front, whose share of ambient
+    light differs, it is only approximate.
+    """
+    taps = np.asarray(taps)
+    if taps.ndim != 4 or taps.shape[1] != 4 or taps.shape[0] < 8:
+        raise ValueError(f"variance_scale_map needs [T >= 8, 4, H, W] taps, got shape {taps.shape}")
+    residual, sigma = tap_residual_sigma(taps, noise)
+    z2 = np.where(np.any(taps >= 65535, axis=1), np.nan, (residual / sigma) ** 2).astype(np.float32)
+    pad = np.pad(z2, ((0, 0), (1, 1), (1, 1)), constant_values=np.nan)
+    h, w = z2.shape[1:]
+    pooled = np.concatenate([pad[:, dv:dv + h, du:du + w] for dv in range(3) for du in range(3)])   # [9T, H, W]
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        med = np.nanmedian(pooled, axis=0)
+    return np.maximum(np.nan_to_num(med / 0.4549, nan=1.0), 1.0).astype(np.float32)
+
+
 def pixel_flags(taps: np.ndarray, decoded, noise: NoiseModel | None = None,
-                params: FlagParams = FlagParams()) -> np.ndarray:
+                params: FlagParams = FlagParams(), variance_scale=None) -> np.ndarray:
     """Flags of every pixel (see the module's table).
 
     Parameters
@@ -177,6 +221,8 @@ def pixel_flags(taps: np.ndarray, decoded, noise: NoiseModel | None = None,
         Without it ``tap_inconsistent`` is never set, ``low_amplitude`` is the
         decoder's amplitude threshold and ``near_wrap`` uses ``wrap_margin_rad``.
     params : FlagParams
+    variance_scale : float [H, W], optional
+        Per-pixel factor on the model's variance (:func:`variance_scale_map`).
 
     Returns
     -------
@@ -194,7 +240,7 @@ def pixel_flags(taps: np.ndarray, decoded, noise: NoiseModel | None = None,
         low = invalid & ~saturated
         margin = np.float32(params.wrap_margin_rad)
     else:
-        residual, sigma = tap_residual_sigma(taps, noise)
+        residual, sigma = tap_residual_sigma(taps, noise, variance_scale)
         flags |= np.where(~saturated & (np.abs(residual) > np.float32(params.tap_z) * sigma),
                           np.uint8(TAP_INCONSISTENT), np.uint8(0))
         # |I + iQ| = 2 A; each of I, Q has variance ~ sum(v) / 2

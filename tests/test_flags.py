@@ -166,3 +166,25 @@ def test_flag_bits_are_read_from_the_attributes(bits):
     from rimproc.flags import flag_bits_of
 
     assert flag_bits_of(bits) == {"saturated": 1, "tap_inconsistent": 4}
+
+
+def test_noise_scale_from_the_recording_restores_the_nominal_rate_under_ambient_light():
+    """SR-3000 under ambient light: the removed charge's shot noise is not in the model, so the
+    residual's variance is ~4x the model's; the per-pixel scale, fitted on 32 frames, brings the
+    false-flag rate on 16 other frames back to the nominal level (the scale's own estimation noise,
+    ~4 % in variance from 9 x 32 samples a pixel, fattens the tails by some per cent)."""
+    from rimproc.flags import variance_scale_map
+    from simbench.sensor import SR3000, decode_params, noise_model, simulate_taps, wall_samples
+
+    wall = wall_samples(SR3000, 2.463, reflectance=0.6, ambient_w_m2=0.5)
+    rng = np.random.default_rng(55)
+    taps = np.stack([simulate_taps(wall, np.inf, SR3000, rng) for _ in range(48)])
+    fit, test = taps[:32], taps[32:]
+    scale = variance_scale_map(fit, noise_model(SR3000))
+    dec = decode(test, decode_params(SR3000))
+    params = FlagParams(tap_alpha=1e-2)
+    plain = np.mean(pixel_flags(test, dec, noise_model(SR3000), params) & TAP_INCONSISTENT > 0)
+    scaled = np.mean(pixel_flags(test, dec, noise_model(SR3000), params, scale) & TAP_INCONSISTENT > 0)
+    assert plain > 10 * params.tap_alpha
+    assert 3.0 < np.median(scale) < 5.0
+    assert abs(scaled - params.tap_alpha) < 0.25 * params.tap_alpha, scaled

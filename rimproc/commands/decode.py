@@ -19,6 +19,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-raw", action="store_true", help="do not copy /raw into the output")
     parser.add_argument("--batch", type=int, default=64, help="frames decoded at a time (default 64)")
     parser.add_argument("--created", metavar="ISO", help="the output's 'created' attribute (default: the input's, so reruns give the same bytes)")
+    parser.add_argument("--noise-from-recording", action="store_true",
+                        help="scale the flags' noise model per pixel by the recording's own tap residuals "
+                             "(noise the model leaves out, e.g. an SR-3000 under ambient light; still camera)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar, no summary line")
 
 
@@ -30,7 +33,8 @@ def run(args: argparse.Namespace) -> int:
 
     refuse_overwriting_inputs(args.output, args.recording)
     out = decode_recording(args.recording, args.output,
-                           options=DecodeOptions(args.min_amplitude, not args.no_raw, args.batch),
+                           options=DecodeOptions(args.min_amplitude, not args.no_raw, args.batch,
+                                                 noise_from_recording=args.noise_from_recording),
                            created=args.created, progress=progress_wanted(args.quiet))
     if not args.quiet:
         print(f"wrote {out}")

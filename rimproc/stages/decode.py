@@ -6,6 +6,8 @@ import json
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from rimproc.errors import input_error
 from rimproc.flags import FLAG_BITS, FlagParams, NoiseModel
 from rimproc.io import as_recording
@@ -31,6 +33,13 @@ class DecodeOptions:
         :func:`rimproc.flags.pixel_flags` for what is then left out).
     flags : FlagParams
         Thresholds of the flags.
+    noise_from_recording : bool
+        Scale the noise model per pixel by what the recording's own residuals
+        show (:func:`rimproc.flags.variance_scale_map` over up to
+        ``scale_frames`` frames spread over the recording, each with 3 x 3 neighbours): for noise the model
+        leaves out, e.g. an SR-3000 under ambient light. For a still camera.
+    scale_frames : int
+        Frames the scale is estimated from.
     """
 
     min_amplitude: float = 5.0
@@ -38,6 +47,8 @@ class DecodeOptions:
     batch: int = 64
     noise: NoiseModel | None = None
     flags: FlagParams = field(default_factory=FlagParams)
+    noise_from_recording: bool = False
+    scale_frames: int = 64
 
 
 def recording_noise_model(rec) -> NoiseModel | None:
@@ -94,15 +105,25 @@ def decode_recording(recording, output, *, options: DecodeOptions | None = None,
             raise input_error(rec.path, "has no /raw taps to decode (depth-only recording)")
         params = DecodeParams(modulation_hz=rec.sensor.modulation_hz, min_amplitude=opts.min_amplitude)
         noise = opts.noise if opts.noise is not None else recording_noise_model(rec)
+        scale = None
+        if opts.noise_from_recording and noise is not None:
+            from rimproc.flags import variance_scale_map
+
+            if rec.num_frames < 8:
+                raise input_error(rec.path, f"has {rec.num_frames} frames; the recording's noise scale needs 8")
+            pick = np.unique(np.linspace(0, rec.num_frames - 1, min(opts.scale_frames, rec.num_frames)).astype(int))
+            scale = variance_scale_map(np.stack([rec.read("raw", int(k)) for k in pick]), noise)
 
         def decode_block(start, blocks):
             out = decode(blocks["raw"], params)
             return {"distance": out.distance_m, "amplitude": out.amplitude, "intensity": out.offset,
-                    "flags": pixel_flags(blocks["raw"], out, noise, opts.flags)}
+                    "flags": pixel_flags(blocks["raw"], out, noise, opts.flags, scale)}
 
         attrs = {"flags_params": json.dumps({**asdict(opts.flags), "tap_z": opts.flags.tap_z,
                                              "min_amplitude": opts.min_amplitude,
-                                             "noise_model": asdict(noise) if noise else None}, sort_keys=True)}
+                                             "noise_model": asdict(noise) if noise else None,
+                                             "noise_scale_median": None if scale is None else float(np.median(scale))},
+                                            sort_keys=True)}
         if created:
             attrs["created"] = created
         return derive_recording(rec, output, decode_block, keep=("raw",) if opts.keep_raw else (),
