@@ -136,6 +136,10 @@ def test_npz_taps_and_distance(tmp_path):
     with open_recording(out2) as rec:
         np.testing.assert_array_equal(rec.distance[:], sc.distance_m.astype(np.float32))  # zeros became NaN
         assert rec.raw is None
+        # what the source gives: no return = invalid, bits named in the dataset's attributes
+        assert rec.flag_bits()["invalid"] == 16
+        np.testing.assert_array_equal(rec.flags[:] == 16, np.isnan(sc.distance_m))
+        assert np.isnan(sc.distance_m).any() and not np.any(rec.flags[:] & ~np.uint8(16))
 
 
 def test_bad_npz(tmp_path, capsys):

@@ -224,7 +224,7 @@ def write_depth_recording(out_path, source_path, frames: Iterable[DepthFrame], m
     -----
     Z-depth ``z`` becomes radial distance ``D = z / d_z`` (``d_z`` the z component
     of the pixel's unit ray, distortion included); pixels with no return (0,
-    NaN, +-inf) become NaN.
+    NaN, +-inf) become NaN and are flagged ``invalid`` in ``/flags``.
     """
     from rimproc.io import RecordingWriter
 
@@ -262,10 +262,17 @@ def write_depth_recording(out_path, source_path, frames: Iterable[DepthFrame], m
             writer = RecordingWriter(out_path, sensor, attrs=attrs)
             if meta.intrinsics is not None:
                 writer.set_attrs("camera", {"source": meta.camera_source})
+        from rimproc.flags import FLAG_BITS, INVALID
+
+        first_block = writer.num_frames == 0
         data = {"distance": np.stack(batch_d)}
         if with_amp:
             data["amplitude"] = np.stack(batch_a)
+        # what a depth source tells: a pixel without a return (0, NaN) is invalid
+        data["flags"] = np.where(np.isnan(data["distance"]), np.uint8(INVALID), np.uint8(0))
         writer.append(time_s=batch_t, frames=data)
+        if first_block:
+            writer.set_dataset_attrs("flags", FLAG_BITS)
         batch_t.clear()
         batch_d.clear()
         batch_a.clear()
