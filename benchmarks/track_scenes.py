@@ -8,9 +8,10 @@ switches, 3D RMSE and the standing IoU (the smallest IoU of the best track
 box with a true box while that person stands still; "-" when nobody stands).
 The last line is one JSON object ``{scene: {method: [per-seed scores]}}``.
 With ``--flags`` each recording is decoded first (``rimproc decode``: per-pixel
-``/flags``) and each method runs twice: ``METHOD+flags`` leaves the flagged
-pixels out (the default of ``rimproc track``), ``METHOD-keep`` keeps them
-(``--keep-flags``). ``--noise-from-recording`` decodes with the flags' noise
+``/flags``) and each method runs three times: ``METHOD+flags`` leaves out the
+pixels ``rimproc track`` leaves out by default (saturated, low amplitude,
+invalid), ``METHOD+tap`` the tap-inconsistent ones too, ``METHOD-keep`` keeps
+every pixel (``--keep-flags``). ``--noise-from-recording`` decodes with the flags' noise
 model scaled per pixel by the recording's own tap residuals.
 
 Usage: python -m benchmarks.track_scenes SCENE.yaml ... [--seeds 5] [--calibration CAL.yaml]
@@ -87,9 +88,10 @@ def decoded(rec_path: Path, noise_from_recording: bool = False) -> Path:
 def evaluate(rec_path: Path, calibration=None, flags: bool = False, noise_from_recording: bool = False) -> dict:
     """``{method: scores}`` of one recording (with ``flags``: ``{method+flags, method-keep: scores}``)."""
     from rimproc import TrackParams, score_tracking, track_recording
-    from rimproc.flags import DEFAULT_SKIP
+    from rimproc.flags import DEFAULT_SKIP, TRACK_DEFAULT_SKIP
 
-    variants = [("", DEFAULT_SKIP)] if not flags else [("+flags", DEFAULT_SKIP), ("-keep", 0)]
+    variants = [("", TRACK_DEFAULT_SKIP)] if not flags else [("+flags", TRACK_DEFAULT_SKIP), ("+tap", DEFAULT_SKIP),
+                                                             ("-keep", 0)]
     if flags:
         rec_path = decoded(rec_path, noise_from_recording)
     out = {}

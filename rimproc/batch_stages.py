@@ -179,12 +179,12 @@ IMPORT_KINDS: dict[str, dict[str, Option]] = {
 # ---------------------------------------------------------------------------------------------
 # recordings
 # ---------------------------------------------------------------------------------------------
-def _skip(opts: dict) -> int:
+def _skip(opts: dict, track: bool = False) -> int:
     """``/flags`` bits a stage leaves out: option ``keep_flags`` ("all" or flag names), as ``--keep-flags``."""
-    from rimproc.flags import skip_bits
+    from rimproc.flags import DEFAULT_SKIP, TRACK_DEFAULT_SKIP, skip_bits
 
     try:
-        return skip_bits(opts.get("keep_flags"))
+        return skip_bits(opts.get("keep_flags"), TRACK_DEFAULT_SKIP if track else DEFAULT_SKIP)
     except ValueError as exc:
         raise input_error(None, f"keep_flags: {exc}") from None
 
@@ -265,7 +265,7 @@ def run_track(io: StageIO, opts: dict) -> list:
     from rimproc.stages.track import TrackParams, track_recording, write_tracks
 
     p = TrackParams(opts.get("method", "condensation"), opts.get("particles", 1028), opts.get("background_frames"),
-                    opts.get("seed", 0), skip_flags=_skip(opts))
+                    opts.get("seed", 0), skip_flags=_skip(opts, track=True))
     tracks = track_recording(io.recording, opts.get("calibration") or io.calibration, p)
     write_tracks(tracks, io.out, plots=not opts.get("no_plots", False))
     return []

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["FLAG_BITS", "SATURATED", "LOW_AMPLITUDE", "TAP_INCONSISTENT", "NEAR_WRAP", "INVALID",
-           "DEFAULT_SKIP", "NoiseModel", "FlagParams", "pixel_flags", "tap_residual_sigma", "flag_counts",
+           "DEFAULT_SKIP", "TRACK_DEFAULT_SKIP", "NoiseModel", "FlagParams", "pixel_flags", "tap_residual_sigma", "flag_counts",
            "skip_flagged", "flag_bits_of", "skip_bits", "variance_scale_map"]
 
 SATURATED = 1
@@ -45,9 +45,13 @@ INVALID = 16
 FLAG_BITS = {"saturated": SATURATED, "low_amplitude": LOW_AMPLITUDE, "tap_inconsistent": TAP_INCONSISTENT,
              "near_wrap": NEAR_WRAP, "invalid": INVALID}
 
-#: Bits that ``correct``, ``track`` and ``calibrate`` skip unless told to keep them: every reason the
+#: Bits that ``correct`` and ``calibrate`` skip unless told to keep them: every reason the
 #: distance is unreliable. ``near_wrap`` is kept (the reading is likely right, only ambiguous).
 DEFAULT_SKIP = SATURATED | LOW_AMPLITUDE | TAP_INCONSISTENT | INVALID
+#: What ``track`` skips by default: ``tap_inconsistent`` marks the pixels where something moved
+#: during the frame, the very edges and limbs of a walking person; leaving them out split the person
+#: into fragments (walk_one_25hz_motion: MOTA 1.00 with them, below 0 without; see the README).
+TRACK_DEFAULT_SKIP = SATURATED | LOW_AMPLITUDE | INVALID
 
 
 @dataclass(frozen=True)
@@ -278,11 +282,11 @@ def flag_bits_of(attrs) -> dict[str, int]:
     return out
 
 
-def skip_bits(keep: str | None) -> int:
-    """The bits to skip that a ``keep`` choice leaves: None = :data:`DEFAULT_SKIP`, ``"all"`` = 0,
+def skip_bits(keep: str | None, default: int = DEFAULT_SKIP) -> int:
+    """The bits to skip that a ``keep`` choice leaves of ``default``: None = ``default``, ``"all"`` = 0,
     else a comma-separated list of flag names kept (ValueError naming an unknown one)."""
     if keep is None:
-        return DEFAULT_SKIP
+        return default
     if keep == "all":
         return 0
     names = [n.strip() for n in keep.split(",") if n.strip()]
@@ -292,7 +296,7 @@ def skip_bits(keep: str | None) -> int:
     bits = 0
     for n in names:
         bits |= FLAG_BITS[n]
-    return DEFAULT_SKIP & ~bits
+    return default & ~bits
 
 
 def skip_flagged(distance_m: np.ndarray, flags: np.ndarray | None, skip: int = DEFAULT_SKIP) -> np.ndarray:

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from rimproc.errors import InputError
-from rimproc.flags import DEFAULT_SKIP, FLAG_BITS, INVALID, NEAR_WRAP, SATURATED, TAP_INCONSISTENT
+from rimproc.flags import DEFAULT_SKIP, FLAG_BITS, INVALID, NEAR_WRAP, SATURATED, TAP_INCONSISTENT, TRACK_DEFAULT_SKIP
 from rimproc.io import RecordingWriter, open_recording
 from tests.support.helpers import small_sensor
 
@@ -36,8 +36,13 @@ def test_read_frames_and_read_distance_skip_the_default_bits_and_keep_on_request
         assert np.all(np.isnan(d[skipped])) and np.array_equal(d[~skipped], dist[~skipped])
         assert not np.isnan(d[:, 5, 7]).any()                       # near_wrap is kept by default
         np.testing.assert_array_equal(read_frames(rec, 0, rec.num_frames, skip_flags=0)[0], dist)
-        tracked = np.stack([f for _, f in read_distance(rec)])
-        assert np.all(np.isnan(tracked[skipped])) and np.array_equal(tracked[~skipped], dist[~skipped])
+        tracked = np.stack([f for _, f in read_distance(rec)])        # the tracker keeps the moving edges
+        track_skipped = (flags & TRACK_DEFAULT_SKIP) != 0
+        assert not np.isnan(tracked[:, 1, 2]).any() and np.isnan(tracked[:, 3, 4]).all()
+        assert np.all(np.isnan(tracked[track_skipped])) and np.array_equal(tracked[~track_skipped],
+                                                                            dist[~track_skipped])
+        np.testing.assert_array_equal(np.isnan(np.stack([f for _, f in read_distance(rec, skip_flags=DEFAULT_SKIP)])),
+                                      skipped)
         np.testing.assert_array_equal(np.stack([f for _, f in read_distance(rec, skip_flags=0)]), dist)
 
 
@@ -75,3 +80,5 @@ def test_keep_flags_option_names_flags():
     assert skip_flags(p.parse_args(["--keep-flags", "tap_inconsistent"])) == DEFAULT_SKIP & ~TAP_INCONSISTENT
     with pytest.raises(InputError, match="unknown flag 'motion'"):
         skip_flags(p.parse_args(["--keep-flags", "motion"]))
+    assert skip_flags(p.parse_args([]), track=True) == TRACK_DEFAULT_SKIP
+    assert skip_flags(p.parse_args(["--keep-flags", "low_amplitude"]), track=True) == SATURATED | INVALID

@@ -37,7 +37,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="random seed of the particle filter (default 0)")
     parser.add_argument("--no-plots", action="store_true", help="skip trajectories.png and overlay.gif")
     parser.add_argument("--quiet", action="store_true", help="no progress bar, no summary line")
-    add_keep_flags(parser)
+    add_keep_flags(parser, track=True)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -55,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
         progress = lambda it: tqdm(it, desc="track", unit="frame")  # noqa: E731
     tracks = track_recording(args.recording, args.calibration,
                              TrackParams(args.method, args.particles, args.background_frames, args.seed,
-                                         skip_flags=skip_flags(args)),
+                                         skip_flags=skip_flags(args, track=True)),
                              progress=progress)
     out = write_tracks(tracks, args.output, plots=not args.no_plots)
     if not args.quiet:

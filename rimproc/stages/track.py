@@ -12,7 +12,7 @@ import numpy as np
 
 from rimproc.errors import input_error
 from rimproc.calibration import Calibration
-from rimproc.flags import DEFAULT_SKIP
+from rimproc.flags import TRACK_DEFAULT_SKIP
 from rimproc.io import as_recording, atomic_directory
 
 __all__ = ["TrackParams", "Tracks", "track_recording", "write_tracks"]
@@ -40,7 +40,8 @@ class TrackParams:
         and ``particles`` above override its fields.
     skip_flags : int
         Pixels of the recording's ``/flags`` with any of these bits are left out
-        (default :data:`rimproc.flags.DEFAULT_SKIP`; 0 keeps every pixel).
+        (default :data:`rimproc.flags.TRACK_DEFAULT_SKIP`: saturated, low amplitude,
+        invalid; ``tap_inconsistent`` marks the moving edges a tracker needs; 0 keeps every pixel).
     """
 
     method: str = "condensation"
@@ -48,7 +49,7 @@ class TrackParams:
     background_frames: int | None = None
     seed: int = 0
     tracker: object | None = None
-    skip_flags: int = DEFAULT_SKIP
+    skip_flags: int = TRACK_DEFAULT_SKIP
 
     def tracker_params(self):
         """The :class:`~rimproc.track.multi.TrackerParams` these parameters make."""

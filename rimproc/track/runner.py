@@ -23,7 +23,7 @@ from typing import Callable
 import numpy as np
 
 from rimproc.errors import input_error
-from rimproc.flags import DEFAULT_SKIP, skip_flagged
+from rimproc.flags import TRACK_DEFAULT_SKIP, skip_flagged
 from rimproc.io import Recording, atomic_output
 from rimproc.model import Distortion, Intrinsics
 from rimproc.track.background import Background, OnlineBackground, background_from_frames
@@ -63,7 +63,7 @@ def median_filtered(distance_m: np.ndarray, size_px: int) -> np.ndarray:
 
 
 def read_distance(rec: Recording, batch: int = 64, median_px: int = 1, with_raw: bool = False,
-                  correction=None, skip_flags: int = DEFAULT_SKIP):
+                  correction=None, skip_flags: int = TRACK_DEFAULT_SKIP):
     """Yield ``(index, distance_m (H, W))`` of every frame: /distance, or /raw decoded.
 
     Where the recording has ``/flags``, pixels with any ``skip_flags`` bit are
@@ -109,7 +109,7 @@ def read_distance(rec: Recording, batch: int = 64, median_px: int = 1, with_raw:
 
 
 def _background(rec: Recording, params: TrackerParams, first_frames: int | None, correction=None,
-                skip_flags: int = DEFAULT_SKIP) -> Background:
+                skip_flags: int = TRACK_DEFAULT_SKIP) -> Background:
     if first_frames:
         acc = OnlineBackground((rec.height, rec.width), params.background.min_sigma_m)
         for i, frame in read_distance(rec, median_px=params.median_px, correction=correction, skip_flags=skip_flags):
@@ -137,7 +137,7 @@ def run_tracker(rec: Recording, params: TrackerParams, rng: np.random.Generator,
                     intrinsics: Intrinsics | None = None, distortion: Distortion | None = None,
                     T_world_cam: np.ndarray | None = None, background_frames: int | None = None,
                     progress: Callable | None = None, correction=None,
-                    skip_flags: int = DEFAULT_SKIP) -> tuple[list[TrackRow], Background]:
+                    skip_flags: int = TRACK_DEFAULT_SKIP) -> tuple[list[TrackRow], Background]:
     """Track the people of a recording.
 
     Parameters
