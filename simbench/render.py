@@ -49,11 +49,14 @@ class Hits:
         Index into the part list; -1 = no hit.
     cos_incidence : float
         ``|cos|`` of the angle between ray and surface normal (0 = no hit).
+    primitive : int
+        Index of the triangle hit within its part (0 where no hit).
     """
 
     range_m: np.ndarray
     part: np.ndarray
     cos_incidence: np.ndarray
+    primitive: np.ndarray | None = None
 
 
 def _o3d_mesh(mesh):
@@ -95,7 +98,8 @@ class RayScene:
         gid = res["geometry_ids"].numpy().astype(np.int64)
         part = np.where(hit, self._lut[np.where(hit, gid, len(self._lut) - 1)], -1)
         cos = np.abs(np.einsum("nj,nj->n", res["primitive_normals"].numpy(), rays[:, 3:]))
-        return Hits(np.where(hit, t, np.nan), part, np.where(hit, cos, 0.0))
+        prim = np.where(hit, res["primitive_ids"].numpy().astype(np.int64), 0)
+        return Hits(np.where(hit, t, np.nan), part, np.where(hit, cos, 0.0), prim)
 
 
 def cast_parts(meshes_o3d: list, origins: np.ndarray, dirs: np.ndarray) -> Hits:
@@ -196,6 +200,26 @@ class Renderer:
                     self.close()
                     raise input_error(scene.path or None, f"people[{j}]: {exc}") from None
         self._led_cache: dict[bytes, tuple] = {}
+        self._body_materials = []
+        for p, h in self.humans:
+            if p.materials:
+                from simbench.materials import MATERIALS, Material
+
+                clothes = Material("clothing", p.reflectance)
+                self._body_materials.append(((clothes, MATERIALS["skin"], MATERIALS["hair"]), h.face_body_parts()))
+            else:
+                self._body_materials.append(((), None))
+        #: Instants [s] of each tap relative to the frame time, [4, M]; None without tap timing.
+        self.tap_offsets_s = None
+        if scene.sensor.tap_timing:
+            from simbench.tap_timing import sample_offsets_s, tap_timing_for
+
+            try:
+                timing = tap_timing_for(sensor.name)
+            except KeyError as exc:
+                self.close()
+                raise input_error(scene.path or None, f"sensor.tap_timing: {exc.args[0]}") from None
+            self.tap_offsets_s = sample_offsets_s(timing, sensor.integration_time_s, scene.sensor.time_subsamples)
 
     def close(self) -> None:
         """Release the humanoids (pybullet clients)."""
@@ -214,17 +238,18 @@ class Renderer:
         """Ids of the scene's people, (N,) int."""
         return np.array([p.id for p in self.scene.people], dtype=int)
 
-    def dynamic_parts(self, i: int) -> list[geo.Part]:
-        """Moving geometry of frame ``i``: the track-line plate and the people present."""
+    def dynamic_parts(self, i: int, time_s: float | None = None) -> list[geo.Part]:
+        """Moving geometry of frame ``i`` (at ``time_s``, default the frame's time): track-line plate, people."""
         parts = []
         sc = self.scene
         if sc.kind == "trackline":
             tl = sc.trackline
             parts += geo.trackline_plate_parts(self.plan.T_world_cam[i], float(self.plan.reference_distance_m[i]),
                                                tl.plate_size_m, tl.reflectance_left, tl.reflectance_right, tl.id)
-        t = float(self.plan.time_s[i])
-        for p, h in self.humans:  # before start_s a person stands at the first waypoint
-            parts.append(geo.Part(h.mesh_at(t), p.id, p.reflectance))
+        t = float(self.plan.time_s[i]) if time_s is None else float(time_s)
+        for j, (p, h) in enumerate(self.humans):  # before start_s a person stands at the first waypoint
+            mats, faces = self._body_materials[j]
+            parts.append(geo.Part(h.mesh_at(t), p.id, p.reflectance, mats, faces))
         return parts
 
     def _static_hits(self, T: np.ndarray):
@@ -236,8 +261,8 @@ class Renderer:
             self._static_key = key
         return self._static
 
-    def trace(self, i: int) -> dict:
-        """Geometry of frame ``i`` (no sensor): sub-ray and centre-ray results and truth.
+    def trace(self, i: int, time_s: float | None = None) -> dict:
+        """Geometry of frame ``i`` (no sensor) at ``time_s`` (default the frame's time): rays and truth.
 
         Returns
         -------
@@ -257,11 +282,12 @@ class Renderer:
         T = self.plan.T_world_cam[i]
         c = T[:3, 3]
         dirs, st = self._static_hits(T)
-        dyn = self.dynamic_parts(i)
+        dyn = self.dynamic_parts(i, time_s)
         parts = self.static + dyn
         rng_all = np.where(np.isnan(st.range_m), np.inf, st.range_m)
         part_all = st.part.copy()
         cos_all = st.cos_incidence.copy()
+        prim_all = st.primitive.copy()
         n_static = len(self.static)
         h, w, s = self.height, self.width, self.k * self.k
         nsub = self.n_pix * s
@@ -280,6 +306,7 @@ class Renderer:
             rng_all[idx] = hits.range_m[nearer]
             part_all[idx] = n_static + j
             cos_all[idx] = hits.cos_incidence[nearer]
+            prim_all[idx] = hits.primitive[nearer]
             centre = (sel >= nsub) if self.center_index is None else \
                 (sel < nsub) & (sel % s == self.center_index)
             unoccluded[p.instance] = int(np.count_nonzero(hit & centre))
@@ -297,6 +324,12 @@ class Renderer:
             part_c = part_sub[:, :, self.center_index]
         out = {"range_sub_m": rng_sub, "reflectance_sub": refl_lut[part_sub], "cos_sub": cos_sub,
                "range_m": rng_c, "reflectance": refl_lut[part_c], "instance": inst_lut[part_c]}
+        if any(p.materials for p in parts):
+            out.update(_with_materials(parts, part_all, prim_all, rng_all, cos_all, refl_lut, nsub,
+                                       (h, w, s), self.center_index))
+        if time_s is not None:            # an instant inside the frame (tap timing): geometry only
+            out["instance_sub"] = inst_lut[part_sub]
+            return out
         out.update(self._people_truth(i, unoccluded, out["instance"]))
         out.update(self._target_truth(i, T, self.static_o3d + dyn_o3d))
         return out
@@ -348,17 +381,38 @@ class Renderer:
         from simbench.sensor import PixelSamples, simulate_taps
 
         tr = self.trace(i)
+        amb, emit = float(self.scene.ambient_w_m2), tr.get("emitter_e", 0.0)
         samples = PixelSamples(range_m=tr["range_sub_m"], reflectance=tr["reflectance_sub"],
-                               cos_incidence=tr["cos_sub"], ambient_w_m2=float(self.scene.ambient_w_m2),
-                               emitter_e=tr.get("emitter_e", 0.0))
-        if self.scene.optics is not None:
+                               cos_incidence=tr["cos_sub"], ambient_w_m2=amb, emitter_e=emit)
+        t_on = float(self.plan.time_since_power_on_s[i])
+        if self.scene.optics is not None:  # the lens path takes one instant (scene checks refuse tap timing with it)
             from simbench.sensor_optics import simulate_taps_through_lens
 
-            taps = simulate_taps_through_lens(samples, float(self.plan.time_since_power_on_s[i]), self.sensor,
-                                              self.scene.optics, rng)
-        else:
-            taps = simulate_taps(samples, float(self.plan.time_since_power_on_s[i]), self.sensor, rng)
-        return taps, tr
+            return simulate_taps_through_lens(samples, t_on, self.sensor, self.scene.optics, rng), tr
+        if self.tap_offsets_s is None:
+            return simulate_taps(samples, t_on, self.sensor, rng), tr
+        from simbench.motion import timed_samples
+
+        timed = timed_samples(lambda t: self.trace(i, t), float(self.plan.time_s[i]), self.tap_offsets_s)
+        tr["motion_mixed"], tr["motion_range_span_m"] = timed.motion_mixed, timed.motion_range_span_m
+        tr["motion_mixed_fraction"] = timed.motion_mixed_fraction
+        if timed.per_tap is None:             # nothing moved within the frame: one instant, the same bytes
+            return simulate_taps(samples, t_on, self.sensor, rng), tr
+        per_tap = [PixelSamples(range_m=s["range_sub_m"], reflectance=s["reflectance_sub"],
+                                cos_incidence=s["cos_sub"], ambient_w_m2=amb, emitter_e=emit) for s in timed.per_tap]
+        return simulate_taps(per_tap, t_on, self.sensor, rng), tr
+
+
+def _with_materials(parts, part_all, prim_all, rng_all, cos_all, refl_lut, nsub, shape, center_index) -> dict:
+    """Sub-ray ranges and reflectances with the parts' materials (:mod:`simbench.materials`), and the
+    centre ray's range bias (``material_bias_m``); the true ``range_m`` stays geometric."""
+    from simbench.materials import apply_materials
+
+    rng, refl, bias = apply_materials(parts, part_all, prim_all, rng_all, refl_lut[part_all], cos_all)
+    h, w, s = shape
+    centre = bias[nsub:].reshape(h, w) if center_index is None else bias[:nsub].reshape(h, w, s)[:, :, center_index]
+    return {"range_sub_m": rng[:nsub].reshape(h, w, s), "reflectance_sub": refl[:nsub].reshape(h, w, s),
+            "material_bias_m": centre}
 
 
 def frame_rng(seed: int, index: int) -> np.random.Generator:
@@ -393,7 +447,7 @@ def render_scene(scene: Scene, out_path, frames: int | None = None, seed: int | 
     from tqdm import tqdm
 
     from rimproc.io import RecordingWriter
-    from simbench.sensor import sensor_truth
+    from simbench.sensor import noise_model, sensor_truth
 
     seed = scene.seed if seed is None else int(seed)
     sensor, nominal = build_sensor(scene)
@@ -412,6 +466,7 @@ def render_scene(scene: Scene, out_path, frames: int | None = None, seed: int | 
     with Renderer(scene, sensor, plan) as r, RecordingWriter(out_path, info, attrs=attrs, compression="gzip") as w:
         s_attrs, s_data = sensor_truth(sensor)
         w.set_attrs("truth/sensor", s_attrs)
+        w.set_attrs("meta", noise_model(sensor).as_attrs())   # what a datasheet states: for the flags
         for name, arr in s_data.items():
             w.write(f"truth/sensor/{name}", arr)
         if r.humans:
@@ -420,6 +475,12 @@ def render_scene(scene: Scene, out_path, frames: int | None = None, seed: int | 
             w.write("truth/targets/ids", np.array(r.leds[0], dtype="S"))
             w.write("truth/targets/position_m", r.leds[1])
         n = plan.time_s.shape[0]
+        timing_attrs = None
+        if r.tap_offsets_s is not None:
+            from simbench.tap_timing import tap_timing_for
+
+            timing_attrs = {"scheme": tap_timing_for(sensor.name).scheme, "tap_offsets_s": r.tap_offsets_s,
+                            "rule": "a ray of the pixel footprint hits another instance at another tap instant"}
         for i in tqdm(range(n), desc=scene.name, unit="frame", disable=not progress):
             taps, tr = r.render(i, frame_rng(seed, i))
             fr = {"raw": taps[None],
@@ -434,6 +495,12 @@ def render_scene(scene: Scene, out_path, frames: int | None = None, seed: int | 
             if plan.reference_distance_m is not None:
                 fr["truth/reference_distance_m"] = plan.reference_distance_m[i:i + 1]
                 fr["meta/reference_distance_m"] = plan.reference_distance_m[i:i + 1]
+            if "material_bias_m" in tr:
+                fr["truth/material_bias_m"] = tr["material_bias_m"][None].astype(np.float32)
+            if r.tap_offsets_s is not None:
+                fr["truth/motion_mixed"] = tr["motion_mixed"][None].astype(bool)
+                fr["truth/motion_range_span_m"] = tr["motion_range_span_m"][None].astype(np.float32)
+                fr["truth/motion_mixed_fraction"] = tr["motion_mixed_fraction"][None].astype(np.float32)
             if r.humans:
                 fr["truth/people/position_m"] = tr["people_position_m"][None]
                 fr["truth/people/box_px"] = tr["people_box_px"][None]
@@ -444,4 +511,6 @@ def render_scene(scene: Scene, out_path, frames: int | None = None, seed: int | 
                 fr["truth/station"] = plan.step[i:i + 1]
                 fr["meta/station"] = plan.step[i:i + 1]
             w.append(time_s=plan.time_s[i:i + 1], frames=fr)
+            if i == 0 and timing_attrs is not None:
+                w.set_dataset_attrs("truth/motion_mixed", timing_attrs)
     return Path(out_path)

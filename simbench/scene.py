@@ -41,13 +41,17 @@ class SensorSpec:
 
     ``overrides`` maps :class:`simbench.sensor.SensorModel` field names to values
     (``intrinsics`` / ``distortion`` as mappings of their coefficients); they are
-    checked against the model's fields when the sensor is built.
+    checked against the model's fields when the sensor is built. ``tap_timing``
+    renders each tap at its own instants within the frame (the preset's scheme,
+    :mod:`simbench.tap_timing`), ``time_subsamples`` of them a tap.
     """
 
     preset: str
     effects: bool = True
     subsamples: int = 1
     overrides: dict[str, Any] = field(default_factory=dict)
+    tap_timing: bool = False
+    time_subsamples: int = 1
 
 
 @dataclass(frozen=True)
@@ -92,6 +96,7 @@ class BoxSpec:
     size_m: Vec3
     yaw_rad: float = 0.0
     reflectance: float = 0.5
+    material: str | None = None
 
 
 @dataclass(frozen=True)
@@ -103,6 +108,7 @@ class SphereSpec:
     center_m: Vec3
     radius_m: float
     reflectance: float = 0.5
+    material: str | None = None
     subdivisions: int = 6
 
 
@@ -117,6 +123,7 @@ class PlaneSpec:
     size_m: Vec2
     up: Vec3 = (0.0, 0.0, 1.0)
     reflectance: float = 0.5
+    material: str | None = None
 
 
 @dataclass(frozen=True)
@@ -129,6 +136,7 @@ class ChairSpec:
     yaw_rad: float = 0.0
     seat_height_m: float = 0.45
     reflectance: float = 0.35
+    material: str | None = None
 
 
 @dataclass(frozen=True)
@@ -142,6 +150,7 @@ class MeshSpec:
     yaw_rad: float = 0.0
     scale: float = 1.0
     reflectance: float = 0.5
+    material: str | None = None
 
 
 ObjectSpec = Union[BoxSpec, SphereSpec, PlaneSpec, ChairSpec, MeshSpec]
@@ -490,6 +499,7 @@ def _check_scene(s: Scene, path) -> None:
                               (s.frames is not None and s.frames < 1, "frames", "must be at least 1"),
                               (s.duration_s is not None and s.duration_s < 0, "duration_s", "must not be negative"),
                               (s.sensor.subsamples < 1, "sensor.subsamples", "must be at least 1"),
+                              (s.sensor.time_subsamples < 1, "sensor.time_subsamples", "must be at least 1"),
                               (s.time_since_power_on_s < 0, "time_since_power_on_s", "must not be negative")):
         if bad:
             raise _fail(path, key, problem)
@@ -499,6 +509,9 @@ def _check_scene(s: Scene, path) -> None:
             raise _fail(path, "trackline", "needs 0 < start_m < stop_m, step_m > 0, frames_per_step >= 1")
     if s.optics is not None and (s.optics.aberration_sigma_px < 0 or not 0 <= s.optics.blooming_column_fraction <= 1):
         raise _fail(path, "optics", "needs aberration_sigma_px >= 0 and blooming_column_fraction in [0, 1]")
+    if s.optics is not None and s.sensor.tap_timing:
+        raise _fail(path, "optics", "the lens model takes one instant a frame: it cannot go with sensor.tap_timing "
+                                    "yet")
     if s.ledfield is not None:
         st = s.ledfield.stations
         if st.count < 1 or st.frames_per_station < 1 or not (0 < st.distance_min_m <= st.distance_max_m):
@@ -527,3 +540,9 @@ def _check_scene(s: Scene, path) -> None:
         seen.add(o.id)
         if not 0.0 <= o.reflectance <= 1.0:
             raise _fail(path, f"objects[{i}].reflectance", "must be in [0, 1]")
+        if o.material is not None:
+            from simbench.materials import MATERIALS
+
+            if o.material not in MATERIALS:
+                raise _fail(path, f"objects[{i}].material", f"unknown material {o.material!r} "
+                                                            f"(known: {', '.join(sorted(MATERIALS))})")
