@@ -36,6 +36,9 @@ __all__ = ["FramePlan", "plan_frames", "build_sensor", "ledfield_stations", "led
 #: 1-2 px disc's centre by ~0.005 px RMS, a third of the centroid precision the calibration reaches).
 LED_COVERAGE_SAMPLES = 32
 
+#: Third word of a unit's frame seeds (:func:`frame_rng`): keeps them apart from the two-word default.
+UNIT_NOISE_KEY = 0x756E6974
+
 
 @dataclass
 class Hits:
@@ -352,13 +355,19 @@ class Renderer:
         return taps, tr
 
 
-def frame_rng(seed: int, index: int) -> np.random.Generator:
-    """The random generator of frame ``index``: independent of how many frames are rendered."""
-    return np.random.default_rng([int(seed), int(index)])
+def frame_rng(seed: int, index: int, unit: int | None = None) -> np.random.Generator:
+    """The random generator of frame ``index``: independent of how many frames are rendered.
+
+    With a camera ``unit`` (:mod:`simbench.units`) the unit number joins the seed, so two units
+    recorded at one seed draw independent noise.
+    """
+    if unit is None:
+        return np.random.default_rng([int(seed), int(index)])
+    return np.random.default_rng([int(seed), int(index), UNIT_NOISE_KEY, int(unit)])
 
 
 def render_scene(scene: Scene, out_path, frames: int | None = None, seed: int | None = None,
-                 created: str | None = None, progress: bool = False) -> Path:
+                 created: str | None = None, progress: bool = False, unit: int | None = None) -> Path:
     """Render a scene to a recording.
 
     Parameters
@@ -375,6 +384,10 @@ def render_scene(scene: Scene, out_path, frames: int | None = None, seed: int | 
         same scene and seed give identical bytes.
     progress : bool
         Show a tqdm progress bar.
+    unit : int, optional
+        Render with camera unit ``unit`` of the scene's preset (:func:`simbench.units.unit_sensor`):
+        its own intrinsics, distortion, cyclic error, fixed pattern, warm-up and reflectivity bias
+        (in ``/truth/sensor``), noise drawn from ``frame_rng(seed, i, unit)``, root attribute ``unit``.
 
     Returns
     -------
@@ -388,6 +401,9 @@ def render_scene(scene: Scene, out_path, frames: int | None = None, seed: int | 
 
     seed = scene.seed if seed is None else int(seed)
     sensor, nominal = build_sensor(scene)
+    if unit is not None:
+        from simbench.units import unit_sensor
+        sensor = unit_sensor(sensor, nominal, int(unit))
     plan = plan_frames(scene, sensor.intrinsics, sensor.distortion, sensor.width, sensor.height, frames, seed=seed)
     info = nominal.sensor_info(frame_rate_hz=float(scene.frame_rate_hz))
     attrs = {"scene": scene.name, "seed": seed, "scene_kind": scene.kind}
@@ -396,6 +412,8 @@ def render_scene(scene: Scene, out_path, frames: int | None = None, seed: int | 
         cb = scene.ledfield.checkerboard
         if cb is not None:  # the board, as an experimenter knows it (rimproc finds it in the amplitude images)
             attrs["board"] = f"chessboard:{cb.cols}x{cb.rows}:{cb.square_m:g}"
+    if unit is not None:
+        attrs["unit"] = int(unit)
     if created is not None:
         attrs["created"] = created
     # gzip, not lzf: liblzf leaves its hash table uninitialised, so the same chunk can compress
@@ -412,7 +430,7 @@ def render_scene(scene: Scene, out_path, frames: int | None = None, seed: int | 
             w.write("truth/targets/position_m", r.leds[1])
         n = plan.time_s.shape[0]
         for i in tqdm(range(n), desc=scene.name, unit="frame", disable=not progress):
-            taps, tr = r.render(i, frame_rng(seed, i))
+            taps, tr = r.render(i, frame_rng(seed, i, unit))
             fr = {"raw": taps[None],
                   "truth/range_m": tr["range_m"][None].astype(np.float32),
                   "truth/instance": tr["instance"][None].astype(np.uint16),

@@ -28,13 +28,18 @@ DEFAULT_RENDERER = "simbench"
 FIXED_CREATED = "1970-01-01T00:00:00+00:00"
 
 
-def render_simbench(scene_path, out_path, *, seed: int | None = None, frames: int | None = None) -> None:
-    """The simbench renderer: :func:`simbench.render.render_scene` of the scene file, ``created`` fixed."""
+def render_simbench(scene_path, out_path, *, seed: int | None = None, frames: int | None = None,
+                    unit: int | None = None) -> None:
+    """The simbench renderer: :func:`simbench.render.render_scene` of the scene file, ``created`` fixed.
+
+    ``unit`` renders camera unit N of the scene's preset (:mod:`simbench.units`); renderers that do
+    not take it cannot make unit datasets.
+    """
     from simbench.render import render_scene
     from simbench.scene import load_scene
 
     render_scene(load_scene(scene_path), Path(out_path), frames=frames, seed=seed, created=FIXED_CREATED,
-                 progress=False)
+                 progress=False, unit=unit)
 
 
 _RENDERERS: dict[str, Renderer] = {DEFAULT_RENDERER: render_simbench}
