@@ -6,6 +6,18 @@ Layout of ``DATASET_DIR``::
     .manifest/<scene>/<NNNNN>.json     the item's manifest entry (written atomically, after the file)
     manifest.json                      every entry, sorted (rewritten atomically at the end of a run)
 
+With camera units (``units=[...]``, :mod:`simbench.units`) every scene is rendered for every
+unit and seed, and the dataset gets a card and the units' truth::
+
+    <unit>/<scene>/<scene>_seed<NNNNN>.h5   (unit folders ``unit0000``, ...)
+    .manifest/<unit>/<scene>/<NNNNN>.json
+    truth/<unit>.yaml (+ .npz)              the unit's true camera and distance model as a CAL.yaml
+    README.md                               the dataset card (simbench.dataset_card)
+
+A suite entry's ``split`` says what a method may fit on (``fit``, the default) and what it is
+scored on (``heldout``: rendered at seed + 1000, so held-out recordings of a scene that is
+also a fit scene never share its noise).
+
 An item is done only when its recording has been renamed into place and its
 entry written; a rerun verifies each done item (its sha256 and the scene,
 seed, frames, renderer and code version it was made from) and renders only
@@ -27,16 +39,17 @@ from rimproc.executor import Executor, Task, run_tasks
 from rimproc.io import atomic_output
 from rimproc.locks import exclusive_folder
 from simbench.bench.cache import code_version, sha256_file
-from simbench.bench.suite import load_suite
+from simbench.bench.suite import HOLDOUT_SEED_OFFSET, load_suite
 from simbench.renderers import get_renderer
+from simbench.units import unit_label
 
 __all__ = ["parse_seeds", "plan_items", "generate_item", "generate_dataset", "verify_dataset", "GenerateRun"]
 
 MANIFEST_FORMAT = "rim-dataset-manifest"
 
 
-def parse_seeds(text: str) -> list[int]:
-    """Parse ``"0-99"``, ``"7"`` or ``"0-9,20-29"`` into a sorted list of distinct seeds.
+def parse_seeds(text: str, option: str = "--seeds") -> list[int]:
+    """Parse ``"0-99"``, ``"7"`` or ``"0-9,20-29"`` into a sorted list of distinct seeds (or units).
 
     Raises
     ------
@@ -47,11 +60,11 @@ def parse_seeds(text: str) -> list[int]:
     for part in str(text).split(","):
         m = re.fullmatch(r"\s*(\d+)\s*(?:-\s*(\d+)\s*)?", part)
         if not m:
-            raise input_error(None, f"--seeds: {text!r} is not A-B, N or a comma list of those")
+            raise input_error(None, f"{option}: {text!r} is not A-B, N or a comma list of those")
         a = int(m.group(1))
         b = int(m.group(2)) if m.group(2) is not None else a
         if b < a:
-            raise input_error(None, f"--seeds: range {a}-{b} is descending")
+            raise input_error(None, f"{option}: range {a}-{b} is descending")
         seeds.update(range(a, b + 1))
     return sorted(seeds)
 
@@ -67,23 +80,37 @@ class Item:
     renderer: str
     rel_path: str
     entry_rel_path: str
+    unit: int | None = None
+    split: str = "fit"
 
 
-def plan_items(suite, seeds: list[int]) -> list[Item]:
-    """Every (scene, seed) item of a suite (scenes given as ``recording`` are not rendered, so skipped)."""
+def plan_items(suite, seeds: list[int], units: list[int] | None = None) -> list[Item]:
+    """Every (unit, scene, seed) item of a suite (scenes given as ``recording`` are not rendered, so skipped).
+
+    Without ``units`` the items are (scene, seed), the preset's one camera. A ``heldout`` entry
+    renders at ``seed + HOLDOUT_SEED_OFFSET``.
+    """
     items = []
-    for e in suite.scenes:
-        if e.scene is None:
-            continue
-        for s in seeds:
-            items.append(Item(e.name, str(e.scene), s, e.frames, suite.renderer,
-                              f"{e.name}/{e.name}_seed{s:05d}.h5", f".manifest/{e.name}/{s:05d}.json"))
+    for u in (units if units is not None else [None]):
+        top = "" if u is None else unit_label(u) + "/"
+        for e in suite.scenes:
+            if e.scene is None:
+                continue
+            for s0 in seeds:
+                s = s0 + HOLDOUT_SEED_OFFSET if e.split == "heldout" else s0
+                items.append(Item(e.name, str(e.scene), s, e.frames, suite.renderer,
+                                  f"{top}{e.name}/{e.name}_seed{s:05d}.h5", f".manifest/{top}{e.name}/{s:05d}.json",
+                                  u, e.split))
     return items
 
 
 def _expected(item: Item, version: str) -> dict:
-    return {"scene": item.scene_name, "scene_file": Path(item.scene).name, "scene_sha256": sha256_file(item.scene),
-            "seed": item.seed, "frames": item.frames, "renderer": item.renderer, "code_version": version}
+    out = {"scene": item.scene_name, "scene_file": Path(item.scene).name, "scene_sha256": sha256_file(item.scene),
+           "seed": item.seed, "frames": item.frames, "renderer": item.renderer, "code_version": version,
+           "split": item.split}
+    if item.unit is not None:
+        out["unit"] = unit_label(item.unit)
+    return out
 
 
 def _valid_entry(out_dir: Path, item: Item, expected: dict) -> dict | None:
@@ -127,7 +154,8 @@ def generate_item(out_dir: str, item: Item, version: str, render: Callable[..., 
     try:
         with atomic_output(rec) as tmp:
             tmp.unlink()  # the renderer creates it (atomically itself); we rename it into place
-            (render or get_renderer(item.renderer))(Path(item.scene), tmp, seed=item.seed, frames=item.frames)
+            kw = {} if item.unit is None else {"unit": item.unit}
+            (render or get_renderer(item.renderer))(Path(item.scene), tmp, seed=item.seed, frames=item.frames, **kw)
             if not tmp.is_file():
                 raise StageFailure("the renderer wrote no file")
             digest, size = sha256_file(tmp), tmp.stat().st_size
@@ -158,7 +186,8 @@ class GenerateRun:
 
 
 def generate_dataset(suite_path, seeds: list[int], out_dir, executor: Executor | None = None,
-                     progress: Callable[[str, dict], None] | None = None) -> GenerateRun:
+                     progress: Callable[[str, dict], None] | None = None,
+                     units: list[int] | None = None) -> GenerateRun:
     """Render every (scene, seed) of a suite into ``out_dir``, resuming a previous run.
 
     Parameters
@@ -166,6 +195,10 @@ def generate_dataset(suite_path, seeds: list[int], out_dir, executor: Executor |
     suite_path : path-like
     seeds : list of int
     out_dir : path-like
+    units : list of int, optional
+        Camera units (:mod:`simbench.units`): every scene is rendered for every unit, the
+        units' truth is written to ``truth/<unit>.yaml`` and the card to ``README.md``. All
+        scenes of the suite must use one sensor preset.
     executor : rimproc.executor.Executor, optional
         Where the items render (default local processes, one a CPU; or Dask).
     progress : callable, optional
@@ -183,41 +216,78 @@ def generate_dataset(suite_path, seeds: list[int], out_dir, executor: Executor |
     """
     suite = load_suite(suite_path)
     render = get_renderer(suite.renderer)
+    truths = _unit_truths(suite, units) if units is not None else None
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise input_error(out, "exists and is not a folder")
     out.mkdir(parents=True, exist_ok=True)
     with exclusive_folder(out, "generate"):     # the lock of rimproc batch: one run per dataset folder
-        return _generate_locked(suite, seeds, out, render, executor, progress)
+        return _generate_locked(suite, seeds, out, render, executor, progress, units, truths)
 
 
-def _generate_locked(suite, seeds: list[int], out: Path, render, executor, progress) -> GenerateRun:
+def _unit_truths(suite, units: list[int]) -> dict:
+    """unit -> its true SensorModel (one preset for the whole suite, built from the first scene)."""
+    from simbench.frame_plan import build_sensor
+    from simbench.scene import load_scene
+    from simbench.units import unit_sensor
+
+    scenes = [e for e in suite.scenes if e.scene is not None]
+    if not scenes:
+        raise input_error(suite.path, "no scene to render (entries given as 'recording' are not rendered)")
+    built = [(e, load_scene(e.scene)) for e in scenes]
+    presets = sorted({sc.sensor.preset for _, sc in built})
+    if len(presets) != 1:
+        raise input_error(suite.path, f"--units needs one sensor preset in the suite, its scenes use {presets}")
+    sensor, nominal = build_sensor(built[0][1])
+    return {u: unit_sensor(sensor, nominal, u) for u in units}
+
+
+def _generate_locked(suite, seeds: list[int], out: Path, render, executor, progress, units=None,
+                     truths=None) -> GenerateRun:
     import simbench
 
     _remove_temporaries(out)            # left by a killed run: no other run holds the folder
     version = code_version()
-    items = plan_items(suite, seeds)
+    items = plan_items(suite, seeds, units)
     if not items:
         raise input_error(suite.path, "no scene to render (entries given as 'recording' are not rendered)")
-    tasks = [Task(f"item/{it.scene_name}/{it.seed}", generate_item, (str(out), it, version, render)) for it in items]
+    tasks = [Task(_task_key(it), generate_item, (str(out), it, version, render)) for it in items]
     results = run_tasks(tasks, executor, progress, on_error=lambda key, exc: _crashed(tasks, key, exc, version))
     _remove_temporaries(out)            # every item is settled: what is left is from attempts that died (a killed
                                         # worker's item, rendered again elsewhere)
     entries = [r["entry"] for r in results.values() if r["status"] in ("done", "skipped")]
-    entries.sort(key=lambda e: (e["scene"], e["seed"]))
+    entries.sort(key=lambda e: (e.get("unit", ""), e["scene"], e["seed"]))
     manifest = {"format": MANIFEST_FORMAT, "suite": suite.name, "software_version": simbench.__version__,
-                "code_version": version, "seeds": [seeds[0], seeds[-1]] if seeds == list(range(seeds[0], seeds[-1] + 1))
-                else seeds, "items": entries}
+                "code_version": version, "seeds": _span(seeds), "items": entries}
+    if units is not None:
+        from simbench.dataset_card import write_card, write_unit_truths
+        from simbench.units import DEFAULT_DISTRIBUTION
+
+        manifest["units"] = _span(units)
+        manifest["unit_distribution"] = DEFAULT_DISTRIBUTION.as_dict()
+        manifest["truth"] = write_unit_truths(out, truths)
     path = out / "manifest.json"
     _write_json(path, manifest)
+    if units is not None:
+        write_card(out, suite, manifest)
     failed = [f"{k.split('/', 1)[1]}: {r.get('reason')}" for k, r in sorted(results.items()) if r["status"] == "failed"]
     return GenerateRun(path, sum(r["status"] == "done" for r in results.values()),
                        sum(r["status"] == "skipped" for r in results.values()), failed)
 
 
+def _task_key(it: Item) -> str:
+    return f"item/{it.scene_name}/{it.seed}" if it.unit is None else f"item/{unit_label(it.unit)}/{it.scene_name}/{it.seed}"
+
+
+def _span(values: list[int]):
+    """``[first, last]`` for a contiguous range, else the list."""
+    return [values[0], values[-1]] if values == list(range(values[0], values[-1] + 1)) else values
+
+
 def _remove_temporaries(out: Path) -> None:
     """Remove our own temporary files (``.NAME.*.tmp``) from a dataset folder that this run holds."""
-    for stale in [*out.glob("*/.*.tmp"), *out.glob(".manifest/*/.*.tmp"), *out.glob(".*.tmp")]:
+    for stale in [*out.glob("*/.*.tmp"), *out.glob(".manifest/*/.*.tmp"), *out.glob(".*.tmp"),
+                  *out.glob("unit*/*/.*.tmp"), *out.glob(".manifest/unit*/*/.*.tmp")]:
         stale.unlink(missing_ok=True)
 
 

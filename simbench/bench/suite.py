@@ -18,7 +18,7 @@ from typing import Any
 
 from rimproc.errors import input_error
 
-__all__ = ["SceneEntry", "Suite", "load_suite", "STAGES", "TRACKING_METHODS", "HOLDOUT_SEED_OFFSET"]
+__all__ = ["SceneEntry", "Suite", "load_suite", "STAGES", "TRACKING_METHODS", "HOLDOUT_SEED_OFFSET", "SPLITS"]
 
 #: Stage names a scene entry may ask for.
 STAGES = ("decode", "distance", "warmup", "geometry", "tracking")
@@ -29,7 +29,9 @@ HOLDOUT_SEED_OFFSET = 1000
 
 _SUITE_KEYS = {"name", "description", "frames", "seeds", "renderer", "scenes"}
 _SCENE_KEYS = {"name", "scene", "recording", "seed", "seeds", "frames", "stages", "methods", "holdout_seed",
-               "wall", "calibration_from", "description"}
+               "wall", "calibration_from", "description", "split"}
+#: What a dataset entry is for (``simbench generate``): recordings a method may fit on, or is scored on.
+SPLITS = ("fit", "heldout")
 
 
 @dataclass(frozen=True)
@@ -62,6 +64,9 @@ class SceneEntry:
         Number of seeds the entry runs at: ``seed, seed + 1, ...`` (held-out
         recordings at ``holdout_seed, holdout_seed + 1, ...``); a recording
         entry runs once.
+    split : {"fit", "heldout"}
+        In a dataset (``simbench generate``): whether calibration methods may fit on the entry's
+        recordings or are scored on them (held-out entries render at seed + 1000).
     """
 
     name: str
@@ -75,6 +80,7 @@ class SceneEntry:
     wall: str | None = None
     calibration_from: str | None = None
     seeds: int = 1
+    split: str = "fit"
 
     def seed_list(self, count: int | None = None, offset: int = 0) -> list[tuple[int, int]]:
         """``(seed, holdout_seed)`` of each run: ``count`` (default :attr:`seeds`) runs, seeds shifted by ``offset``."""
@@ -123,7 +129,7 @@ def load_suite(path: str | os.PathLike) -> Suite:
         :mod:`simbench.renderers`; default ``simbench``), and ``scenes``: a list of mappings with ``name``,
         ``scene`` (path relative to the suite file) or ``recording``, and
         optional ``seed``, ``seeds``, ``frames``, ``stages``, ``methods``, ``holdout_seed``,
-        ``wall``, ``calibration_from``.
+        ``wall``, ``calibration_from``, ``split``.
 
     Returns
     -------
@@ -221,9 +227,12 @@ def _parse_entry(path: Path, i: int, raw: Any, default_frames: int | None, defau
     for key in ("wall", "calibration_from"):
         if raw.get(key) is not None and not isinstance(raw[key], str):
             raise input_error(path, f"{where}: {key} must be a scene name")
+    split = raw.get("split", "fit")
+    if split not in SPLITS:
+        raise input_error(path, f"{where}: split must be one of {list(SPLITS)}, got {split!r}")
     return SceneEntry(name=name, scene=file_ if scene is not None else None,
                       recording=file_ if recording is not None else None, seed=seed, frames=frames,
                       stages=tuple(dict.fromkeys(stages)), methods=tuple(dict.fromkeys(methods)),
                       holdout_seed=holdout, wall=raw.get("wall"), calibration_from=raw.get("calibration_from"),
-                      seeds=seeds)
+                      seeds=seeds, split=split)
 
