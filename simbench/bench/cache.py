@@ -22,7 +22,8 @@ __all__ = ["code_version", "cache_key", "render_cached", "sha256_file", "default
 #: Modules of the bench itself (a trailing "/" names a whole package): they do not change what a
 #: render produces, so they are not hashed.
 _NOT_RENDER_CODE = {"simbench/bench/", "simbench/generate.py", "simbench/commands/bench.py",
-                    "simbench/commands/generate.py"}
+                    "simbench/commands/generate.py", "simbench/dataset_card.py", "simbench/dataset_score.py",
+                    "simbench/unit_truth.py", "simbench/commands/score_dataset.py"}
 
 
 def _is_render_code(rel: str) -> bool:
