@@ -8,6 +8,8 @@ people boxes and positions, LED centres, reference distances). The schema of
 scene files is in scenes/README.md.
 
 --frames N keeps the first N frames (for the LED field: the first N stations).
+--unit N renders camera unit N of the scene's preset (simbench.units: its own
+intrinsics, distortion, cyclic error, fixed pattern, warm-up, reflectivity bias).
 --created fixes the root `created` attribute (default: now, or the time given
 by the SOURCE_DATE_EPOCH environment variable when it is set, as reproducible
 builds do), so the same scene and seed give byte-identical files.
@@ -25,6 +27,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--frames", type=int, default=None,
                         help="render only the first N frames (LED field: stations)")
     parser.add_argument("--seed", type=int, default=None, help="random seed (overrides the scene's)")
+    parser.add_argument("--unit", type=int, default=None, metavar="N",
+                        help="render camera unit N (>= 0) of the scene's sensor preset instead of the preset itself")
     parser.add_argument("--created", default=None,
                         help="fixed ISO 8601 value of the `created` attribute (reproducible bytes); "
                              "default now, or SOURCE_DATE_EPOCH when set")
@@ -41,6 +45,8 @@ def run(args: argparse.Namespace) -> int:
     from simbench.render import render_scene
     from simbench.scene import load_scene
 
+    if args.unit is not None and args.unit < 0:
+        raise input_error(None, f"--unit must be >= 0, got {args.unit}")
     if args.frames is not None and args.frames < 1:
         raise input_error(None, f"--frames must be at least 1, got {args.frames}")
     created = args.created
@@ -56,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
     refuse_overwriting_inputs(args.output, args.scene)
     scene = load_scene(args.scene)
     out = render_scene(scene, args.output, frames=args.frames, seed=args.seed, created=created,
-                       progress=progress_wanted(args.quiet))
+                       progress=progress_wanted(args.quiet), unit=args.unit)
     if not args.quiet:
         print(f"wrote {out}")
     return 0
