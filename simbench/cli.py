@@ -20,6 +20,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "preview": ("simbench.commands.preview", "draw range and intensity frames of a recording with the true boxes"),
     "bench": ("simbench.commands.bench", "render a scene suite, process and score it, report and judge against a baseline"),
     "generate": ("simbench.commands.generate", "render a suite for many seeds into a dataset with truth and a manifest (resumable)"),
+    "dataset-baselines": ("simbench.commands.dataset_baselines", "fit rim's and OpenCV's calibrations of every unit of a dataset and score them"),
     "score-dataset": ("simbench.commands.score_dataset", "score one calibration a camera unit of a dataset against the units' truth"),
 }
 

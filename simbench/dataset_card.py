@@ -17,7 +17,7 @@ import numpy as np
 from rimproc.atomic import atomic_output
 from simbench.units import DEFAULT_DISTRIBUTION, unit_label
 
-__all__ = ["write_unit_truths", "write_card", "card_text", "LICENCE", "BASELINES_MARK"]
+__all__ = ["write_unit_truths", "write_card", "write_baselines", "card_text", "LICENCE", "BASELINES_MARK"]
 
 #: Licence of the generated data (the recordings are made by this software from its own scene files).
 LICENCE = "CC-BY-4.0 (Creative Commons Attribution 4.0 International)"
@@ -140,6 +140,18 @@ def write_card(out_dir, suite, manifest: dict) -> Path:
     text = card_text(suite, manifest, baselines)
     if path.is_file() and path.read_text() == text:
         return path
+    with atomic_output(path) as tmp:
+        tmp.write_text(text)
+    return path
+
+
+def write_baselines(out_dir, table: str, commands: str = "") -> Path:
+    """Put ``table`` (Markdown) under the card's :data:`BASELINES_MARK` heading, replacing an older one."""
+    path = Path(out_dir) / "README.md"
+    text = path.read_text() if path.is_file() else ""
+    if BASELINES_MARK in text:
+        text = text[:text.index(BASELINES_MARK)].rstrip("\n") + "\n"
+    text += f"\n{BASELINES_MARK}\n\n{commands}{table}"
     with atomic_output(path) as tmp:
         tmp.write_text(text)
     return path

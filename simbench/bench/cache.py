@@ -23,7 +23,8 @@ __all__ = ["code_version", "cache_key", "render_cached", "sha256_file", "default
 #: render produces, so they are not hashed.
 _NOT_RENDER_CODE = {"simbench/bench/", "simbench/generate.py", "simbench/commands/bench.py",
                     "simbench/commands/generate.py", "simbench/dataset_card.py", "simbench/dataset_score.py",
-                    "simbench/unit_truth.py", "simbench/commands/score_dataset.py"}
+                    "simbench/unit_truth.py", "simbench/commands/score_dataset.py",
+                    "simbench/dataset_baselines.py", "simbench/commands/dataset_baselines.py"}
 
 
 def _is_render_code(rel: str) -> bool:
