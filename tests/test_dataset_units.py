@@ -169,3 +169,21 @@ def test_a_bad_file_is_one_line_and_the_others_are_scored(dataset, tmp_path, cap
     assert simbench_main(["score-dataset", str(dataset), "--calibrations", str(cals), "-o",
                           str(tmp_path / "s2.json"), "--quiet"]) == 0
     assert json.loads((tmp_path / "s2.json").read_text())["aggregate"]["missing"] == ["unit0000"]
+
+
+def test_a_lost_recording_is_made_again_byte_for_byte(dataset, tmp_path):
+    import shutil
+
+    copy = tmp_path / "ds"
+    shutil.copytree(dataset, copy)
+    (copy / ".lock").unlink(missing_ok=True)
+    lost = copy / "unit0001/wall_heldout/wall_heldout_seed01000.h5"
+    before = json.loads((copy / "manifest.json").read_text())
+    lost.unlink()
+    suite = dataset.parent / "suite.yaml"
+    res = generate_dataset(suite, [0], copy, executor=Executor("serial"), units=UNITS)
+    assert (res.done, res.skipped, res.failed) == (1, 3, [])
+    after = json.loads((copy / "manifest.json").read_text())
+    assert [e["sha256"] for e in after["items"]] == [e["sha256"] for e in before["items"]]
+    assert (copy / "README.md").read_bytes() == (dataset / "README.md").read_bytes()
+    assert (copy / "truth/unit0001.yaml").read_bytes() == (dataset / "truth/unit0001.yaml").read_bytes()
