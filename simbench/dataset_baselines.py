@@ -16,8 +16,9 @@ method                      what
 ==========================  ================================================================
 
 Every rim file also carries the unit's distance and warm-up model
-(``calibrate_distance(trackline, wall)``, ``calibrate_warmup(warmup)``), so its rows score the
-held-out distances too. :func:`baseline_table` turns the scores of each method into the card's
+(``calibrate_distance(trackline, wall, camera=<the first geometry of the list>)``,
+``calibrate_warmup(warmup)``: the track line's per-pixel ranges need the calibrated camera),
+so its rows score the held-out distances too. :func:`baseline_table` turns the scores of each method into the card's
 Markdown table.
 """
 
@@ -55,8 +56,19 @@ def _opencv_calibration(result, image_size):
         "distortion": {k: p.get(k, 0.0) for k in ("k1", "k2", "p1", "p2", "k3")}})
 
 
-def calibrate_unit(dataset_dir, label: str, out_dir) -> dict:
+def _methods_for(recs: dict) -> list[str]:
+    out = []
+    if "ledfield" in recs:
+        out += ["rim_ledfield_equal", "rim_ledfield_components", "opencv_ledfield"]
+    if "checkerboard" in recs:
+        out += ["rim_checkerboard", "opencv_checkerboard"]
+    return out
+
+
+def calibrate_unit(dataset_dir, label: str, out_dir, resume: bool = False) -> dict:
     """Fit every baseline method of one unit and write ``out_dir/<method>/<label>.yaml``.
+
+    With ``resume`` a unit whose files all exist already is not fitted again.
 
     Returns
     -------
@@ -70,25 +82,30 @@ def calibrate_unit(dataset_dir, label: str, out_dir) -> dict:
     dataset, out = Path(dataset_dir), Path(out_dir)
     manifest = json.loads((dataset / "manifest.json").read_text())
     recs = _fit_recordings(dataset, manifest, label)
-    distance = None
-    if "trackline" in recs:
-        fit = calibrate_distance(recs["trackline"], wall=recs.get("wall"))
-        distance = fit.calibration
-        if "warmup" in recs:
-            distance = distance.merged(calibrate_warmup(recs["warmup"], distance).calibration)
+    done = {m: out / m / f"{label}.yaml" for m in _methods_for(recs)}
+    if resume and done and all(p.is_file() for p in done.values()):
+        return {m: str(p) for m, p in done.items()}
     jobs = []
     if "ledfield" in recs:
         jobs += [("rim_ledfield_equal", recs["ledfield"], GeometryOptions(weights="equal", ranges=False)),
                  ("rim_ledfield_components", recs["ledfield"], GeometryOptions(weights="components", ranges=False))]
     if "checkerboard" in recs:
         jobs += [("rim_checkerboard", recs["checkerboard"], GeometryOptions())]
+    geometry: dict = {}
     written: dict = {}
     for method, rec, opts in jobs:
         try:
-            res = calibrate_geometry(rec, options=opts)
+            geometry[method] = calibrate_geometry(rec, options=opts)
         except InputError as exc:
             written[method] = {"error": str(exc)}
-            continue
+    distance = None
+    if "trackline" in recs and geometry:
+        # the per-pixel ranges d / z of the track line need the calibrated camera: the first geometry's
+        camera = next(iter(geometry.values())).calibration
+        distance = calibrate_distance(recs["trackline"], wall=recs.get("wall"), camera=camera).calibration
+        if "warmup" in recs:
+            distance = distance.merged(calibrate_warmup(recs["warmup"], distance).calibration)
+    for method, res in geometry.items():
         cal = res.calibration if distance is None else distance.merged(res.calibration)
         path = out / method / f"{label}.yaml"
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -103,7 +120,7 @@ def calibrate_unit(dataset_dir, label: str, out_dir) -> dict:
     return written
 
 
-def calibrate_baselines(dataset_dir, out_dir, executor=None, progress=None) -> dict:
+def calibrate_baselines(dataset_dir, out_dir, executor=None, progress=None, resume: bool = False) -> dict:
     """:func:`calibrate_unit` for every unit of the dataset (one task a unit on ``executor``).
 
     Returns
@@ -120,7 +137,7 @@ def calibrate_baselines(dataset_dir, out_dir, executor=None, progress=None) -> d
     manifest = json.loads(mpath.read_text())
     if not isinstance(manifest.get("truth"), dict):
         raise input_error(mpath, "has no units' truth (generate the dataset with --units)")
-    tasks = [Task(f"unit/{label}", calibrate_unit, (str(dataset), label, str(out_dir))) for label in manifest["truth"]]
+    tasks = [Task(f"unit/{label}", calibrate_unit, (str(dataset), label, str(out_dir), resume)) for label in manifest["truth"]]
     return run_tasks(tasks, executor, progress,
                      on_error=lambda key, exc: {"error": f"{type(exc).__name__}: {str(exc).strip()[:200]}"})
 

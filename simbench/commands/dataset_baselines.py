@@ -8,7 +8,8 @@ the same detections (as OpenCV FileStorage files), each rim file with the
 unit's distance and warm-up model. Writes CALS_ROOT/<method>/<unit>.yaml,
 scores each method with `simbench score-dataset` into
 CALS_ROOT/<method>.scores.json and puts the table of median and worst errors
-under "Baselines" in DIR/README.md. Exit 1 when a unit's fit failed.
+under "Baselines" in DIR/README.md. --resume keeps the units already fitted
+into CALS_ROOT (a rerun after a kill). Exit 1 when a unit's fit failed.
 """
 
 from __future__ import annotations
@@ -27,6 +28,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     grp.add_argument("--scheduler", metavar="ADDR", help="run on the Dask scheduler at ADDR (tcp://host:port)")
     grp.add_argument("--jobs", type=int, metavar="N",
                      help="local worker processes (default: CPU count; 0 runs in this process)")
+    p.add_argument("--resume", action="store_true",
+                   help="keep the calibrations of units whose files are all in CALS_ROOT already (a rerun)")
     p.add_argument("--quiet", action="store_true", help="no summary")
 
 
@@ -37,7 +40,7 @@ def run(args: argparse.Namespace) -> int:
     from simbench.dataset_card import write_baselines
     from simbench.dataset_score import score_dataset
 
-    fits = calibrate_baselines(args.dataset, args.output, executor_from_args(args))
+    fits = calibrate_baselines(args.dataset, args.output, executor_from_args(args), resume=args.resume)
     failed = [f"{k.split('/', 1)[1]}: {v['error']}" for k, v in sorted(fits.items()) if "error" in v]
     failed += [f"{k.split('/', 1)[1]} {m}: {r['error']}" for k, v in sorted(fits.items()) if "error" not in v
                for m, r in v.items() if isinstance(r, dict)]
