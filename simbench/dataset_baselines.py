@@ -65,10 +65,13 @@ def _methods_for(recs: dict) -> list[str]:
     return out
 
 
-def calibrate_unit(dataset_dir, label: str, out_dir, resume: bool = False) -> dict:
-    """Fit every baseline method of one unit and write ``out_dir/<method>/<label>.yaml``.
+def calibrate_unit(dataset_dir, label: str, out_dir, resume: bool = False, methods=METHODS,
+                   distance: bool = True) -> dict:
+    """Fit the baseline methods of one unit and write ``out_dir/<method>/<label>.yaml``.
 
-    With ``resume`` a unit whose files all exist already is not fitted again.
+    With ``resume`` a unit whose files all exist already is not fitted again; ``methods``
+    chooses among :data:`METHODS` (an OpenCV method comes with its rim method's detections);
+    ``distance=False`` leaves out the distance and warm-up models.
 
     Returns
     -------
@@ -82,7 +85,8 @@ def calibrate_unit(dataset_dir, label: str, out_dir, resume: bool = False) -> di
     dataset, out = Path(dataset_dir), Path(out_dir)
     manifest = json.loads((dataset / "manifest.json").read_text())
     recs = _fit_recordings(dataset, manifest, label)
-    done = {m: out / m / f"{label}.yaml" for m in _methods_for(recs)}
+    wanted = [m for m in _methods_for(recs) if m in methods]
+    done = {m: out / m / f"{label}.yaml" for m in wanted}
     if resume and done and all(p.is_file() for p in done.values()):
         return {m: str(p) for m, p in done.items()}
     jobs = []
@@ -93,26 +97,29 @@ def calibrate_unit(dataset_dir, label: str, out_dir, resume: bool = False) -> di
         jobs += [("rim_checkerboard", recs["checkerboard"], GeometryOptions())]
     geometry: dict = {}
     written: dict = {}
-    for method, rec, opts in jobs:
+    needs = {m for m in wanted} | {m.replace("opencv_", "rim_") + ("_equal" if "ledfield" in m else "")
+                                   for m in wanted if m.startswith("opencv_")}
+    for method, rec, opts in [j for j in jobs if j[0] in needs]:
         try:
             geometry[method] = calibrate_geometry(rec, options=opts)
         except InputError as exc:
             written[method] = {"error": str(exc)}
-    distance = None
-    if "trackline" in recs and geometry:
+    distance_cal = None
+    if distance and "trackline" in recs and geometry:
         # the per-pixel ranges d / z of the track line need the calibrated camera: the first geometry's
         camera = next(iter(geometry.values())).calibration
-        distance = calibrate_distance(recs["trackline"], wall=recs.get("wall"), camera=camera).calibration
+        distance_cal = calibrate_distance(recs["trackline"], wall=recs.get("wall"), camera=camera).calibration
         if "warmup" in recs:
-            distance = distance.merged(calibrate_warmup(recs["warmup"], distance).calibration)
+            distance_cal = distance_cal.merged(calibrate_warmup(recs["warmup"], distance_cal).calibration)
     for method, res in geometry.items():
-        cal = res.calibration if distance is None else distance.merged(res.calibration)
-        path = out / method / f"{label}.yaml"
-        path.parent.mkdir(parents=True, exist_ok=True)
-        cal.write(path)
-        written[method] = str(path)
+        if method in wanted:
+            cal = res.calibration if distance_cal is None else distance_cal.merged(res.calibration)
+            path = out / method / f"{label}.yaml"
+            path.parent.mkdir(parents=True, exist_ok=True)
+            cal.write(path)
+            written[method] = str(path)
         peer = method.replace("rim_", "opencv_").replace("_equal", "")
-        if peer in METHODS and peer not in written:
+        if peer in wanted and peer not in written:
             cv_path = out / peer / f"{label}.yaml"
             cv_path.parent.mkdir(parents=True, exist_ok=True)
             export_opencv(_opencv_calibration(res, res.calibration.image_size), cv_path)
@@ -120,7 +127,8 @@ def calibrate_unit(dataset_dir, label: str, out_dir, resume: bool = False) -> di
     return written
 
 
-def calibrate_baselines(dataset_dir, out_dir, executor=None, progress=None, resume: bool = False) -> dict:
+def calibrate_baselines(dataset_dir, out_dir, executor=None, progress=None, resume: bool = False,
+                        methods=METHODS, distance: bool = True) -> dict:
     """:func:`calibrate_unit` for every unit of the dataset (one task a unit on ``executor``).
 
     Returns
@@ -137,7 +145,8 @@ def calibrate_baselines(dataset_dir, out_dir, executor=None, progress=None, resu
     manifest = json.loads(mpath.read_text())
     if not isinstance(manifest.get("truth"), dict):
         raise input_error(mpath, "has no units' truth (generate the dataset with --units)")
-    tasks = [Task(f"unit/{label}", calibrate_unit, (str(dataset), label, str(out_dir), resume)) for label in manifest["truth"]]
+    tasks = [Task(f"unit/{label}", calibrate_unit, (str(dataset), label, str(out_dir), resume, tuple(methods), distance))
+             for label in manifest["truth"]]
     return run_tasks(tasks, executor, progress,
                      on_error=lambda key, exc: {"error": f"{type(exc).__name__}: {str(exc).strip()[:200]}"})
 

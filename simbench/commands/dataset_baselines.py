@@ -30,6 +30,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                      help="local worker processes (default: CPU count; 0 runs in this process)")
     p.add_argument("--resume", action="store_true",
                    help="keep the calibrations of units whose files are all in CALS_ROOT already (a rerun)")
+    p.add_argument("--methods", metavar="M1,M2", help="only these methods (default all: "
+                   "rim_ledfield_equal, rim_ledfield_components, opencv_ledfield, rim_checkerboard, opencv_checkerboard)")
+    p.add_argument("--no-distance", action="store_true", help="camera models only (no distance and warm-up fits)")
     p.add_argument("--quiet", action="store_true", help="no summary")
 
 
@@ -40,12 +43,19 @@ def run(args: argparse.Namespace) -> int:
     from simbench.dataset_card import write_baselines
     from simbench.dataset_score import score_dataset
 
-    fits = calibrate_baselines(args.dataset, args.output, executor_from_args(args), resume=args.resume)
+    from rimproc.errors import input_error
+
+    methods = METHODS if args.methods is None else tuple(m.strip() for m in args.methods.split(","))
+    bad = [m for m in methods if m not in METHODS]
+    if bad:
+        raise input_error(None, f"--methods: unknown method(s) {', '.join(bad)} (methods: {', '.join(METHODS)})")
+    fits = calibrate_baselines(args.dataset, args.output, executor_from_args(args), resume=args.resume,
+                               methods=methods, distance=not args.no_distance)
     failed = [f"{k.split('/', 1)[1]}: {v['error']}" for k, v in sorted(fits.items()) if "error" in v]
     failed += [f"{k.split('/', 1)[1]} {m}: {r['error']}" for k, v in sorted(fits.items()) if "error" not in v
                for m, r in v.items() if isinstance(r, dict)]
     scores = {}
-    for method in METHODS:
+    for method in methods:
         folder = args.output / method
         if folder.is_dir():
             scores[method] = score_dataset(args.dataset, folder)
