@@ -63,6 +63,18 @@ def _distribution_table() -> str:
     return ("| spread (`simbench.units.UnitDistribution`) | value |\n| --- | --- |\n" + rows)
 
 
+def _scale_text(manifest: dict) -> str:
+    """Throughput of the run that wrote the manifest (when it rendered something)."""
+    run = manifest.get("last_run") or {}
+    if not run.get("rendered") or not run.get("wall_s"):
+        return ""
+    w = f", {run['workers']} workers" if run.get("workers") else ""
+    return (f"\nThe last run rendered {run['rendered']} of them ({run['bytes_rendered'] / 1e6:.1f} MB) in "
+            f"{run['wall_s']:.0f} s on {run['executor']}{w}: {run['rendered'] / run['wall_s']:.4f} recordings/s, "
+            f"{run['bytes_rendered'] / 1e6 / run['wall_s']:.3f} MB/s ({run['skipped']} were done before). A "
+            f"worker holds one recording's frame at a time (frames are appended as they are rendered).\n")
+
+
 def card_text(suite, manifest: dict, baselines: str = "") -> str:
     """The dataset card (Markdown) of a manifest written by ``simbench generate --units``."""
     items = manifest["items"]
@@ -84,6 +96,7 @@ from the suite `{Path(suite.path).name}`:
     simbench generate {Path(suite.path).name} --units {units_text} --seeds {seeds_text} -o DIR
 
 {len(items)} recordings, {total_mb:.1f} MB ({total_mb / max(len(units), 1):.1f} MB a unit).
+{_scale_text(manifest)}
 
 ## What is inside
 

@@ -252,7 +252,9 @@ def _generate_locked(suite, seeds: list[int], out: Path, render, executor, progr
     if not items:
         raise input_error(suite.path, "no scene to render (entries given as 'recording' are not rendered)")
     tasks = [Task(_task_key(it), generate_item, (str(out), it, version, render)) for it in items]
+    t0 = time.perf_counter()
     results = run_tasks(tasks, executor, progress, on_error=lambda key, exc: _crashed(tasks, key, exc, version))
+    wall_s = time.perf_counter() - t0
     _remove_temporaries(out)            # every item is settled: what is left is from attempts that died (a killed
                                         # worker's item, rendered again elsewhere)
     entries = [r["entry"] for r in results.values() if r["status"] in ("done", "skipped")]
@@ -266,6 +268,11 @@ def _generate_locked(suite, seeds: list[int], out: Path, render, executor, progr
         manifest["units"] = _span(units)
         manifest["unit_distribution"] = DEFAULT_DISTRIBUTION.as_dict()
         manifest["truth"] = write_unit_truths(out, truths)
+        made = [r["entry"] for r in results.values() if r["status"] == "done"]
+        manifest["last_run"] = _previous_run(out) if not made else {"executor": executor.label if executor is not None else "processes",
+                                "workers": getattr(executor, "workers", None), "rendered": len(made),
+                                "skipped": sum(r["status"] == "skipped" for r in results.values()),
+                                "bytes_rendered": sum(e["bytes"] for e in made), "wall_s": round(wall_s, 1)}
     path = out / "manifest.json"
     _write_json(path, manifest)
     if units is not None:
@@ -273,6 +280,14 @@ def _generate_locked(suite, seeds: list[int], out: Path, render, executor, progr
     failed = [f"{k.split('/', 1)[1]}: {r.get('reason')}" for k, r in sorted(results.items()) if r["status"] == "failed"]
     return GenerateRun(path, sum(r["status"] == "done" for r in results.values()),
                        sum(r["status"] == "skipped" for r in results.values()), failed)
+
+
+def _previous_run(out: Path) -> dict | None:
+    """The ``last_run`` of the manifest already in ``out`` (a rerun that renders nothing keeps it)."""
+    try:
+        return json.loads((out / "manifest.json").read_text()).get("last_run")
+    except (OSError, ValueError, AttributeError):
+        return None
 
 
 def _task_key(it: Item) -> str:
