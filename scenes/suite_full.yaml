@@ -6,6 +6,7 @@ seeds: 5
 scenes:
   - {name: wall_sr3000, scene: wall_sr3000.yaml, seed: 21, stages: [decode]}
   - {name: trackline_sr3000, scene: trackline_sr3000.yaml, seed: 11, stages: [decode, distance], wall: wall_sr3000}
+  - {name: dataset_trackline_sr3000, scene: dataset_trackline_sr3000.yaml, seed: 11, stages: [decode, distance], wall: wall_sr3000}
   - {name: warmup_sr3000, scene: warmup_sr3000.yaml, seed: 31, stages: [decode, warmup]}
   - {name: wall_sr2, scene: wall_sr2.yaml, seed: 21, stages: [decode]}
   - {name: trackline_sr2, scene: trackline_sr2.yaml, seed: 11, stages: [decode, distance], wall: wall_sr2}
