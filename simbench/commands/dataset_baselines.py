@@ -55,13 +55,15 @@ def run(args: argparse.Namespace) -> int:
     failed += [f"{k.split('/', 1)[1]} {m}: {r['error']}" for k, v in sorted(fits.items()) if "error" not in v
                for m, r in v.items() if isinstance(r, dict)]
     scores = {}
-    for method in methods:
+    for method in METHODS:             # every method fitted into CALS_ROOT so far, this run's or before
         folder = args.output / method
         if folder.is_dir():
             scores[method] = score_dataset(args.dataset, folder)
             write_scores(args.output / f"{method}.scores.json", scores[method])
     table = baseline_table(scores)
-    cmd = (f"    simbench dataset-baselines DIR -o CALS_ROOT\n"
+    opts = "".join([f" --methods {','.join(methods)}" if args.methods else "",
+                    " --no-distance" if args.no_distance else ""])
+    cmd = (f"    simbench dataset-baselines DIR -o CALS_ROOT{opts}\n"
            f"    simbench score-dataset DIR --calibrations CALS_ROOT/<method> -o SCORES.json\n\n")
     write_baselines(args.dataset, table, cmd)
     for line in failed:
