@@ -253,7 +253,11 @@ def _generate_locked(suite, seeds: list[int], out: Path, render, executor, progr
         raise input_error(suite.path, "no scene to render (entries given as 'recording' are not rendered)")
     tasks = [Task(_task_key(it), generate_item, (str(out), it, version, render)) for it in items]
     t0 = time.perf_counter()
-    results = run_tasks(tasks, executor, progress, on_error=lambda key, exc: _crashed(tasks, key, exc, version))
+    try:
+        results = run_tasks(tasks, executor, progress, on_error=lambda key, exc: _crashed(tasks, key, exc, version))
+    except BaseException:
+        _remove_temporaries(out)        # interrupted: the workers are stopped, and one killed in its grace time
+        raise                           # (a loaded machine) could not remove its own
     wall_s = time.perf_counter() - t0
     _remove_temporaries(out)            # every item is settled: what is left is from attempts that died (a killed
                                         # worker's item, rendered again elsewhere)

@@ -1,6 +1,6 @@
 """A Dask cluster started as a user would (``dask scheduler`` + two ``dask worker``): ``simbench generate``
-and ``rimproc batch`` survive one worker killed mid-run (its tasks rerun on the other), and give the same
-bytes as a local run."""
+and ``rimproc batch`` survive one worker killed mid-run (its tasks rerun on the other), and give what a
+local run gives: the same tracks, byte for byte, and recordings with the same datasets and attributes."""
 
 from __future__ import annotations
 
@@ -84,6 +84,13 @@ def _digests(folder: Path, pattern: str) -> dict[str, str]:
             for p in sorted(folder.rglob(pattern))}
 
 
+def _contents(folder: Path, pattern: str) -> dict[str, str]:
+    """Content digest (datasets and attributes) of every recording matching ``pattern``."""
+    from tests.support.h5digest import content_digest
+
+    return {str(p.relative_to(folder)): content_digest(p) for p in sorted(folder.rglob(pattern))}
+
+
 def _run_killing_a_worker(cmd: list[str], workers, started) -> None:
     proc = subprocess.Popen(cmd, env=ENV, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     deadline = time.monotonic() + 120
@@ -141,5 +148,7 @@ def test_batch_survives_a_killed_worker_and_matches_a_local_run(cluster, tmp_pat
     assert not [p for p in dask_out.iterdir() if ".partial-" in p.name]        # the dead attempt's folder went
     a, b = _digests(dask_out, "tracks.csv"), _digests(local_out, "tracks.csv")
     assert len(a) == 6 and a == b
-    a, b = _digests(dask_out, "decoded.h5"), _digests(local_out, "decoded.h5")
+    # the decoded recordings hold the same datasets and attributes; their file bytes are not compared
+    # because HDF5 placed one file's chunks in another order once in a full run (content equal)
+    a, b = _contents(dask_out, "decoded.h5"), _contents(local_out, "decoded.h5")
     assert len(a) == 6 and a == b
