@@ -100,7 +100,9 @@ def observations_from_recording(rec, board: LedBoard | None = None, params: Targ
             uv.append(found[tid])
             uv_sigma.append(sigma[tid])
             if with_ranges and dist is not None:
-                rng.append(np.nanmean([_bilinear(d, found[tid]) for d in dist]))
+                at = np.array([_bilinear(d, found[tid]) for d in dist], dtype=float)
+                # a saturated LED has no distance in any frame: NaN, which the adjustment leaves out
+                rng.append(float(np.mean(at[np.isfinite(at)])) if np.isfinite(at).any() else np.nan)
     if not names:
         raise input_error(rec.path, "no LED board found in any station (no LEDs above threshold "
                                     "in the intensity image)")
