@@ -97,7 +97,7 @@ def wall(tmp_path_factory):
     return out
 
 
-def test_the_walls_gain_is_the_cameras(wall, rendered):
+def test_the_walls_gain_is_the_cameras(wall):
     """The gain measured on the wall against the renderer's own: vignetting x emitter cone x PRNU."""
     from rimproc.calib.wall_gain import gain_from_wall
 

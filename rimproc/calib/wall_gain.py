@@ -53,8 +53,7 @@ def _mean_images(rec, batch: int = 64) -> tuple[np.ndarray, np.ndarray]:
 
     sum_a = np.zeros((rec.height, rec.width))
     sum_r = np.zeros_like(sum_a)
-    n_a = np.zeros_like(sum_a)
-    n_r = np.zeros_like(sum_a)
+    count = np.zeros_like(sum_a)
     decoded = rec.amplitude is not None and rec.distance is not None
     if not decoded and rec.raw is None:
         raise input_error(rec.path, "has neither /amplitude with /distance nor /raw: no wall to measure the "
@@ -72,10 +71,9 @@ def _mean_images(rec, batch: int = 64) -> tuple[np.ndarray, np.ndarray]:
         ok = np.isfinite(amp) & np.isfinite(dist) & (dist > 0)
         sum_a += np.where(ok, amp, 0.0).sum(axis=0)
         sum_r += np.where(ok, dist, 0.0).sum(axis=0)
-        n_a += ok.sum(axis=0)
-        n_r += ok.sum(axis=0)
+        count += ok.sum(axis=0)
     with np.errstate(invalid="ignore", divide="ignore"):
-        return sum_a / n_a, sum_r / n_r
+        return sum_a / count, sum_r / count
 
 
 def _plane_range(rays: np.ndarray, dist_m: np.ndarray, path) -> np.ndarray:
@@ -121,7 +119,7 @@ def gain_from_wall(recording) -> np.ndarray:
     ------
     InputError
         When fewer than ``MIN_VALID_FRACTION`` of the pixels see the wall, or
-        the measured gain is not positive.
+        the plane fitted to its points is not in front of every pixel.
     """
     from rimproc.io import as_recording
 
@@ -132,10 +130,6 @@ def gain_from_wall(recording) -> np.ndarray:
         path = rec.path
         rays = pixel_rays(rec.width, rec.height, rec.sensor.intrinsics, rec.sensor.distortion)[:, :, 0, :]
     range_m = _plane_range(rays, dist, path)
-    gain = amp * range_m ** 3
+    gain = amp * range_m ** 3          # NaN exactly where the wall gave no distance (checked above)
     ok = np.isfinite(gain) & (gain > 0)
-    if ok.mean() < MIN_VALID_FRACTION:
-        raise input_error(path, f"only {100 * ok.mean():.0f} % of the pixels give an amplitude and a distance: "
-                                "not a wall filling the image")
-    gain = np.where(ok, gain / np.median(gain[ok]), 1.0)
-    return gain
+    return np.where(ok, gain / np.median(gain[ok]), 1.0)

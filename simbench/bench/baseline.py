@@ -177,15 +177,20 @@ class Comparison:
         return Regression(self.metric, self.baseline, self.value, self.tolerance, self.better, self.test)
 
 
+def _read_json(path: Path, kind: str):
+    """The JSON document in ``path`` (InputError naming the file when it is missing or not JSON)."""
+    if not path.is_file():
+        raise input_error(path, f"no such {kind} file")
+    try:
+        return json.loads(path.read_text())
+    except ValueError as exc:
+        raise input_error(path, f"not valid JSON ({exc})") from None
+
+
 def load_baseline(path: str | os.PathLike) -> dict:
     """Read a baseline file: ``{"metrics": {path: {"value", "tolerance", "better"}}}``."""
     path = Path(path)
-    if not path.is_file():
-        raise input_error(path, "no such baseline file")
-    try:
-        doc = json.loads(path.read_text())
-    except ValueError as exc:
-        raise input_error(path, f"not valid JSON ({exc})") from None
+    doc = _read_json(path, "baseline")
     metrics = doc.get("metrics") if isinstance(doc, dict) else None
     if not isinstance(metrics, dict):
         raise input_error(path, "a baseline is a JSON object with a 'metrics' mapping")
@@ -327,12 +332,7 @@ def baseline_for_suite(suite_path, explicit=None):
 def read_results(path) -> dict:
     """A bench ``results.json`` (InputError naming the file when it is missing or not one)."""
     path = Path(path)
-    if not path.is_file():
-        raise input_error(path, "no such results file")
-    try:
-        doc = json.loads(path.read_text())
-    except ValueError as exc:
-        raise input_error(path, f"not valid JSON ({exc})") from None
+    doc = _read_json(path, "results")
     if not isinstance(doc, dict) or not isinstance(doc.get("scenes"), dict):
         raise input_error(path, "not a bench results.json (no 'scenes' mapping)")
     return doc

@@ -31,6 +31,7 @@ import sys
 from pathlib import Path
 
 from rimproc.errors import input_error
+from simbench.commands._executor import add_executor_arguments, executor_from_args
 
 
 def default_suite() -> Path:
@@ -53,30 +54,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="baseline to compare with (default: baseline.json beside the suite, if it is that suite's)")
     p.add_argument("--update-baseline", action="store_true",
                    help="write a new baseline from this run (atomically) instead of judging against it")
-    grp = p.add_mutually_exclusive_group()
-    grp.add_argument("--workers", type=int, metavar="N", help="start a Dask LocalCluster of N worker processes")
-    grp.add_argument("--scheduler", metavar="ADDR", help="run on the Dask scheduler at ADDR (tcp://host:port)")
-    grp.add_argument("--jobs", type=int, metavar="N",
-                     help="local worker processes (default: CPU count; 0 runs everything in this process)")
+    add_executor_arguments(p)
     p.add_argument("--cache-dir", type=Path, metavar="DIR",
                    help="render cache (default: $SIMBENCH_CACHE or ~/.cache/simbench)")
     p.add_argument("--no-report", action="store_true", help="skip report.html")
     p.add_argument("--quiet", action="store_true", help="no progress output")
-
-
-def executor_from_args(args: argparse.Namespace):
-    """The executor of ``--workers N`` (Dask LocalCluster), ``--scheduler ADDR``, ``--jobs N`` (0: in process)."""
-    from rimproc.executor import Executor
-
-    for opt in ("workers", "jobs"):
-        v = getattr(args, opt)
-        if v is not None and v < (1 if opt == "workers" else 0):
-            raise input_error(None, f"--{opt} must be >= {1 if opt == 'workers' else 0}, got {v}")
-    if args.workers or args.scheduler:
-        return Executor("dask", args.workers, args.scheduler)
-    if args.jobs == 0:
-        return Executor("serial")
-    return Executor("processes", args.jobs)
 
 
 def run_compare(a: Path, b: Path) -> int:

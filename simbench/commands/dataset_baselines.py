@@ -18,16 +18,14 @@ import argparse
 import sys
 from pathlib import Path
 
+from simbench.commands._executor import add_executor_arguments
+
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("dataset", type=Path, metavar="DIR", help="dataset folder of simbench generate --units")
     p.add_argument("-o", "--output", type=Path, required=True, metavar="CALS_ROOT",
                    help="folder for one calibration folder a method")
-    grp = p.add_mutually_exclusive_group()
-    grp.add_argument("--workers", type=int, metavar="N", help="start a Dask LocalCluster of N worker processes")
-    grp.add_argument("--scheduler", metavar="ADDR", help="run on the Dask scheduler at ADDR (tcp://host:port)")
-    grp.add_argument("--jobs", type=int, metavar="N",
-                     help="local worker processes (default: CPU count; 0 runs in this process)")
+    add_executor_arguments(p)
     p.add_argument("--resume", action="store_true",
                    help="keep the calibrations of units whose files are all in CALS_ROOT already (a rerun)")
     p.add_argument("--methods", metavar="M1,M2", help="only these methods (default all: "
@@ -38,7 +36,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from rimproc.score.scores_file import write_scores
-    from simbench.commands.bench import executor_from_args
+    from simbench.commands._executor import executor_from_args
     from simbench.dataset_baselines import METHODS, baseline_table, calibrate_baselines
     from simbench.dataset_card import write_baselines
     from simbench.dataset_score import score_dataset

@@ -19,6 +19,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from simbench.commands._executor import add_executor_arguments
+
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -26,16 +28,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seeds", required=True, metavar="A-B", help="seeds: A-B, N, or a comma list of those")
     p.add_argument("--units", metavar="U1-U2", help="camera units: U1-U2, N, or a comma list of those")
     p.add_argument("-o", "--output", type=Path, required=True, metavar="DATASET_DIR")
-    grp = p.add_mutually_exclusive_group()
-    grp.add_argument("--workers", type=int, metavar="N", help="start a Dask LocalCluster of N worker processes")
-    grp.add_argument("--scheduler", metavar="ADDR", help="run on the Dask scheduler at ADDR (tcp://host:port)")
-    grp.add_argument("--jobs", type=int, metavar="N",
-                     help="local worker processes (default: CPU count; 0 runs in this process)")
+    add_executor_arguments(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
 def run(args: argparse.Namespace) -> int:
-    from simbench.commands.bench import executor_from_args
+    from simbench.commands._executor import executor_from_args
     from simbench.generate import generate_dataset, parse_seeds
 
     from rimproc.commands._outputs import refuse_overwriting_inputs
