@@ -112,6 +112,10 @@ class TrackerParams:
     median_px : int
         Size of the median filter applied to every range image before
         anything else (1: none); time-of-flight range noise is heavy-tailed.
+    complete_cut : bool
+        The runner completes the body centres of the frames where a track's box touches the
+        image's side or top, offline, from the track's frames wholly in view (their median
+        height, and half the width out of view; :mod:`rimproc.track.cut`).
     reinit_iou : float
         Likewise when the box of the track's own foreground inside the window
         (what the particles see) overlaps its own cluster's box by less than
@@ -145,6 +149,7 @@ class TrackerParams:
     reinit_ratio: float = 1.3
     reinit_iou: float = 0.5
     median_px: int = 3
+    complete_cut: bool = True
     overlap_iou: float = 0.3
     smooth_accel_m_s2: float | None = 2.0
     smooth_meas_sigma_m: float = 0.06

@@ -27,6 +27,7 @@ from rimproc.flags import TRACK_DEFAULT_SKIP, skip_flagged
 from rimproc.io import Recording, atomic_output
 from rimproc.model import Distortion, Intrinsics
 from rimproc.track.background import Background, OnlineBackground, background_from_frames
+from rimproc.track.cut import complete_cut_rows
 from rimproc.track.multi import MultiTracker, TrackerParams
 
 __all__ = ["TrackRow", "read_distance", "run_tracker", "write_track_files", "read_mot", "camera_pose"]
@@ -185,6 +186,8 @@ def run_tracker(rec: Recording, params: TrackerParams, rng: np.random.Generator,
         for out in tracker.step(t, frame, pose, raw if params.median_px > 1 else None):
             rows.append(TrackRow(i, t, out.id, tuple(float(b) for b in out.box_px), out.confidence,
                                  tuple(float(c) for c in out.position_m), out.frame_name))
+    if params.complete_cut:
+        rows = complete_cut_rows(rows, rec.width, rec.height, T_world_cam, intr.fx)
     if params.smooth_accel_m_s2 is not None:
         rows = smooth_rows(rows, params.smooth_accel_m_s2, params.smooth_meas_sigma_m)
     return rows, background
