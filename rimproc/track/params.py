@@ -113,9 +113,9 @@ class TrackerParams:
         Size of the median filter applied to every range image before
         anything else (1: none); time-of-flight range noise is heavy-tailed.
     complete_cut : bool
-        The runner completes the body centres of the frames where a track's box touches the
-        image's side or top, offline, from the track's frames wholly in view (their median
-        height, and half the width out of view; :mod:`rimproc.track.cut`).
+        The runner gives the body centres of the frames where a track's box touches the
+        image's side or top, offline, the median height of the track's frames wholly in view
+        (:mod:`rimproc.track.cut`).
     reinit_iou : float
         Likewise when the box of the track's own foreground inside the window
         (what the particles see) overlaps its own cluster's box by less than
