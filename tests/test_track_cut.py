@@ -55,3 +55,43 @@ def test_a_person_entering_at_the_border_gets_the_height_of_full_view(tmp_path, 
     assert dz[True].size >= 3
     assert np.abs(dz[False] - dz_whole).max() > 0.2              # the visible top is not the head
     assert np.abs(dz[True] - dz_whole).max() < 0.01
+
+
+def test_a_box_reaches_the_floor_beneath_the_person_unless_something_nearer_hides_the_legs(tmp_path):
+    """The feet are never foreground (within the background test's minimum difference of the floor): the box of
+    the foreground ends above the soles, the reported box reaches the floor point beneath the body centre. Legs
+    hidden by a nearer object (rows set 1 m nearer than the person) stop it above the object."""
+    from rimproc.track.multi import MultiTracker
+    from tests.support.synthetic import camera_pose, render_sequence
+
+    room = SyntheticRoom()
+    walk = straight_walk((-0.6, 4.0), (0.6, 4.0), 12)
+    path = tmp_path / "walk.h5"
+    data = write_recording(path, room, [SyntheticPerson(1, walk)], 10.0, np.random.default_rng(4))
+    bottom = {}
+    for floor in (False, True):
+        rows = track_recording(path, params=TrackParams(tracker=TrackerParams(floor_box=floor))).rows
+        bottom[floor] = np.array([r.box_px[3] - data["box_px"][r.frame, 0, 3] for r in rows])
+    assert np.median(bottom[False]) <= -2                 # the foreground's box ends above the soles
+    assert abs(np.median(bottom[True])) <= 1
+
+    frame = render_sequence(room, [SyntheticPerson(1, walk[:1])], np.random.default_rng(5))
+    d = frame["distance"][0]
+    true_box = frame["box_px"][0, 0]
+    box = true_box.copy()
+    box[3] -= 6                                          # what the foreground gives
+    T = camera_pose(room)
+    mt = MultiTracker(_background(d), room.intrinsics, room.distortion, TrackerParams(), np.random.default_rng(0))
+    grown = mt._down_to_floor(box, frame["position_m"][0, 0], d, T)
+    # the floor point beneath the body's axis, not beneath its front (0.14 m nearer): up to 2 px short
+    assert 0 <= true_box[3] - grown[3] <= 2 and np.all(grown[:3] == box[:3])
+    hidden = d.copy()
+    hidden[int(box[3]) + 3:, :] = 3.0                    # 1 m nearer than the person, below the box's 3rd row
+    grown = mt._down_to_floor(box, frame["position_m"][0, 0], hidden, T)
+    assert grown[3] == box[3] + 2
+
+
+def _background(d):
+    from rimproc.track.background import Background
+
+    return Background(np.full(d.shape, 9.0), np.full(d.shape, 0.01), np.full(d.shape, 10))

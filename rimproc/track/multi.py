@@ -18,7 +18,7 @@ open there); Koller-Meier (2000) for multi-object Condensation.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -277,6 +277,33 @@ class MultiTracker:
             born.append(TrackOutput(tr.id, box.copy(), 1.0, pos, frame_name))
         return born
 
+    def _down_to_floor(self, box: np.ndarray, pos_world: np.ndarray, d: np.ndarray, T_world_cam) -> np.ndarray:
+        """The box's bottom moved down to the floor point beneath the body centre, unless something nearer hides it.
+
+        The feet and the lowest part of the legs are within the background test's minimum difference
+        of the floor behind them, and the median filter takes the thinnest parts: the box of the
+        foreground ends some 3-5 pixels above the soles. A person stands on the floor (z = 0), so
+        the reported box reaches the projection of the floor point beneath the body centre. It
+        stops above the first row whose central columns are all nearer than the person by more than
+        half ``person_depth_m`` (a table, a chair or another person in front of the legs).
+        """
+        floor_cam = self._to_cam(np.array([pos_world[0], pos_world[1], 0.0]), T_world_cam)
+        if floor_cam[2] <= 0:
+            return box
+        v_floor = min(int(round(float(project(floor_cam, self.intr, self.dist)[1]))), d.shape[0] - 1)
+        v1 = int(round(box[3]))
+        if v_floor <= v1:
+            return box
+        u0, u1 = int(round(box[0])), int(round(box[2]))
+        quarter = (u1 - u0 + 1) // 4
+        centre = d[v1 + 1:v_floor + 1, u0 + quarter:u1 - quarter + 1]
+        person_m = float(np.linalg.norm(self._to_cam(pos_world, T_world_cam))) - self.params.body_depth_m
+        with np.errstate(invalid="ignore"):
+            hidden = np.all(centre < person_m - 0.5 * self.params.person_depth_m, axis=1)
+        if hidden.any():
+            v_floor = v1 + int(np.argmax(hidden))
+        return np.array([box[0], box[1], box[2], float(v_floor)])
+
     def _by_id(self, track_id: int) -> _Track:
         return next(tr for tr in self.tracks if tr.id == track_id)
 
@@ -459,6 +486,8 @@ class MultiTracker:
             outputs.append(TrackOutput(tr.id, np.asarray(box, float), float(conf), pos, frame_name))
         outputs += self._births(t_s, d, clusters, labels, meas, claimed, parts, frame_name)
         outputs = self._merge_duplicates(outputs)
+        if p.floor_box and T_world_cam is not None:
+            outputs = [replace(o, box_px=self._down_to_floor(o.box_px, o.position_m, d, T_world_cam)) for o in outputs]
         for o in outputs:
             self._by_id(o.id).seen_at_border = self._cut(o.box_px)
         # deaths: gone when unseen for timeout_s after it was last seen at the image border and is predicted

@@ -112,14 +112,17 @@ class TrackerParams:
     median_px : int
         Size of the median filter applied to every range image before
         anything else (1: none); time-of-flight range noise is heavy-tailed.
-    complete_cut : bool
-        The runner gives the body centres of the frames where a track's box touches the
-        image's side or top, offline, the median height of the track's frames wholly in view
-        (:mod:`rimproc.track.cut`).
     reinit_iou : float
         Likewise when the box of the track's own foreground inside the window
         (what the particles see) overlaps its own cluster's box by less than
         this IoU (the particles drifted off the person).
+    complete_cut : bool
+        The runner gives the body centres of the frames where a track's box touches the
+        image's side or top, offline, the median height of the track's frames wholly in view
+        (:mod:`rimproc.track.cut`).
+    floor_box : bool
+        With the camera pose known, a reported box reaches down to the floor point beneath the
+        body centre unless something nearer hides the legs (the feet are never foreground).
     """
 
     method: str = "condensation"
@@ -150,6 +153,7 @@ class TrackerParams:
     reinit_iou: float = 0.5
     median_px: int = 3
     complete_cut: bool = True
+    floor_box: bool = True
     overlap_iou: float = 0.3
     smooth_accel_m_s2: float | None = 2.0
     smooth_meas_sigma_m: float = 0.06
