@@ -47,3 +47,34 @@ def test_symmetric_window_is_pulled_towards_the_person():
     bg = background_from_frames(frames, replace(BackgroundParams(), near_clip_sigma=None))
     assert np.median(5.0 - bg.mean_m) > 0.4 * SIGMA_M
     assert foreground_mask(frames[-1], bg, replace(BackgroundParams(), min_difference_m=0.1)).mean() < 0.2
+
+
+def test_a_long_recordings_background_comes_from_frames_spread_over_it(tmp_path, monkeypatch):
+    """Above ``background_max_frames`` the background is estimated from that many frames spread evenly over
+    the recording (memory), and it is the whole recording's within the noise: the far mode is a share of each
+    pixel's time, which an even subsample keeps. Synthetic room, one person walking through (tests.support)."""
+    import rimproc.track.runner as runner
+    from rimproc import TrackParams, track_recording
+    from rimproc.io import open_recording
+    from rimproc.track.params import TrackerParams
+    from tests.support.synthetic import SyntheticPerson, SyntheticRoom, straight_walk, write_recording
+
+    path = tmp_path / "walk.h5"
+    room = SyntheticRoom()
+    write_recording(path, room, [SyntheticPerson(1, straight_walk((-1.5, 4.0), (1.5, 4.0), 60))], 10.0,
+                    np.random.default_rng(11))
+    seen = []
+    real = runner.background_from_frames
+    monkeypatch.setattr(runner, "background_from_frames", lambda f, p: seen.append(f.shape[0]) or real(f, p))
+    with open_recording(path) as rec:
+        full = runner._background(rec, TrackerParams(), None)
+        part = runner._background(rec, TrackerParams(background_max_frames=15), None)
+    assert seen == [60, 15]
+    # 15 of the 60 frames: the two estimates differ by the noise of the frames left out,
+    # sigma_diff = sigma sqrt(1/15 - 1/60) for a mean (the far-mode estimator is a little less efficient)
+    sigma_diff = room.noise_m * np.sqrt(1 / 15 - 1 / 60)
+    dev = np.abs(part.mean_m - full.mean_m) / sigma_diff
+    assert 0.5 * 0.674 < np.nanmedian(dev) < 1.5 * 0.674                   # the median of |N(0, 1)|
+    assert np.nanpercentile(dev, 99) < 4.0                                  # 2.58 for a mean
+    tracks = track_recording(path, params=TrackParams(tracker=TrackerParams(background_max_frames=15)))
+    assert tracks.ids == [1]

@@ -22,6 +22,11 @@ class TrackerParams:
     Attributes
     ----------
     method : {"condensation", "threshold"}
+    background : BackgroundParams
+    background_max_frames : int
+        The background of a longer recording is estimated from this many frames spread evenly
+        over it (the far mode is a share of each pixel's time, which they keep; all frames of a
+        long recording would not fit in memory).
     gate_m : float
         Largest 3D distance [m] between a track's predicted body centre and a
         cluster's for an assignment.
@@ -127,6 +132,7 @@ class TrackerParams:
 
     method: str = "condensation"
     background: BackgroundParams = field(default_factory=BackgroundParams)
+    background_max_frames: int = 600
     clusters: ClusterParams = field(default_factory=ClusterParams)
     condensation: CondensationParams = field(default_factory=CondensationParams)
     gate_m: float = 0.7

@@ -118,9 +118,15 @@ def _background(rec: Recording, params: TrackerParams, first_frames: int | None,
                 break
             acc.update(frame)
         return acc.result()
-    frames = np.stack([f for _, f in read_distance(rec, median_px=params.median_px, correction=correction,
-                                                   skip_flags=skip_flags)]) if rec.num_frames else np.zeros((0, rec.height, rec.width))
-    return background_from_frames(frames, params.background)
+    # a long recording's background from frames spread evenly over it: the far mode is a share of each
+    # pixel's time, which a subsample keeps, and all frames of a long or large recording would not fit in
+    # memory (the estimate holds some five copies of its frames)
+    chosen = set(np.unique(np.linspace(0, rec.num_frames - 1, min(rec.num_frames, params.background_max_frames))
+                           .round().astype(int)).tolist()) if rec.num_frames else set()
+    frames = [median_filtered(f, params.median_px)
+              for i, f in read_distance(rec, correction=correction, skip_flags=skip_flags) if i in chosen]
+    stack = np.stack(frames) if frames else np.zeros((0, rec.height, rec.width))
+    return background_from_frames(stack, params.background)
 
 
 def camera_pose(rec: Recording) -> np.ndarray | None:
