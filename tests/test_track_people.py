@@ -183,3 +183,34 @@ def test_a_person_cut_by_the_border_whose_particles_do_not_start_is_followed_on_
     assert track_recording(inside, params=TrackParams(method="condensation")).ids == [1]
     monkeypatch.setattr(multi, "initialise", lambda *a, **k: (None, 0.0))
     assert track_recording(inside, params=TrackParams(method="condensation")).rows == []
+
+
+def test_a_person_coming_out_from_behind_something_nearer_is_followed_on_the_cluster(tmp_path, monkeypatch):
+    """A person half hidden by something nearer shows a strip of the body beside it; the seed's start rule can
+    fail on that strip as on a body cut by the image border (the particles' windows lie on the occluder). Such
+    a person is born and followed on the cluster until the particles start. The occluder here is a person who
+    never moves (background, and nearer); the start rule is made to fail on every cluster beside it."""
+    import rimproc.track.multi as multi
+
+    still = np.repeat([[0.0, 2.5, 0.9]], 14, axis=0)                    # never moves: background, 2.5 m away
+    walk = straight_walk((-0.25, 4.5), (1.3, 4.5), 14)                 # comes out from behind it, 4.5 m away
+    path = tmp_path / "behind.h5"
+    data = write_recording(path, SyntheticRoom(), [SyntheticPerson(1, still), SyntheticPerson(2, walk)], 5.0,
+                           np.random.default_rng(12))
+    occluder_right = int(data["box_px"][0, 0, 2])
+    first = int(np.flatnonzero(np.all(np.isfinite(data["box_px"][:, 1]), axis=1))[0])
+    assert data["box_px"][first, 1, 0] <= occluder_right + 2          # the strip starts at the occluder's side
+    real = multi.initialise
+
+    def start_only_away_from_the_occluder(d, background, box_px, *args, **kw):
+        if box_px[0] <= occluder_right + 3:
+            return None, 0.0
+        return real(d, background, box_px, *args, **kw)
+
+    monkeypatch.setattr(multi, "initialise", start_only_away_from_the_occluder)
+    tracks = track_recording(path, params=TrackParams(method="condensation"))
+    assert tracks.ids == [1]
+    seen = sorted(r.frame for r in tracks.rows)
+    visible = [f for f in range(len(walk)) if data["visible"][f, 1] > 0.2]
+    assert seen[0] <= visible[0] + 1
+    assert all(_iou(r.box_px, data["box_px"][r.frame, 1]) > 0.5 for r in tracks.rows)

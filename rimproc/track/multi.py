@@ -266,8 +266,8 @@ class MultiTracker:
             if p.method == "condensation":
                 filt, _ = initialise(d, labels != j, cl.box_px, self.intr.fx, self.intr.fy, p.condensation,
                                      self.rng, range_m=cl.median_range_m)
-                if filt is None and not self._cut(cl.box_px):
-                    continue    # a person cut by the image border is born without one (see step)
+                if filt is None and not (self._cut(cl.box_px) or self._occluded_side(cl, d)):
+                    continue    # a person cut by the image border or by something nearer is born without one
             tr = self._reidentify(t_s, pos, box)
             if tr is not None:     # a hidden person back where no coasting prediction expected them
                 tr.filt, tr.position_m, tr.velocity_m_s, tr.box_px, tr.last_seen_s = filt, pos, np.zeros(3), box, t_s
@@ -303,6 +303,20 @@ class MultiTracker:
         if hidden.any():
             v_floor = v1 + int(np.argmax(hidden))
         return np.array([box[0], box[1], box[2], float(v_floor)])
+
+    def _occluded_side(self, cl, d: np.ndarray) -> bool:
+        """Whether something nearer borders the cluster on its left or right (the person is partly hidden).
+
+        True when, over the cluster's rows, at least half of the pixels in the two columns just outside
+        either side of its box are nearer than its median range by more than ``person_depth_m / 2``.
+        """
+        u0, v0, u1, v1 = (int(round(x)) for x in cl.box_px)
+        near = cl.median_range_m - 0.5 * self.params.person_depth_m
+        for cols in (slice(max(u0 - 2, 0), u0), slice(u1 + 1, min(u1 + 3, d.shape[1]))):
+            side = d[v0:v1 + 1, cols]
+            if side.size and np.mean(np.nan_to_num(side, nan=np.inf) < near) >= 0.5:
+                return True
+        return False
 
     def _by_id(self, track_id: int) -> _Track:
         return next(tr for tr in self.tracks if tr.id == track_id)
