@@ -84,7 +84,7 @@ def test_one_person_tracked_twice_keeps_the_older_track_and_two_people_side_by_s
     mt.tracks = [_Track(i, None, np.array(p), np.zeros(3), np.array([0, 0, 5, 5.0]), 1.0, born)
                  for (i, p), born in zip(pos.items(), (0.0, 0.0, 0.8))]
     outs = [TrackOutput(i, np.array([0, 0, 5, 5.0]), 1.0, np.array(p), "world") for i, p in pos.items()]
-    kept = mt._merge_duplicates(outs)
+    kept = mt._merge_duplicates(outs, None)
     assert [o.id for o in kept] == [1, 2] and [tr.id for tr in mt.tracks] == [1, 2]
     # a second track on a part of a person: 0.3 m off, its box inside the person's; beside it a person
     # 0.38 m away whose box only overlaps: the part's track ends, the neighbour's stays
@@ -93,7 +93,40 @@ def test_one_person_tracked_twice_keeps_the_older_track_and_two_people_side_by_s
     outs = [TrackOutput(1, np.array([10, 10, 30, 90.0]), 1.0, np.array([0.0, 3.0, 1.0]), "world"),
             TrackOutput(4, np.array([12, 40, 28, 88.0]), 1.0, np.array([0.0, 3.3, 0.8]), "world"),
             TrackOutput(5, np.array([25, 12, 45, 90.0]), 1.0, np.array([0.38, 3.0, 1.0]), "world")]
-    assert [o.id for o in mt._merge_duplicates(outs)] == [1, 5]
+    assert [o.id for o in mt._merge_duplicates(outs, None)] == [1, 5]
+
+
+def test_two_people_once_apart_stay_two_when_one_passes_behind_the_other():
+    """A second track on a part of a person ends (its centre near, its box inside the person's); a track once
+    seen apart from the other (boxes with a gap) is another person, and ends only at the same range: a person
+    0.35 m behind another, overlapping it in the image, keeps the track; the same offset across the line of
+    sight (two tracks on one person) does not."""
+    from rimproc.model import Distortion, Intrinsics
+    from rimproc.track.background import Background
+    from rimproc.track.multi import MultiTracker, TrackerParams, TrackOutput, _Track
+
+    bg = Background(np.full((20, 30), 5.0), np.full((20, 30), 1e-4), np.full((20, 30), 10))
+    mt = MultiTracker(bg, Intrinsics(20.0, 20.0, 15.0, 10.0, 0.0), Distortion(), TrackerParams(),
+                      np.random.default_rng(0))
+
+    def run(behind_m, across_m, apart):
+        mt.tracks = [_Track(1, None, np.zeros(3), np.zeros(3), np.zeros(4), 1.0, 0.0),
+                     _Track(2, None, np.zeros(3), np.zeros(3), np.zeros(4), 1.0, 0.5)]
+        if apart:       # seen in one frame with their boxes 5 px apart: the record the tracker keeps
+            mt.tracks[1].apart_from.add(1)
+        outs = [TrackOutput(1, np.array([10, 10, 30, 90.0]), 1.0, np.array([0.0, 0.0, 5.0]), "camera"),
+                TrackOutput(2, np.array([14, 12, 32, 86.0]), 1.0, np.array([across_m, 0.0, 5.0 + behind_m]),
+                            "camera")]
+        return [o.id for o in mt._merge_duplicates(outs, None)]
+
+    assert run(0.35, 0.0, apart=False) == [1]          # never apart: a part of the person in front
+    assert run(0.35, 0.0, apart=True) == [1, 2]        # a person behind
+    assert run(0.0, 0.35, apart=True) == [1]           # at the same range: one person tracked twice
+    from rimproc.track.multi import _gap_px
+
+    assert _gap_px(np.array([0, 0, 5, 5.0]), np.array([8, 0, 12, 5.0])) == 2        # columns 6 and 7 between
+    assert _gap_px(np.array([0, 0, 5, 5.0]), np.array([6, 3, 12, 9.0])) == 0        # touching
+    assert _gap_px(np.array([0, 0, 5, 5.0]), np.array([2, 9, 4, 12.0])) == 3        # above and below
 
 
 def test_a_coasting_track_keeps_its_height_and_a_measurement_jump_is_no_run():

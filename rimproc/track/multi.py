@@ -18,7 +18,7 @@ open there); Koller-Meier (2000) for multi-object Condensation.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -71,9 +71,15 @@ class _Track:
     previous_box_px: np.ndarray | None = None
     height_m: float | None = None      # body centre height while wholly in view (world frame)
     seen_at_border: bool = False       # its box touched the image border when last seen
+    apart_from: set = field(default_factory=set)  # tracks seen in one frame with it, their boxes apart
 
     def predicted(self, t_s: float) -> np.ndarray:
         return self.position_m + self.velocity_m_s * (t_s - self.last_seen_s)
+
+
+def _gap_px(a: np.ndarray, b: np.ndarray) -> float:
+    """Pixels between two boxes (0 when they touch or overlap)."""
+    return max(b[0] - a[2] - 1, a[0] - b[2] - 1, b[1] - a[3] - 1, a[1] - b[3] - 1, 0.0)
 
 
 class MultiTracker:
@@ -318,6 +324,15 @@ class MultiTracker:
                 return True
         return False
 
+    def _record_apart(self, outputs: list[TrackOutput]) -> None:
+        """Note the pairs of tracks seen in this frame with ``apart_px`` or more between their boxes."""
+        if self.params.apart_px is None:
+            return
+        for a in outputs:
+            for b in outputs:
+                if a.id != b.id and _gap_px(a.box_px, b.box_px) >= self.params.apart_px:
+                    self._by_id(a.id).apart_from.add(b.id)
+
     def _by_id(self, track_id: int) -> _Track:
         return next(tr for tr in self.tracks if tr.id == track_id)
 
@@ -376,15 +391,28 @@ class MultiTracker:
             v_new *= p.max_speed_m_s / speed   # a jump of the measurement (a head-only window), not of the person
         tr.velocity_m_s = p.velocity_smoothing * v_new + (1 - p.velocity_smoothing) * tr.velocity_m_s
 
-    def _merge_duplicates(self, outputs: list[TrackOutput]) -> list[TrackOutput]:
+    def _merge_duplicates(self, outputs: list[TrackOutput], T_world_cam) -> list[TrackOutput]:
         """End the younger of two tracks seen in this frame closer than ``merge_m`` (one person twice)."""
         born = {tr.id: (tr.born_s, tr.id) for tr in self.tracks}
         p = self.params
         order = sorted(outputs, key=lambda o: born[o.id])            # oldest first
 
+        apart = {tr.id: tr.apart_from for tr in self.tracks}
+
         def same(o: TrackOutput, k: TrackOutput) -> bool:
             dist = float(np.linalg.norm(o.position_m - k.position_m))
-            return dist < p.merge_m or (dist < p.merge_inside_m and _covered(o.box_px, [k.box_px]) > p.merge_cover)
+            if dist < p.merge_m:
+                return True
+            if dist >= p.merge_inside_m or _covered(o.box_px, [k.box_px]) <= p.merge_cover:
+                return False
+            # a track once seen apart from the other (boxes with a gap between them) was another person: it is
+            # the same one now only at the same range (two people overlapping in the image, one behind the
+            # other, differ in range; two tracks on one person do not)
+            if k.id in apart[o.id]:
+                depth = abs(float(np.linalg.norm(self._to_cam(o.position_m, T_world_cam)))
+                            - float(np.linalg.norm(self._to_cam(k.position_m, T_world_cam))))
+                return depth < p.apart_depth_m
+            return True
 
         kept: list[TrackOutput] = []
         for o in order:
@@ -499,11 +527,12 @@ class MultiTracker:
             tr.position_m, tr.box_px, tr.last_seen_s = pos, box, t_s
             outputs.append(TrackOutput(tr.id, np.asarray(box, float), float(conf), pos, frame_name))
         outputs += self._births(t_s, d, clusters, labels, meas, claimed, parts, frame_name)
-        outputs = self._merge_duplicates(outputs)
+        outputs = self._merge_duplicates(outputs, T_world_cam)
         if p.floor_box and T_world_cam is not None:
             outputs = [replace(o, box_px=self._down_to_floor(o.box_px, o.position_m, d, T_world_cam)) for o in outputs]
         for o in outputs:
             self._by_id(o.id).seen_at_border = self._cut(o.box_px)
+        self._record_apart(outputs)
         # deaths: gone when unseen for timeout_s after it was last seen at the image border and is predicted
         # out of the image (the person left), else when unseen for coast_s (hidden inside the image, where
         # the person may have turned behind the occluder: the prediction leaving the image proves nothing)

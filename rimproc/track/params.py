@@ -68,6 +68,12 @@ class TrackerParams:
         of the younger one's box lies inside the older one's (a second track
         on a part of the person, its centre offset by the part).
     merge_cover : float
+    apart_px : float or None
+        Two tracks seen in one frame with this many pixels or more between their boxes are two
+        people: later the younger ends by the ``merge_inside_m`` rule only when their body
+        centres are at the same range (within ``apart_depth_m``; a person passing behind another
+        overlaps it in the image at another range). None: no such record.
+    apart_depth_m : float
     support_rho : float
         A Condensation track without a cluster counts as seen in a frame when
         its particles' weighted mean rho reaches this.
@@ -146,6 +152,8 @@ class TrackerParams:
     merge_m: float = 0.25
     merge_inside_m: float = 0.4
     merge_cover: float = 0.75
+    apart_px: float | None = 2.0
+    apart_depth_m: float = 0.2
     support_rho: float = 0.85
     body_depth_m: float = 0.08
     velocity_smoothing: float = 0.5
