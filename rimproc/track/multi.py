@@ -392,7 +392,12 @@ class MultiTracker:
         tr.velocity_m_s = p.velocity_smoothing * v_new + (1 - p.velocity_smoothing) * tr.velocity_m_s
 
     def _merge_duplicates(self, outputs: list[TrackOutput], T_world_cam) -> list[TrackOutput]:
-        """End the younger of two tracks seen in this frame closer than ``merge_m`` (one person twice)."""
+        """End the younger of two tracks seen in this frame that are one person tracked twice.
+
+        Centres closer than ``merge_m``; or closer than ``merge_inside_m`` with more than
+        ``merge_cover`` of the younger's box inside the older's, and, for two tracks once seen
+        apart (``apart_px``), at the same range within ``apart_depth_m``.
+        """
         born = {tr.id: (tr.born_s, tr.id) for tr in self.tracks}
         p = self.params
         order = sorted(outputs, key=lambda o: born[o.id])            # oldest first

@@ -74,6 +74,7 @@ class TrackerParams:
         centres are at the same range (within ``apart_depth_m``; a person passing behind another
         overlaps it in the image at another range). None: no such record.
     apart_depth_m : float
+        [m]; see ``apart_px``.
     support_rho : float
         A Condensation track without a cluster counts as seen in a frame when
         its particles' weighted mean rho reaches this.
