@@ -103,7 +103,7 @@ def test_two_people_once_apart_stay_two_when_one_passes_behind_the_other():
     sight (two tracks on one person) does not."""
     from rimproc.model import Distortion, Intrinsics
     from rimproc.track.background import Background
-    from rimproc.track.multi import MultiTracker, TrackerParams, TrackOutput, _Track
+    from rimproc.track.multi import MultiTracker, TrackerParams, TrackOutput, _gap_px, _Track
 
     bg = Background(np.full((20, 30), 5.0), np.full((20, 30), 1e-4), np.full((20, 30), 10))
     mt = MultiTracker(bg, Intrinsics(20.0, 20.0, 15.0, 10.0, 0.0), Distortion(), TrackerParams(),
@@ -112,8 +112,14 @@ def test_two_people_once_apart_stay_two_when_one_passes_behind_the_other():
     def run(behind_m, across_m, apart):
         mt.tracks = [_Track(1, None, np.zeros(3), np.zeros(3), np.zeros(4), 1.0, 0.0),
                      _Track(2, None, np.zeros(3), np.zeros(3), np.zeros(4), 1.0, 0.5)]
-        if apart:       # seen in one frame with their boxes 5 px apart: the record the tracker keeps
-            mt.tracks[1].apart_from.add(1)
+        if apart:       # an earlier frame saw them with a 5 px gap between their boxes
+            mt._record_apart([TrackOutput(1, np.array([10, 10, 30, 90.0]), 1.0, np.zeros(3), "camera"),
+                              TrackOutput(2, np.array([36, 12, 54, 86.0]), 1.0, np.zeros(3), "camera")])
+            assert mt.tracks[1].apart_from == {1} and mt.tracks[0].apart_from == {2}
+        else:           # boxes that touch leave no record
+            mt._record_apart([TrackOutput(1, np.array([10, 10, 30, 90.0]), 1.0, np.zeros(3), "camera"),
+                              TrackOutput(2, np.array([31, 12, 54, 86.0]), 1.0, np.zeros(3), "camera")])
+            assert not mt.tracks[1].apart_from
         outs = [TrackOutput(1, np.array([10, 10, 30, 90.0]), 1.0, np.array([0.0, 0.0, 5.0]), "camera"),
                 TrackOutput(2, np.array([14, 12, 32, 86.0]), 1.0, np.array([across_m, 0.0, 5.0 + behind_m]),
                             "camera")]
@@ -122,8 +128,6 @@ def test_two_people_once_apart_stay_two_when_one_passes_behind_the_other():
     assert run(0.35, 0.0, apart=False) == [1]          # never apart: a part of the person in front
     assert run(0.35, 0.0, apart=True) == [1, 2]        # a person behind
     assert run(0.0, 0.35, apart=True) == [1]           # at the same range: one person tracked twice
-    from rimproc.track.multi import _gap_px
-
     assert _gap_px(np.array([0, 0, 5, 5.0]), np.array([8, 0, 12, 5.0])) == 2        # columns 6 and 7 between
     assert _gap_px(np.array([0, 0, 5, 5.0]), np.array([6, 3, 12, 9.0])) == 0        # touching
     assert _gap_px(np.array([0, 0, 5, 5.0]), np.array([2, 9, 4, 12.0])) == 3        # above and below
