@@ -112,6 +112,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("scenes", nargs="+", metavar="SCENE.yaml")
     ap.add_argument("--seeds", type=int, default=5)
+    ap.add_argument("--seed-offset", type=int, default=0,
+                    help="start at the scene's seed plus this (e.g. 5: seeds the rules were not built on)")
     ap.add_argument("--calibration", metavar="CAL.yaml", default=None)
     ap.add_argument("--work", metavar="DIR", default=None, help="keep the recordings here (default: a temporary folder)")
     ap.add_argument("--render-only", action="store_true")
@@ -126,7 +128,7 @@ def main() -> None:
         print(f"{'scene':20s} {'method':13s} " + " ".join(f"{k + ' med/worst':>26s}" for k in KEYS), flush=True)
         for scene in map(Path, args.scenes):
             base = load_scene(scene).seed
-            recs = [render(scene, base + k, work) for k in range(args.seeds)]
+            recs = [render(scene, base + args.seed_offset + k, work) for k in range(args.seeds)]
             if args.render_only:
                 continue
             per = [evaluate(r, args.calibration, args.flags, args.noise_from_recording) for r in recs]
