@@ -187,7 +187,7 @@ class _Problem:
         for i in range(len(self.R)):
             dR = _rodrigues(d[i, :3])
             self.R[i] = dR @ self.R[i]
-            self.t[i] = dR @ self.t[i] + d[i, 3:]
+            self.t[i] = self.t[i] + d[i, 3:]  # as the Jacobian: p = exp([w]x) R X + t + dt
         if self.n_pts:
             self.points[self.seen] += dx[self.n_cal + self.n_pose:].reshape(-1, 3)
 
