@@ -131,23 +131,40 @@ def test_calibration_with_the_walls_gain(rendered, wall, tmp_path, capsys):
                    names=wall, problem="has no board", inputs=[wall], output=out2)
 
 
+def test_station_weights_through_the_command(rendered, wall, tmp_path):
+    """``--weights components``: each station's corner precision in CAL.yaml, the near fronto-parallel
+    stations (largest corner errors) weighted least, the truth within 3 sigma."""
+    from rimproc.calibration import Calibration
+    from rimproc.cli import main
+
+    cal = tmp_path / "cal.yaml"
+    assert main(["calibrate", "geometry", str(rendered), "--wall", str(wall), "--weights", "components",
+                 "-o", str(cal), "--quiet"]) == 0
+    geo = Calibration.read(cal).sections["geometry"]
+    assert geo["image_weights"] == "variance components"
+    vc = geo["variance_components"]
+    assert vc["groups"] == "stations" and vc["converged"]
+    sig = np.array(list(vc["station_sigma_px"].values()))
+    assert len(sig) >= 18 and np.all(sig > 0.005) and sig.max() > 2 * sig.min()
+    sol = calibrate_geometry(rendered, options=GeometryOptions(wall=wall, weights="components")).solution
+    true = _truth(rendered)
+    for n in INTRINSICS + DISTORTION:
+        assert abs(sol.params[n] - true[n]) <= 3 * sol.std[n], (n, sol.params[n], true[n], sol.std[n])
+
+
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason="with the wall's gain fx and fy are honest (RMS of error / sigma 0.73, "
-                   "0.77) but cx is not (1.46): the corners of a station err together (noise-free, the "
-                   "station mean errs by 0.014 px where independent errors would give 0.006), radially "
-                   "inward, towards the brighter side of the board's illumination gradient (emitter cone, "
-                   "1/r^2, incidence), which the sigmas of independent corners do not carry. Dividing by a "
-                   "local envelope removes it noise-free and makes cx honest (0.8-1.1) but fx, fy then read "
-                   "high (1.35-1.65); not adopted")
 def test_sigmas_are_honest_over_ten_seeds(tmp_path, wall):
     """RMS over 10 seeds of (estimate - truth) / sigma for fx, fy, cx, cy within 0.7..1.3.
 
     The corners are found on the amplitude divided by the camera's gain measured on the wall
     (``--wall``): without it, the vignetting pulls the corners and fx and fy come out low on 9 of
-    the 10 seeds (mean -0.11 %, RMS of error / sigma 1.5).
+    the 10 seeds (mean -0.11 %, RMS of error / sigma 1.5). Each station is weighted by its own
+    corner precision (``--weights components``): the detector's error is mostly deterministic and
+    differs between stations (0.02-0.09 px), so with equal weights cx's sigma was too small
+    (RMS 1.46; 0.73 / 0.77 / 1.46 / 0.81 for fx, fy, cx, cy).
     """
     z = []
-    opts = GeometryOptions(wall=wall)
+    opts = GeometryOptions(wall=wall, weights="components")
     for seed in range(100, 110):
         path = _render(tmp_path / f"checker{seed}.h5", seed)
         sol, true = calibrate_geometry(path, options=opts).solution, _truth(path)

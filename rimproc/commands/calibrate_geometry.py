@@ -66,8 +66,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="free network: sigma of the weak priors at the nominal target coordinates [m] "
                              "(default 0.003)")
     parser.add_argument("--weights", choices=("equal", "components"), default=None,
-                        help="image weights: equal, or by the disc fits' own precisions scaled by "
-                             "estimated variance components (default: rimproc.calib.bundle.BundleOptions')")
+                        help="image weights: equal (default, OpenCV's estimator), or estimated variance "
+                             "components: each station's own corner precision on a known board, the disc "
+                             "fits' own precisions scaled on the LED field")
     parser.add_argument("--range-sigma", type=float, default=0.01, metavar="M",
                         help="a-priori ToF range precision for the range-augmented adjustment [m]")
     parser.add_argument("--no-ranges", action="store_true", help="skip the range-augmented adjustment")

@@ -35,7 +35,11 @@ class GeometryOptions:
     point_prior_sigma_m : float
         Sigma of the weak priors at the nominal target coordinates of the free network [m].
     weights : {"equal", "components"} or None
-        Image weights of the free network; None for the bundle's default.
+        Image weights; None for the default (equal). "components": for the
+        free network, the disc fits' own precisions scaled by estimated
+        variance components (:mod:`rimproc.calib.bundle.vce`); for known
+        targets, each station's own variance, estimated
+        (:mod:`rimproc.calib.bundle.station_components`).
     range_sigma_m : float
         A-priori ToF range precision of the range-augmented adjustment [m].
     ranges : bool
@@ -243,18 +247,20 @@ def _adjust_known(obs, opts: GeometryOptions):
     """(adopted, full model or None, OpenCV) of the known-target adjustment."""
     from rimproc.calib.bundle import BundleOptions, calibrate_opencv
     from rimproc.calib.bundle.known import adjust_known_targets
+    from rimproc.calib.bundle.station_components import adjust_known_with_station_components
 
     fixed = tuple(opts.fixed) if opts.fixed is not None else KNOWN_DEFAULT_FIXED
     init = calibrate_opencv(obs, fixed=fixed)
-    # plain least squares, as OpenCV (the board's corners have no outliers a robust kernel should catch)
+    # plain least squares, as OpenCV (the board's corners have no outliers a robust kernel should catch);
+    # "components": each station weighted by its own estimated corner precision
+    adjust = adjust_known_with_station_components if opts.weights == "components" else adjust_known_targets
     base = BundleOptions(centroid_sigma_px=opts.centroid_sigma_px, huber_k=None, fixed=fixed)
-    free = adjust_known_targets(obs, base, init, opts.target_sigma_m)
+    free = adjust(obs, base, init, opts.target_sigma_m)
     sol, full = free, None
     if opts.fix_insignificant:
         more = tuple(n for n in free.tested if n not in free.fixed and n not in free.significant)
         if more:
-            sol = adjust_known_targets(obs, dataclasses.replace(base, fixed=fixed + more), init,
-                                       opts.target_sigma_m)
+            sol = adjust(obs, dataclasses.replace(base, fixed=fixed + more), init, opts.target_sigma_m)
             full = free
     return sol, full, init
 

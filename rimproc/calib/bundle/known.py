@@ -196,14 +196,17 @@ def _huber(e: np.ndarray, k: float | None) -> np.ndarray:
     return np.ones_like(e) if not k else np.where(e <= k, 1.0, k / np.maximum(e, 1e-300))
 
 
-def _normal_equations(prob: _Problem, sigma_c: float, huber_k: float | None):
-    """(N, b, cost, residuals, Huber weights) at the current state, or None when a point is behind a camera."""
+def _normal_equations(prob: _Problem, sigma_c: np.ndarray, huber_k: float | None):
+    """(N, b, cost, residuals, Huber weights) at the current state, or None when a point is behind a camera.
+
+    ``sigma_c`` (N,): each observation's a-priori standard deviation [px].
+    """
     res, J, prior = prob.residuals()
     if res is None:
         return None
     e = np.linalg.norm(res, axis=1) / sigma_c
     w = _huber(e, huber_k)
-    sw = np.sqrt(w)[:, None] / sigma_c
+    sw = (np.sqrt(w) / sigma_c)[:, None]
     A = (J * sw[:, :, None]).reshape(-1, prob.n_unknowns)
     r = (res * sw).ravel()
     N = A.T @ A
@@ -218,7 +221,7 @@ def _normal_equations(prob: _Problem, sigma_c: float, huber_k: float | None):
     return N, b, cost, res, w
 
 
-def _cost(prob: _Problem, sigma_c: float, huber_k: float | None) -> float:
+def _cost(prob: _Problem, sigma_c: np.ndarray, huber_k: float | None) -> float:
     res, _, prior = prob.residuals(jacobian=False)
     if res is None:
         return np.inf
@@ -293,8 +296,12 @@ def adjust_known_targets(obs: Observations, options: BundleOptions = BundleOptio
     options : BundleOptions
         ``fixed`` (of ``TESTED_PARAMETERS``) held at zero; ``huber_k``,
         ``centroid_sigma_px``, ``significance_level``, ``max_iterations``,
-        ``relative_error_tol`` as for the free network (``use_ranges`` and
-        image weights other than equal are not supported here).
+        ``relative_error_tol`` as for the free network (``use_ranges`` is
+        not supported here). ``image_weights``: "equal" (OpenCV's
+        estimator) or "given" (the ratios of ``obs.uv_sigma_px``); each
+        station's own variance, estimated, is
+        :func:`rimproc.calib.bundle.station_components.adjust_known_with_station_components`.
+        With ``redundancy_numbers`` each observation's redundancy number.
     initial : OpenCVSolution, optional
         Initial values; default :func:`calibrate_opencv` with the same fixed set.
     target_sigma_m : float, optional
@@ -310,7 +317,7 @@ def adjust_known_targets(obs: Observations, options: BundleOptions = BundleOptio
     Notes
     -----
     Observation equations ``u_ij = pi(K, R_i X_j + t_i) + v_ij`` (OpenCV's
-    projection, ``K`` = ``MODEL_NAMES``), equal weights ``1 / sigma_c^2`` with
+    projection, ``K`` = ``MODEL_NAMES``), weights ``1 / sigma_n^2`` with
     Huber's kernel on the 2-D residual norm; Levenberg-Marquardt on the
     Gauss-Newton normal equations, rotations updated multiplicatively.
     Variance factor ``sigma0^2 = v'Pv / r``, ``r = 2N - u`` (targets with
@@ -328,7 +335,7 @@ def adjust_known_targets(obs: Observations, options: BundleOptions = BundleOptio
     t_start = time.perf_counter()
     _check_views(obs, "skew" in options.fixed)
     init = initial if initial is not None else calibrate_opencv(obs, fixed=tuple(options.fixed))
-    sigma_c = options.centroid_sigma_px or robust_residual_sigma(obs, init)
+    sigma_c = _observation_sigmas(obs, options, options.centroid_sigma_px or robust_residual_sigma(obs, init))
     prob = _Problem(obs, options, init, target_sigma_m)
     lam = 1e-6
     it = 0
@@ -363,8 +370,30 @@ def adjust_known_targets(obs: Observations, options: BundleOptions = BundleOptio
     return _solution(obs, options, prob, N, res, w, sigma_c, it, init, t_start, stats)
 
 
+def _observation_sigmas(obs: Observations, options: BundleOptions, scale_px: float) -> np.ndarray:
+    """Each observation's a-priori standard deviation [px]: ``scale_px``, or with ``image_weights="given"``
+    the ratios of ``obs.uv_sigma_px`` (NaN entries get the median) at a median of ``scale_px``."""
+    n = obs.num_observations
+    if options.image_weights == "equal" or obs.uv_sigma_px is None:
+        return np.full(n, float(scale_px))
+    if options.image_weights != "given":
+        raise ValueError(f"image_weights must be 'equal' or 'given' here, not {options.image_weights!r} "
+                         "(station components: rimproc.calib.bundle.station_components)")
+    s = np.asarray(obs.uv_sigma_px, float)
+    med = float(np.nanmedian(s))
+    s = np.where(np.isfinite(s) & (s > 0), s, med)
+    return s * (float(scale_px) / med)
+
+
+def _redundancy_numbers(prob: _Problem, Q: np.ndarray, w: np.ndarray, sigma_c: np.ndarray) -> np.ndarray:
+    """Each observation's share of the redundancy, ``tr(I - A_n Q A_n^T)`` over its two coordinates."""
+    _, J, _ = prob.residuals()
+    A = J * (np.sqrt(w) / sigma_c)[:, None, None]
+    return 2.0 - np.einsum("nku,uv,nkv->n", A, Q, A)
+
+
 def _solution(obs, options, prob, N, res, w, sigma_c, iterations, init, t_start, stats) -> BundleSolution:
-    """The BundleSolution of a converged known-target adjustment."""
+    """The BundleSolution of a converged known-target adjustment (``sigma_c`` (N,) [px])."""
     e2 = np.sum(res ** 2, axis=1) / sigma_c ** 2
     vpv = float(np.sum(w * e2))
     prior_vpv = 0.0
@@ -412,10 +441,12 @@ def _solution(obs, options, prob, N, res, w, sigma_c, iterations, init, t_start,
     return BundleSolution(
         params=params, std={n: float(v) for n, v in zip(MODEL_NAMES, std)}, covariance=cov, correlation=corr,
         t_statistic=tstat, t_critical=t_crit, significant=tuple(significant), fixed=tuple(options.fixed),
-        sigma0=float(np.sqrt(s0sq)), sigma0_px=float(np.sqrt(s0sq) * sigma_c), redundancy=int(redundancy),
+        sigma0=float(np.sqrt(s0sq)), sigma0_px=float(np.sqrt(s0sq) * np.median(sigma_c)), redundancy=int(redundancy),
         residuals_px=res, reprojection_rms_px=float(np.sqrt(np.mean(res ** 2))), station_rms_px=st_rms,
         T_board_cam=np.linalg.inv(T_cb), points_m=prob.points, point_std_m=pstd, object_point_std_m=op_std,
         relative_accuracy=rel_acc, range_offset_scale=None, range_offset_scale_std=None, range_residuals_m=None,
         range_sigma_m=None, range_redundancy=0.0, vpv_image=vpv, iterations=int(iterations),
         seconds=time.perf_counter() - t_start, initial=init, names=MODEL_NAMES, tested=TESTED_PARAMETERS,
-        known_targets=True, target_sigma_m=prob.target_sigma_m)
+        known_targets=True, target_sigma_m=prob.target_sigma_m,
+        image_redundancy=_redundancy_numbers(prob, Q, w, sigma_c) if options.redundancy_numbers else None,
+        image_sigma_px=None if options.image_weights == "equal" else sigma_c)
