@@ -131,7 +131,7 @@ def test_calibration_with_the_walls_gain(rendered, wall, tmp_path, capsys):
                    names=wall, problem="has no board", inputs=[wall], output=out2)
 
 
-def test_station_weights_through_the_command(rendered, wall, tmp_path):
+def test_station_weights_through_the_command(rendered, wall, tmp_path, capsys):
     """``--weights components``: each station's corner precision in CAL.yaml, the near fronto-parallel
     stations (largest corner errors) weighted least, the truth within 3 sigma."""
     from rimproc.calibration import Calibration
@@ -139,7 +139,8 @@ def test_station_weights_through_the_command(rendered, wall, tmp_path):
 
     cal = tmp_path / "cal.yaml"
     assert main(["calibrate", "geometry", str(rendered), "--wall", str(wall), "--weights", "components",
-                 "-o", str(cal), "--quiet"]) == 0
+                 "-o", str(cal)]) == 0
+    assert "weights: each station's own corner precision" in capsys.readouterr().out
     geo = Calibration.read(cal).sections["geometry"]
     assert geo["image_weights"] == "variance components"
     vc = geo["variance_components"]

@@ -158,6 +158,11 @@ class GeometryResult:
         else:
             sx, sy, sz = (1e3 * v for v in sol.object_point_std_m)
             lines.append(f"free network: object points {sx:.2f} / {sy:.2f} / {sz:.2f} mm (x / y / depth)")
+        vc = sol.variance_components
+        if vc is not None and vc.get("groups") == "stations":
+            sig = np.array(list(vc["station_sigma_px"].values()))
+            lines.append(f"weights: each station's own corner precision, {sig.min():.3f}-{sig.max():.3f} px "
+                         f"(variance components, {vc['iterations']} iterations)")
         if self.note:
             lines.append(self.note)
         lines.append(f"OpenCV ({opencv_model_description(init)}): fx {init.params['fx']:.3f} fy {init.params['fy']:.3f} "
