@@ -33,6 +33,21 @@ def test_a_box_cut_by_the_side_or_top_takes_the_height_of_full_view():
     assert complete_cut_rows(camera, W, H) == camera
 
 
+def test_a_box_within_the_margin_of_the_border_counts_as_cut():
+    """The median filter and the border's mixed pixels take a leaving body's outermost columns: a box
+    ending 2 px short of the side is cut with a 2 px margin, not without; a box in full view 3 px from
+    it is not, and no longer gives the full-view height with a 3 px margin."""
+    rows = [_row(0, (100, 30, 124, 120), (0.0, 4.0, 0.95)), _row(1, (140, 30, 172, 120), (0.8, 4.0, 0.97)),
+            _row(2, (160, 76, 173, 120), (1.05, 4.0, 0.45)), _row(3, (2, 60, 12, 120), (-1.0, 4.0, 0.5))]
+    assert complete_cut_rows(rows, W, H)[2:] == rows[2:]
+    out = complete_cut_rows(rows, W, H, margin_px=2)
+    assert out[:2] == rows[:2]
+    assert out[2].position_m == pytest.approx((1.05, 4.0, 0.96))
+    assert out[3].position_m == pytest.approx((-1.0, 4.0, 0.96))
+    out3 = complete_cut_rows(rows, W, H, margin_px=3)
+    assert out3[1].position_m == pytest.approx((0.8, 4.0, 0.95))   # box 1 is cut now: the median of row 0 alone
+
+
 @pytest.mark.parametrize("method", ("threshold", "condensation"))
 def test_a_person_entering_at_the_border_gets_the_height_of_full_view(tmp_path, method):
     """A person walks in from the left border: on the cut frames the top of the visible part is not the head

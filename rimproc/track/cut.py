@@ -6,7 +6,9 @@ from it is too low (by up to 0.4 m on the first frames of a person walking in). 
 tracker keeps a track's height once it has seen the person whole
 (:class:`rimproc.track.multi.MultiTracker`), but a person born at the border has not been
 seen whole yet. Offline, after the whole recording, every track's frames in full view give
-its height, and each frame where its box touches the image's side or top takes it.
+its height, and each frame where its box touches the image's side or top (within a margin:
+the median filter and the border's mixed pixels take a leaving body's outermost columns)
+takes it.
 
 The horizontal position is left as measured: moving the centre out by half the width out of
 view (from the track's width in full view) helped a person walking straight out of the side
@@ -23,7 +25,7 @@ import numpy as np
 __all__ = ["complete_cut_rows"]
 
 
-def complete_cut_rows(rows: list, width_px: int, height_px: int) -> list:
+def complete_cut_rows(rows: list, width_px: int, height_px: int, margin_px: int = 0) -> list:
     """Rows whose body centres take the track's height in full view where their boxes touch the image's side or top.
 
     Parameters
@@ -31,6 +33,10 @@ def complete_cut_rows(rows: list, width_px: int, height_px: int) -> list:
     rows : list of rimproc.track.runner.TrackRow
     width_px, height_px : int
         Image size [px].
+    margin_px : int
+        A box within this many pixels of the side or top counts as touching it (the range
+        image's median filter and the mixed pixels at the border take the outermost columns
+        of a body leaving the view).
 
     Returns
     -------
@@ -44,8 +50,9 @@ def complete_cut_rows(rows: list, width_px: int, height_px: int) -> list:
     pos = np.array([r.position_m for r in rows], float)
     ids = np.array([r.id for r in rows])
     world = np.array([r.frame_name == "world" for r in rows])
-    side_or_top = (box[:, 0] <= 0) | (box[:, 2] >= width_px - 1) | (box[:, 1] <= 0)
-    whole = ~side_or_top & (box[:, 3] < height_px - 1) & world & np.all(np.isfinite(pos), axis=1)
+    m = float(margin_px)
+    side_or_top = (box[:, 0] <= m) | (box[:, 2] >= width_px - 1 - m) | (box[:, 1] <= m)
+    whole = ~side_or_top & (box[:, 3] < height_px - 1 - m) & world & np.all(np.isfinite(pos), axis=1)
     out = list(rows)
     for tid in np.unique(ids):
         mine = ids == tid

@@ -193,7 +193,7 @@ def run_tracker(rec: Recording, params: TrackerParams, rng: np.random.Generator,
             rows.append(TrackRow(i, t, out.id, tuple(float(b) for b in out.box_px), out.confidence,
                                  tuple(float(c) for c in out.position_m), out.frame_name))
     if params.complete_cut:
-        rows = complete_cut_rows(rows, rec.width, rec.height)
+        rows = complete_cut_rows(rows, rec.width, rec.height, margin_px=params.median_px // 2 + 1)
     if params.smooth_accel_m_s2 is not None:
         rows = smooth_rows(rows, params.smooth_accel_m_s2, params.smooth_meas_sigma_m)
     return rows, background
