@@ -83,7 +83,8 @@ def test_one_person_tracked_twice_keeps_the_older_track_and_two_people_side_by_s
     pos = {1: [0.0, 3.0, 1.0], 2: [0.45, 3.0, 1.0], 3: [0.05, 3.1, 1.0]}  # 3 is 1 again (0.11 m), 2 beside it
     mt.tracks = [_Track(i, None, np.array(p), np.zeros(3), np.array([0, 0, 5, 5.0]), 1.0, born)
                  for (i, p), born in zip(pos.items(), (0.0, 0.0, 0.8))]
-    outs = [TrackOutput(i, np.array([0, 0, 5, 5.0]), 1.0, np.array(p), "world") for i, p in pos.items()]
+    boxes = {1: [0, 0, 5, 5.0], 2: [5, 0, 10, 5.0], 3: [0, 0, 5, 5.0]}     # 2 beside 1 in the image too
+    outs = [TrackOutput(i, np.array(boxes[i]), 1.0, np.array(p), "world") for i, p in pos.items()]
     kept = mt._merge_duplicates(outs, None)
     assert [o.id for o in kept] == [1, 2] and [tr.id for tr in mt.tracks] == [1, 2]
     # a second track on a part of a person: 0.3 m off, its box inside the person's; beside it a person
@@ -131,6 +132,37 @@ def test_two_people_once_apart_stay_two_when_one_passes_behind_the_other():
     assert _gap_px(np.array([0, 0, 5, 5.0]), np.array([8, 0, 12, 5.0])) == 2        # columns 6 and 7 between
     assert _gap_px(np.array([0, 0, 5, 5.0]), np.array([6, 3, 12, 9.0])) == 0        # touching
     assert _gap_px(np.array([0, 0, 5, 5.0]), np.array([2, 9, 4, 12.0])) == 3        # above and below
+
+
+def test_two_tracks_reporting_one_box_are_one_person_however_far_their_centres():
+    """Boxes overlapping by IoU 0.87 with centres 0.6 m apart (a re-identified track's lagging centre):
+    the younger ends; at IoU 0.46 both stay; once seen apart, a 0.5 m range difference keeps both."""
+    from rimproc.model import Distortion, Intrinsics
+    from rimproc.track.background import Background
+    from rimproc.track.multi import MultiTracker, TrackerParams, TrackOutput, _Track
+
+    bg = Background(np.full((20, 30), 5.0), np.full((20, 30), 1e-4), np.full((20, 30), 10))
+    mt = MultiTracker(bg, Intrinsics(20.0, 20.0, 15.0, 10.0, 0.0), Distortion(), TrackerParams(),
+                      np.random.default_rng(0))
+    a = np.array([144, 18, 155, 80.0])
+
+    def run(box_b, centre_b, apart=False):
+        mt.tracks = [_Track(1, None, np.zeros(3), np.zeros(3), np.zeros(4), 1.0, 0.0),
+                     _Track(4, None, np.zeros(3), np.zeros(3), np.zeros(4), 1.0, 3.6)]
+        if apart:
+            mt.tracks[0].apart_from.add(4)
+            mt.tracks[1].apart_from.add(1)
+        outs = [TrackOutput(1, a, 1.0, np.array([0.0, 0.0, 5.0]), "camera"),
+                TrackOutput(4, np.asarray(box_b, float), 1.0, np.asarray(centre_b, float), "camera")]
+        return [o.id for o in mt._merge_duplicates(outs, None)]
+
+    from rimproc.track.boxes import iou
+    assert iou(a, np.array([144, 18, 155, 72.0])) == pytest.approx(55 / 63)
+    assert run([144, 18, 155, 72], [0.0, 0.6, 5.0]) == [1]                      # one box reported twice
+    assert iou(a, np.array([140, 18, 151, 74.0])) == pytest.approx(0.463, abs=1e-3)
+    assert run([140, 18, 151, 74], [0.0, 0.6, 5.0]) == [1, 4]                   # two people overlapping
+    assert run([144, 18, 155, 72], [0.0, 0.0, 5.5], apart=True) == [1, 4]        # seen apart, 0.5 m behind
+    assert run([144, 18, 155, 72], [0.0, 0.6, 5.05], apart=True) == [1]          # seen apart, same range
 
 
 def test_a_coasting_track_keeps_its_height_and_a_measurement_jump_is_no_run():

@@ -395,8 +395,9 @@ class MultiTracker:
         """End the younger of two tracks seen in this frame that are one person tracked twice.
 
         Centres closer than ``merge_m``; or closer than ``merge_inside_m`` with more than
-        ``merge_cover`` of the younger's box inside the older's, and, for two tracks once seen
-        apart (``apart_px``), at the same range within ``apart_depth_m``.
+        ``merge_cover`` of the younger's box inside the older's, or boxes overlapping by more
+        than ``merge_iou``, and, for two tracks once seen apart (``apart_px``), at the same
+        range within ``apart_depth_m``.
         """
         born = {tr.id: (tr.born_s, tr.id) for tr in self.tracks}
         p = self.params
@@ -408,7 +409,8 @@ class MultiTracker:
             dist = float(np.linalg.norm(o.position_m - k.position_m))
             if dist < p.merge_m:
                 return True
-            if dist >= p.merge_inside_m or _covered(o.box_px, [k.box_px]) <= p.merge_cover:
+            if _iou(o.box_px, k.box_px) <= p.merge_iou and (dist >= p.merge_inside_m
+                                                             or _covered(o.box_px, [k.box_px]) <= p.merge_cover):
                 return False
             # a track once seen apart from the other (boxes with a gap between them) was another person: it is
             # the same one now only at the same range (two people overlapping in the image, one behind the

@@ -68,6 +68,12 @@ class TrackerParams:
         of the younger one's box lies inside the older one's (a second track
         on a part of the person, its centre offset by the part).
     merge_cover : float
+    merge_iou : float
+        ... and so are two whose boxes overlap by more than this IoU, however far apart their
+        centres: one visible body reported twice (a person wholly behind another has no box of
+        its own). Seen on a person coming back from behind the bookshelf at 5 Hz, who got a new
+        track while the old one, re-identified a frame later, reported the same box with a
+        centre 0.5-0.7 m off; the two tracks swapped the person twice.
     apart_px : float or None
         Two tracks seen in one frame with this many pixels or more between their boxes are two
         people: later the younger ends by the ``merge_inside_m`` rule only when their body
@@ -153,6 +159,7 @@ class TrackerParams:
     merge_m: float = 0.25
     merge_inside_m: float = 0.4
     merge_cover: float = 0.75
+    merge_iou: float = 0.7
     apart_px: float | None = 2.0
     apart_depth_m: float = 0.2
     support_rho: float = 0.85
