@@ -57,6 +57,27 @@ def test_default_model_gives_opencvs_answer(results, name):
 
 
 @pytest.mark.parametrize("name", sorted(SETS))
+def test_station_weights_on_real_photos(results, name):
+    """``--weights components`` on the same corners: the iteration converges, every station gets a sigma,
+    the poorest station by its equal-weight residuals gets the largest, and the intrinsics stay within 2 of
+    OpenCV's sigmas of the equal-weight answer (measured: 0.5-0.7 on the left camera, up to 1.6 on the right
+    one, whose one poor station, 0.47 px against 0.12-0.16, pulls equal weights; up to 1.5 on udacity, whose
+    stations range from 0.13 to 0.95 px)."""
+    from rimproc.calib.bundle import BundleOptions
+    from rimproc.calib.bundle.station_components import adjust_known_with_station_components
+
+    eq = results[name].solution
+    obs = results[name].observations
+    w = adjust_known_with_station_components(obs, BundleOptions(huber_k=None, fixed=eq.fixed), eq.initial)
+    vc = w.variance_components
+    sig = np.array([vc["station_sigma_px"][n] for n in obs.station_names])
+    assert vc["converged"] and len(sig) == obs.num_stations and np.all(sig > 0)
+    assert int(np.argmax(sig)) == int(np.argmax(eq.station_rms_px))
+    for p in ("fx", "fy", "cx", "cy"):
+        assert abs(w.params[p] - eq.params[p]) < 2 * eq.std[p], (name, p, w.params[p], eq.params[p], eq.std[p])
+
+
+@pytest.mark.parametrize("name", sorted(SETS))
 def test_images_find_every_board_opencv_finds(results, name):
     import cv2
 
