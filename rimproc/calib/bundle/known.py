@@ -441,7 +441,8 @@ def _solution(obs, options, prob, N, res, w, sigma_c, iterations, init, t_start,
     return BundleSolution(
         params=params, std={n: float(v) for n, v in zip(MODEL_NAMES, std)}, covariance=cov, correlation=corr,
         t_statistic=tstat, t_critical=t_crit, significant=tuple(significant), fixed=tuple(options.fixed),
-        sigma0=float(np.sqrt(s0sq)), sigma0_px=float(np.sqrt(s0sq) * np.median(sigma_c)), redundancy=int(redundancy),
+        sigma0=float(np.sqrt(s0sq)), sigma0_px=float(np.sqrt(s0sq) * np.median(sigma_c)),
+        redundancy=int(redundancy),
         residuals_px=res, reprojection_rms_px=float(np.sqrt(np.mean(res ** 2))), station_rms_px=st_rms,
         T_board_cam=np.linalg.inv(T_cb), points_m=prob.points, point_std_m=pstd, object_point_std_m=op_std,
         relative_accuracy=rel_acc, range_offset_scale=None, range_offset_scale_std=None, range_residuals_m=None,
@@ -449,4 +450,4 @@ def _solution(obs, options, prob, N, res, w, sigma_c, iterations, init, t_start,
         seconds=time.perf_counter() - t_start, initial=init, names=MODEL_NAMES, tested=TESTED_PARAMETERS,
         known_targets=True, target_sigma_m=prob.target_sigma_m,
         image_redundancy=_redundancy_numbers(prob, Q, w, sigma_c) if options.redundancy_numbers else None,
-        image_sigma_px=None if options.image_weights == "equal" else sigma_c)
+        image_sigma_px=None if options.image_weights == "equal" or obs.uv_sigma_px is None else sigma_c)

@@ -59,7 +59,10 @@ def adjust_known_with_station_components(obs: Observations, options: BundleOptio
         Validated observations of a board of known geometry.
     options : BundleOptions
         As for :func:`rimproc.calib.bundle.known.adjust_known_targets`;
-        ``centroid_sigma_px`` only sets the first iteration's scale.
+        ``centroid_sigma_px`` only sets the first iteration's scale. A Huber
+        kernel (``huber_k``) acts inside each adjustment, but the components
+        are estimated from the plain residuals (boards are adjusted without
+        one: :func:`rimproc.stages.geometry.calibrate_geometry`).
     initial : OpenCVSolution
         Initial values (OpenCV's equal-weight solution with the same fixed set).
     target_sigma_m : float, optional
