@@ -78,3 +78,22 @@ def test_a_long_recordings_background_comes_from_frames_spread_over_it(tmp_path,
     assert np.nanpercentile(dev, 99) < 4.0                                  # 2.58 for a mean
     tracks = track_recording(path, params=TrackParams(tracker=TrackerParams(background_max_frames=15)))
     assert tracks.ids == [1]
+
+
+def test_reading_chosen_frames_gives_those_frames_of_the_whole_read(tmp_path):
+    """``read_distance(frames=...)`` decodes only the frames asked for (across blocks) and gives them as the
+    whole read does, median filter included."""
+    from rimproc.io import open_recording
+    from rimproc.track.runner import read_distance
+    from tests.support.synthetic import SyntheticPerson, SyntheticRoom, straight_walk, write_recording
+
+    path = tmp_path / "walk.h5"
+    write_recording(path, SyntheticRoom(), [SyntheticPerson(1, straight_walk((-1.5, 4.0), (1.5, 4.0), 40))], 10.0,
+                    np.random.default_rng(12))
+    chosen = [0, 7, 15, 16, 39]
+    with open_recording(path) as rec:
+        whole = dict(read_distance(rec, batch=16, median_px=3))
+        some = list(read_distance(rec, batch=16, median_px=3, frames=chosen))
+    assert [i for i, _ in some] == chosen
+    for i, frame in some:
+        np.testing.assert_array_equal(frame, whole[i])

@@ -409,8 +409,8 @@ class MultiTracker:
             dist = float(np.linalg.norm(o.position_m - k.position_m))
             if dist < p.merge_m:
                 return True
-            if _iou(o.box_px, k.box_px) <= p.merge_iou and (dist >= p.merge_inside_m
-                                                             or _covered(o.box_px, [k.box_px]) <= p.merge_cover):
+            a_part = dist < p.merge_inside_m and _covered(o.box_px, [k.box_px]) > p.merge_cover
+            if not (a_part or _iou(o.box_px, k.box_px) > p.merge_iou):
                 return False
             # a track once seen apart from the other (boxes with a gap between them) was another person: it is
             # the same one now only at the same range (two people overlapping in the image, one behind the

@@ -64,7 +64,7 @@ def median_filtered(distance_m: np.ndarray, size_px: int) -> np.ndarray:
 
 
 def read_distance(rec: Recording, batch: int = 64, median_px: int = 1, with_raw: bool = False,
-                  correction=None, skip_flags: int = TRACK_DEFAULT_SKIP):
+                  correction=None, skip_flags: int = TRACK_DEFAULT_SKIP, frames=None):
     """Yield ``(index, distance_m (H, W))`` of every frame: /distance, or /raw decoded.
 
     Where the recording has ``/flags``, pixels with any ``skip_flags`` bit are
@@ -75,38 +75,51 @@ def read_distance(rec: Recording, batch: int = 64, median_px: int = 1, with_raw:
     pair ``(CorrectionTables, time since power-on (T,) [s] or None)`` (see
     :mod:`rimproc.correct`), applies a distance calibration first (warm-up,
     cyclic error, FPN, reflectivity with the amplitude when there is one).
+    ``frames`` (increasing indices): only these frames are decoded, corrected
+    and yielded.
     """
-    def items(start, dist, amp):
+    chosen = None if frames is None else np.asarray(frames, dtype=int)
+
+    def blocks(name):
+        """(frame indices, their rows of ``name``), a block of up to ``batch`` frames at a time."""
+        for start in range(0, rec.num_frames, batch):
+            stop = min(start + batch, rec.num_frames)
+            idx = np.arange(start, stop) if chosen is None else chosen[(chosen >= start) & (chosen < stop)]
+            if idx.size:
+                yield idx, np.asarray(rec.read(name, slice(start, stop)))[idx - start], slice(start, stop)
+
+    def items(idx, dist, amp):
         if correction is not None:
             from rimproc.correct import correct_distance
 
             tables, t_on = correction
-            t = None if t_on is None else np.asarray(t_on[start:start + len(dist)], dtype=np.float64)
+            t = None if t_on is None else np.asarray(t_on, dtype=np.float64)[idx]
             dist = correct_distance(np.asarray(dist, dtype=np.float64),
                                     None if amp is None else np.asarray(amp, dtype=np.float64), t, tables)
-        for k, frame in enumerate(dist):
+        for i, frame in zip(idx, dist):
             frame = np.asarray(frame, dtype=np.float64)
             filt = median_filtered(frame, median_px)
-            yield (start + k, filt, frame) if with_raw else (start + k, filt)
+            yield (int(i), filt, frame) if with_raw else (int(i), filt)
+
+    def flagged(block, idx, rows):
+        if rec.flags is None or not skip_flags:
+            return block
+        return skip_flagged(block, np.asarray(rec.read("flags", rows))[idx - rows.start], skip_flags)
 
     if rec.distance is not None:
-        for start, block in rec.iter_frames("distance", batch):
-            if rec.flags is not None and skip_flags:
-                block = skip_flagged(block, rec.read("flags", slice(start, start + len(block))), skip_flags)
+        for idx, block, rows in blocks("distance"):
             amp = None
             if correction is not None and rec.amplitude is not None:
-                amp = rec.amplitude[start:start + len(block)]
-            yield from items(start, block, amp)
+                amp = np.asarray(rec.amplitude[rows])[idx - rows.start]
+            yield from items(idx, flagged(block, idx, rows), amp)
         return
     from rimproc.decode import DecodeParams, decode
 
     params = DecodeParams(modulation_hz=rec.sensor.modulation_hz)
-    for start, block in rec.iter_frames("raw", batch):
+    for idx, block, rows in blocks("raw"):
         dec = decode(block, params)
         dist = np.where(dec.valid, dec.distance_m, np.nan)
-        if rec.flags is not None and skip_flags:
-            dist = skip_flagged(dist, rec.read("flags", slice(start, start + len(dist))), skip_flags)
-        yield from items(start, dist, dec.amplitude)
+        yield from items(idx, flagged(dist, idx, rows), dec.amplitude)
 
 
 def _background(rec: Recording, params: TrackerParams, first_frames: int | None, correction=None,
@@ -121,10 +134,10 @@ def _background(rec: Recording, params: TrackerParams, first_frames: int | None,
     # a long recording's background from frames spread evenly over it: the far mode is a share of each
     # pixel's time, which a subsample keeps, and all frames of a long or large recording would not fit in
     # memory (the estimate holds some five copies of its frames)
-    chosen = set(np.unique(np.linspace(0, rec.num_frames - 1, min(rec.num_frames, params.background_max_frames))
-                           .round().astype(int)).tolist()) if rec.num_frames else set()
-    frames = [median_filtered(f, params.median_px)
-              for i, f in read_distance(rec, correction=correction, skip_flags=skip_flags) if i in chosen]
+    chosen = np.unique(np.linspace(0, rec.num_frames - 1, min(rec.num_frames, params.background_max_frames))
+                       .round().astype(int)) if rec.num_frames else np.zeros(0, int)
+    frames = [f for _, f in read_distance(rec, median_px=params.median_px, correction=correction,
+                                          skip_flags=skip_flags, frames=chosen)]
     stack = np.stack(frames) if frames else np.zeros((0, rec.height, rec.width))
     return background_from_frames(stack, params.background)
 

@@ -373,12 +373,11 @@ def adjust_known_targets(obs: Observations, options: BundleOptions = BundleOptio
 def _observation_sigmas(obs: Observations, options: BundleOptions, scale_px: float) -> np.ndarray:
     """Each observation's a-priori standard deviation [px]: ``scale_px``, or with ``image_weights="given"``
     the ratios of ``obs.uv_sigma_px`` (NaN entries get the median) at a median of ``scale_px``."""
-    n = obs.num_observations
-    if options.image_weights == "equal" or obs.uv_sigma_px is None:
-        return np.full(n, float(scale_px))
-    if options.image_weights != "given":
+    if options.image_weights not in ("equal", "given"):
         raise ValueError(f"image_weights must be 'equal' or 'given' here, not {options.image_weights!r} "
                          "(station components: rimproc.calib.bundle.station_components)")
+    if options.image_weights == "equal" or obs.uv_sigma_px is None:
+        return np.full(obs.num_observations, float(scale_px))
     s = np.asarray(obs.uv_sigma_px, float)
     med = float(np.nanmedian(s))
     s = np.where(np.isfinite(s) & (s > 0), s, med)
