@@ -158,3 +158,41 @@ def test_rendered_led_spots_keep_their_light_and_sit_on_the_true_projections():
             assert np.max(np.abs(_centroid(img) - centre[k])) < 0.01, (k, _centroid(img), centre[k])
             checked += 1
     assert checked >= 60
+
+
+def _sampled_centroid_rms_px(sigma_px, defocus_px, fill_factor, peak_over_full_well, n=8):
+    """Per-axis RMS error of the extractor's plain centroid over an n x n grid of sub-pixel positions."""
+    from rimproc.calib.targets.detection import TargetParams, detect_blobs
+
+    rng = np.random.default_rng(4)
+    full_well = 1.0e5
+    offsets = (np.arange(n) + 0.5) / n - 0.5
+    errs = []
+    for du in offsets:
+        for dv in offsets:
+            uv = np.array([7.0 + du, 7.0 + dv])
+            img = opt.point_source_image(uv[None], peak_over_full_well * full_well, 15, 15, defocus_px,
+                                         sigma_px, fill_factor)
+            img = opt.bloom(img, full_well) + 200.0 + rng.normal(0.0, 5.0, img.shape)
+            found = np.asarray(detect_blobs(img, TargetParams(refine=False)).centroid_px).reshape(-1, 2)
+            near = found[np.hypot(*(found - uv).T) < 1.0] if len(found) else found
+            if len(near):      # a point on a pixel's dead area leaves no spot: lost, not displaced
+                errs.append(near[0] - uv)
+    return float(np.sqrt(np.mean(np.square(errs)))), len(errs)
+
+
+def test_pixel_sampling_errs_a_centroid_at_most_as_much_as_a_point_on_whole_pixels():
+    # a point source on pixels with no dead area lands its whole charge on one pixel: the centroid is
+    # that pixel's centre, the error the offset, uniform over the pixel: RMS sqrt((n^2 - 1) / 12) / n on
+    # an n x n grid of positions (1 / sqrt(12) = 0.289 px in the limit)
+    n = 8
+    rms, kept = _sampled_centroid_rms_px(0.0, 0.0, 1.0, 0.5, n)
+    assert kept == n * n
+    assert rms == pytest.approx(np.sqrt((n * n - 1) / 12.0) / n, abs=0.003)
+    # any blur, dead area or saturation (blooming included) spreads or loses the light, never moves
+    # the centroid further: the largest sampling error of a centroid is this one
+    for sigma_px, defocus_px, ff, peak in [(0.05, 0.0, 0.5, 0.5), (0.1, 0.0, 0.25, 20.0), (0.0, 0.5, 0.25, 20.0),
+                                           (0.0, 0.5, 0.5, 0.5), (0.1, 0.7, 0.5, 20.0), (0.3, 0.0, 0.5, 20.0)]:
+        other, kept = _sampled_centroid_rms_px(sigma_px, defocus_px, ff, peak, n)
+        assert kept > n * n // 2
+        assert other <= rms + 0.01, (sigma_px, defocus_px, ff, peak, other)
