@@ -3,7 +3,8 @@
 Reads the last JSON lines of :mod:`benchmarks.ledfield_optics` runs, each
 prefixed by a label (``LABEL {json}``, one run a line), and draws the
 centroid error of each spot model and the object-point precision (x, y,
-depth) per run beside the seed's 1.4 / 1.3 / 1.8 mm.
+depth) per run beside the seed's 1.4 / 1.3 / 1.8 mm and half of them (the
+lower edge of the issue's factor-2 band).
 
 Usage: python -m benchmarks.ledfield_optics_figure RUNS.txt -o FIGURE.png
 """
@@ -42,22 +43,24 @@ def main(argv=None) -> None:
     runs = read_runs(args.runs)
     labels = [r[0] for r in runs]
     x = np.arange(len(runs))
-    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4))
+    fig, (a, b) = plt.subplots(1, 2, figsize=(12, 5))
     for k, model in enumerate(("centroid", "gaussian", "disc")):
         med = [np.median([s["centroid_rms_px"][model] for s in r["per_seed"].values()]) for _, r in runs]
         a.bar(x + (k - 1) * 0.27, med, 0.27, label=model)
     a.set_yscale("log")
     a.set_xticks(x, labels, rotation=30, ha="right")
-    a.set_ylabel("centroid error RMS [px]")
+    a.set_ylabel("centroid error RMS per axis [px]")
     a.legend(title="spot model")
     for k, axis in enumerate(("x", "y", "depth")):
         vals = [r["object_point_std_mm"]["median"][k] for _, r in runs]
         b.bar(x + (k - 1) * 0.27, vals, 0.27, label=f"{axis}")
         b.axhline(SEED_MM[k], color=f"C{k}", ls="--", lw=1)
+        b.axhline(SEED_MM[k] / 2, color=f"C{k}", ls=":", lw=1)
     b.set_yscale("log")
     b.set_xticks(x, labels, rotation=30, ha="right")
-    b.set_ylabel("object-point std [mm]; dashed: seed")
-    b.legend()
+    b.set_ylabel("object-point std [mm]")
+    b.set_title("dashed: seed paper; dotted: half of it", fontsize=9)
+    b.legend(loc="upper left")
     fig.tight_layout()
     args.output.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(args.output, dpi=90)
