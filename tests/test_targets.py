@@ -120,6 +120,28 @@ def test_shape_and_border_checks():
     np.testing.assert_allclose(blobs.centroid_px[0], [40.0, 30.0], atol=0.05)
 
 
+def test_a_saturated_spot_blooming_along_its_column_is_found_at_its_centre():
+    # a sharp LED 8 full wells bright, its excess spilled only along the column (a CCD's transfer
+    # direction): a streak of some 8 pixels, symmetric about the spot, so its centroid is the spot's
+    from simbench.optics import bloom, point_source_image
+
+    rng = np.random.default_rng(8)
+    full_well = 1.0e4
+    for uv in ([30.3, 25.6], [31.8, 24.1]):
+        charge = point_source_image(np.array([uv]), 8.0 * full_well, 64, 48, 0.5, 0.2, 0.5)
+        img = bloom(charge, full_well, column_fraction=1.0) + 500.0
+        # the ADC's range ends just below a full pixel (as the presets' 65535 DN): a full pixel reads the clip
+        img = np.minimum(img + rng.normal(0.0, 3.0, img.shape), full_well + 480.0)
+        assert np.count_nonzero(img >= img.max()) >= 4          # a streak of clipped pixels
+        blobs = detect_blobs(img)
+        assert len(blobs.centroid_px) == 1
+        np.testing.assert_allclose(blobs.centroid_px[0], uv, atol=0.3)
+        # the same streak below the clip (noisy, not flat) is a scene edge's residual and refused
+        streak = img.copy()
+        streak[img >= img.max()] -= rng.uniform(0.0, 200.0, np.count_nonzero(img >= img.max()))
+        assert len(detect_blobs(streak).centroid_px) == 0
+
+
 def test_no_leds_gives_no_blobs():
     img = draw_led_image(np.zeros((0, 2)), (160, 124), np.random.default_rng(6), noise=5.0)
     assert len(detect_blobs(img).centroid_px) <= 1

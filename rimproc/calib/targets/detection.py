@@ -42,7 +42,9 @@ class TargetParams:
     max_elongation : float
         Largest ratio of the blob's principal standard deviations (round LEDs),
         each with the pixel's own 1/12 px^2 added (a spot of two or three
-        pixels is an LED, not a streak).
+        pixels is an LED, not a streak). A spot clipped at the full well (two
+        or more pixels at exactly its peak) may be longer: saturated, it
+        blooms along the columns.
     max_spread : float
         Largest ratio of the blob's light-weighted spread ellipse area
         ``4 pi sqrt(det C)`` (C its second moments, plus 1/12 px^2) to its
@@ -205,7 +207,11 @@ def detect_blobs(image: np.ndarray, params: TargetParams = TargetParams()) -> Bl
             # Sheppard's 1/12 px^2 of the pixel box: a spot of 2-3 pixels is round, not a streak
             ev = np.linalg.eigvalsh(cov + np.eye(2) / 12.0)
             if area >= 3:
-                if ev[0] <= 0 or np.sqrt(ev[1] / ev[0]) > params.max_elongation:
+                # a spot clipped at the full well (two or more pixels at its very peak) blooms into a streak
+                # along the columns (a CCD's transfer direction): saturated, it is no scene edge's residual
+                top = np.asarray(image, dtype=float)[sl][comp]
+                clipped = np.count_nonzero(top >= top.max() * (1.0 - 1e-6)) >= 2
+                if ev[0] <= 0 or (np.sqrt(ev[1] / ev[0]) > params.max_elongation and not clipped):
                     continue
                 # compact: the light's spread ellipse (4 pi sqrt(det)) against its flux / peak
                 # (2 for a Gaussian spot, 1 for a flat disc)
