@@ -74,7 +74,8 @@ def centroid_errors(rec_path: Path) -> dict:
                 continue
             for m in MODELS:
                 found = refine_station(mean, spots, m)
-                errs[m].append(np.array([found[t] for t in board.ids]) - center[idx[0], col])
+                seen = [k for k, t in enumerate(board.ids) if t in found]
+                errs[m].append(np.array([found[board.ids[k]] for k in seen]) - center[idx[0], np.array(col)[seen]])
     return {m: np.concatenate(v) if v else np.zeros((0, 2)) for m, v in errs.items()}
 
 

@@ -77,13 +77,39 @@ def test_identification_ignores_blob_order(net):
 
 def test_wrong_blob_sets_are_refused(net):
     uv = station_led_uv(net, 5)
-    assert identify_board(uv[:-2]) is None          # an LED missing
+    assert identify_board(uv[:-2]) is None          # the cue and a corner LED missing
     extra = np.vstack([uv, uv.mean(axis=0) + [0.5, 0.5]])
     assert identify_board(extra) is None            # a spurious blob
     # without the cue the labelling is ambiguous: swapping in a symmetric extra point
     mirror = uv.copy()
     mirror[-1] = uv[0] + (uv[0] - uv[6])  # beyond the top-left corner, on the diagonal
     assert identify_board(mirror) is None
+
+
+def test_a_board_short_of_a_few_leds_is_labelled_and_never_mislabelled(net):
+    rng = np.random.default_rng(12)
+    corners = {"0", "4", "20", "24"}
+    inner = [k for k, i in enumerate(BOARD.ids) if i not in corners]
+    labelled = 0
+    for s in range(net.observations.num_stations):
+        uv = station_led_uv(net, s)
+        # LEDs cut by the border or too dim: up to 4 of the 25 left out, the corners kept
+        drop = rng.choice(inner, size=int(rng.integers(1, 5)), replace=False)
+        keep = np.setdiff1d(np.arange(len(IDS)), drop)
+        found = identify_board(uv[keep][rng.permutation(len(keep))])
+        assert found is not None, s
+        assert set(found) == {IDS[k] for k in keep}
+        for k in keep:
+            np.testing.assert_allclose(found[IDS[k]], uv[k])
+        labelled += 1
+        # a corner lost, or a whole column: refused or labelled right, never labelled wrong
+        for gone in ([0], [4, 9, 14, 19, 24], [20, 21]):
+            rest = np.setdiff1d(np.arange(len(IDS)), gone)
+            got = identify_board(uv[rest])
+            assert got is None or all(np.allclose(got[IDS[k]], uv[k]) for k in rest if IDS[k] in got), (s, gone)
+        # the whole board required: a board short of an LED is refused
+        assert identify_board(uv[keep], params=TargetParams(min_board_leds=25)) is None
+    assert labelled == net.observations.num_stations
 
 
 def test_averaging_station_frames_reduces_centroid_noise(net):

@@ -41,7 +41,8 @@ def identify_board(centroid_px: np.ndarray, board: LedBoard | None = None,
     Parameters
     ----------
     centroid_px : (M, 2) float
-        Blob centroids [px]; exactly the grid LEDs plus the cue are expected.
+        Blob centroids [px]: the grid LEDs (at least ``params.min_board_leds``
+        of them) and the cue.
     board : LedBoard, optional
         Default :meth:`LedBoard.default`.
     params : TargetParams
@@ -50,9 +51,9 @@ def identify_board(centroid_px: np.ndarray, board: LedBoard | None = None,
     Returns
     -------
     dict id -> (2,) float, or None
-        Centroid of each grid LED and of the cue (id ``board.cue_id``); None
-        when the blobs do not form the board (wrong count, no consistent grid,
-        or the cue does not fix the labelling uniquely).
+        Centroid of each grid LED found and of the cue (id ``board.cue_id``);
+        None when the blobs do not form the board (wrong count, no consistent
+        grid, or the cue does not fix the labelling uniquely).
 
     Notes
     -----
@@ -65,7 +66,11 @@ def identify_board(centroid_px: np.ndarray, board: LedBoard | None = None,
     board's cue position (true cues lie within 0.06 pitch on the rendered
     fields, 0.15 with spots blurred to a sigma of 2 px; a stray standing in
     for a cue cut off by the border under a turned grid lay at 0.21). The
-    cue's place is asymmetric, so exactly one assignment survives.
+    cue's place is asymmetric, so exactly one assignment survives. With LEDs
+    missing (at most ``25 - min_board_leds``, fewer than a row, so the 4
+    sharpest turns of the outline are still the board's corners), every LED
+    must also lie within half ``grid_tolerance`` of its node under the
+    homography refined on all of them.
     """
     return _identify(centroid_px, board, params)[0]
 
@@ -78,8 +83,10 @@ def _identify(centroid_px: np.ndarray, board: LedBoard | None,
     board = board or LedBoard.default()
     pts = np.asarray(centroid_px, dtype=float).reshape(-1, 2)
     n_grid = board.rows * board.cols
-    if len(pts) != n_grid + 1:
+    n_min = min(max(int(params.min_board_leds), 4), n_grid)
+    if not n_min + 1 <= len(pts) <= n_grid + 1:
         return None, np.inf
+    partial = len(pts) < n_grid + 1
     # grid coordinates (col, row) of each board LED and the cue
     gc = np.column_stack([board.points_m[:, 0] / board.pitch_m + (board.cols - 1) / 2.0,
                           (board.rows - 1) / 2.0 - board.points_m[:, 1] / board.pitch_m])
@@ -108,12 +115,18 @@ def _identify(centroid_px: np.ndarray, board: LedBoard | None,
                 if np.max(np.abs(g - nodes)) > tol:
                     continue
                 keys = [(int(a), int(b)) for a, b in nodes]
-                if len(set(keys)) != n_grid or any(k not in node_index for k in keys):
+                if len(set(keys)) != len(keys) or any(k not in node_index for k in keys):
                     continue
                 order = np.array([node_index[k] for k in keys])
                 H2, _ = cv2.findHomography(rest, gc[order], 0)
                 if H2 is None:
                     continue
+                if partial:
+                    # LEDs missing: the nodes must fit their LEDs closely, not just round to them (a grid
+                    # short of a column stretched over the board's outline rounds at a third of a pitch)
+                    fit = cv2.perspectiveTransform(rest.reshape(-1, 1, 2), H2).reshape(-1, 2)
+                    if np.max(np.linalg.norm(fit - gc[order], axis=1)) > tol / 2:
+                        continue
                 g2 = cv2.perspectiveTransform(pts[[ci]].reshape(-1, 1, 2), H2).reshape(2)
                 cue_off = float(np.linalg.norm(g2 - cue_g))
                 if cue_off > tol / 2:
@@ -131,9 +144,14 @@ def _identify(centroid_px: np.ndarray, board: LedBoard | None,
     if len({(c, tuple(o)) for c, _, o, _ in found}) != 1:
         return None, np.inf
     ci, rest_idx, order, cue_off = found[0]
-    out = {board.ids[order[k]]: pts[rest_idx[k]] for k in range(n_grid)}
+    out = {board.ids[order[k]]: pts[rest_idx[k]] for k in range(len(order))}
     out[board.cue_id] = pts[ci]
     return out, cue_off
+
+
+def _same_labelling(a: dict, b: dict) -> bool:
+    """Whether two labellings give every LED the same centre."""
+    return a.keys() == b.keys() and all(np.allclose(a[i], b[i]) for i in a)
 
 
 def identify_board_among(centroid_px: np.ndarray, board: LedBoard | None = None,
@@ -188,7 +206,6 @@ def identify_board_among(centroid_px: np.ndarray, board: LedBoard | None = None,
         # can stand in for it under another rotation of the grid: the labelling whose cue sits clearly
         # nearest its place (half as far as any other labelling's; each is within half the grid tolerance)
         best, off = min(tries, key=lambda t: t[1])
-        grid = np.array([best[i] for i in board.ids])
-        others = [o for f, o in tries if not np.allclose(np.array([f[i] for i in board.ids]), grid)]
+        others = [o for f, o in tries if not _same_labelling(f, best)]
         return best if all(o > 2 * off for o in others) else None
     return None

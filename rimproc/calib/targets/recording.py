@@ -96,6 +96,8 @@ def observations_from_recording(rec, board: LedBoard | None = None, params: Targ
         found, sigma = refine_station(mean, spots, model, params, with_sigma=True)
         names.append(name)
         for t, tid in enumerate(board.ids):
+            if tid not in found:        # cut by the border or lost in the dark (a partial board)
+                continue
             si.append(k)
             ti.append(t)
             uv.append(found[tid])

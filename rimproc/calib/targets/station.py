@@ -193,7 +193,6 @@ def choose_spot_model_by_fit(stations, board: LedBoard | None = None, params: Ta
     shaped = choose_spot_model([st for _, st in stations], params)
     if shaped == "centroid":
         return shaped
-    grid = board.points_m[:, :2]
     models = (shaped, "centroid")
     pick = np.unique(np.linspace(0, len(stations) - 1, min(len(stations), max_stations)).round().astype(int))
     resid = {m: [] for m in models}
@@ -201,7 +200,9 @@ def choose_spot_model_by_fit(stations, board: LedBoard | None = None, params: Ta
         mean, spots = stations[k]
         for m in models:
             found = refine_station(mean, spots, m, params)
-            img = np.array([found[i] for i in board.ids], dtype=float)
+            ids = [i for i in board.ids if i in found]
+            grid = board.points_m[[board.ids.index(i) for i in ids], :2]
+            img = np.array([found[i] for i in ids], dtype=float)
             H, _ = cv2.findHomography(grid, img, 0)
             if H is None:
                 continue
