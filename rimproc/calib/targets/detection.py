@@ -66,8 +66,7 @@ class TargetParams:
     min_board_leds : int
         A board is identified with at least this many of its grid LEDs (and
         the cue): LEDs cut by the image border or lost in the dark are left
-        out. The default, 21 of the 5 x 5, leaves out fewer than a whole row
-        or column, so the outline of the rest is still the board's.
+        out (20 of the 5 x 5: an edge row or column, or five scattered).
     refine : bool
         Refine the centroids by a Gaussian-windowed centroid with neighbouring
         spots subtracted (see :func:`detect_blobs`); False: the plain
@@ -113,7 +112,7 @@ class TargetParams:
     refine_max_flatness: float = 1.3
     ring_px: int = 3
     front_only: bool = True
-    min_board_leds: int = 21
+    min_board_leds: int = 20
     disc_fit: bool = True
     flat_field: bool = True
 

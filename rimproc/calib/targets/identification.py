@@ -67,86 +67,111 @@ def identify_board(centroid_px: np.ndarray, board: LedBoard | None = None,
     fields, 0.15 with spots blurred to a sigma of 2 px; a stray standing in
     for a cue cut off by the border under a turned grid lay at 0.21). The
     cue's place is asymmetric, so exactly one assignment survives. With LEDs
-    missing (at most ``25 - min_board_leds``, fewer than a row, so the 4
-    sharpest turns of the outline are still the board's corners), every LED
-    must also lie within half ``grid_tolerance`` of its node under the
-    homography refined on all of them.
+    missing (at least ``min_board_leds`` found), the outline's corners are
+    also tried as those of the grid short of an edge row and/or column (that
+    edge cut off by the image border), and every LED must lie within half
+    ``grid_tolerance`` of its node under the homography refined on all of
+    them; a lost corner LED leaves no such outline, and the station is refused.
     """
     return _identify(centroid_px, board, params)[0]
+
+
+def _outlines(board: LedBoard, n_leds: int) -> list[np.ndarray]:
+    """Grid corners (4, 2) (col, row) of the outlines ``n_leds`` found LEDs may have.
+
+    The whole grid, and the grids short of one edge row and/or column (an edge of the
+    board cut off by the image border) that still hold ``n_leds`` nodes.
+    """
+    out = []
+    for nc in (board.cols, board.cols - 1):
+        for nr in (board.rows, board.rows - 1):
+            if nc < 2 or nr < 2 or nc * nr < n_leds:
+                continue
+            for c0 in sorted({0, board.cols - nc}):
+                for r0 in sorted({0, board.rows - nr}):
+                    out.append(np.array([[c0, r0], [c0 + nc - 1, r0], [c0 + nc - 1, r0 + nr - 1],
+                                         [c0, r0 + nr - 1]], dtype=float))
+    return out
 
 
 def _identify(centroid_px: np.ndarray, board: LedBoard | None,
               params: TargetParams) -> tuple[dict[str, np.ndarray] | None, float]:
     """:func:`identify_board`, and its cue's distance from its place [pitches] (inf when None)."""
-    import cv2
-
     board = board or LedBoard.default()
     pts = np.asarray(centroid_px, dtype=float).reshape(-1, 2)
     n_grid = board.rows * board.cols
     n_min = min(max(int(params.min_board_leds), 4), n_grid)
     if not n_min + 1 <= len(pts) <= n_grid + 1:
         return None, np.inf
-    partial = len(pts) < n_grid + 1
     # grid coordinates (col, row) of each board LED and the cue
     gc = np.column_stack([board.points_m[:, 0] / board.pitch_m + (board.cols - 1) / 2.0,
                           (board.rows - 1) / 2.0 - board.points_m[:, 1] / board.pitch_m])
     cue_g = np.array([board.cue_point_m[0] / board.pitch_m + (board.cols - 1) / 2.0,
                       (board.rows - 1) / 2.0 - board.cue_point_m[1] / board.pitch_m])
-    corners_g = np.array([[0, 0], [board.cols - 1, 0], [board.cols - 1, board.rows - 1],
-                          [0, board.rows - 1]], dtype=float)
     node_index = {(int(round(c)), int(round(r))): k for k, (c, r) in enumerate(gc)}
-    tol = params.grid_tolerance
+    outlines = _outlines(board, len(pts) - 1)
     found = []
     for ci in _hull(pts):  # the cue lies outside the grid, so on the hull of all blobs
         rest_idx = np.delete(np.arange(len(pts)), ci)
-        rest = pts[rest_idx]
-        quad = _quad_corners(rest)
+        quad = _quad_corners(pts[rest_idx])
         if quad is None:
             continue
-        for mirror in (False, True):
-            q = quad[::-1] if mirror else quad
-            for rot in range(4):
-                src = np.roll(q, rot, axis=0)
-                H, _ = cv2.findHomography(src, corners_g, 0)
-                if H is None:
-                    continue
-                g = cv2.perspectiveTransform(rest.reshape(-1, 1, 2), H).reshape(-1, 2)
-                nodes = np.round(g)
-                if np.max(np.abs(g - nodes)) > tol:
-                    continue
-                keys = [(int(a), int(b)) for a, b in nodes]
-                if len(set(keys)) != len(keys) or any(k not in node_index for k in keys):
-                    continue
-                order = np.array([node_index[k] for k in keys])
-                H2, _ = cv2.findHomography(rest, gc[order], 0)
-                if H2 is None:
-                    continue
-                if partial:
-                    # LEDs missing: the nodes must fit their LEDs closely, not just round to them (a grid
-                    # short of a column stretched over the board's outline rounds at a third of a pitch)
-                    fit = cv2.perspectiveTransform(rest.reshape(-1, 1, 2), H2).reshape(-1, 2)
-                    if np.max(np.linalg.norm(fit - gc[order], axis=1)) > tol / 2:
-                        continue
-                g2 = cv2.perspectiveTransform(pts[[ci]].reshape(-1, 1, 2), H2).reshape(2)
-                cue_off = float(np.linalg.norm(g2 - cue_g))
-                if cue_off > tol / 2:
-                    continue
-                if params.front_only:
-                    # the LEDs shine to the front only, so the image is never the board's mirror:
-                    # grid (col right, row down) and image (u right, v down) keep their orientation
-                    at = {int(o): k for k, o in enumerate(order)}
-                    o0 = rest[at[node_index[(0, 0)]]]
-                    oc = rest[at[node_index[(board.cols - 1, 0)]]] - o0
-                    orow = rest[at[node_index[(0, board.rows - 1)]]] - o0
-                    if oc[0] * orow[1] - oc[1] * orow[0] <= 0:
-                        continue
-                found.append((ci, rest_idx, order, cue_off))
+        for corners_g in outlines:
+            for mirror in (False, True):
+                q = quad[::-1] if mirror else quad
+                for rot in range(4):
+                    got = _label(pts, ci, rest_idx, np.roll(q, rot, axis=0), corners_g, gc, cue_g, node_index,
+                                 board, params, partial=len(rest_idx) < n_grid)
+                    if got is not None:
+                        found.append((ci, rest_idx, got[0], got[1]))
     if len({(c, tuple(o)) for c, _, o, _ in found}) != 1:
         return None, np.inf
     ci, rest_idx, order, cue_off = found[0]
     out = {board.ids[order[k]]: pts[rest_idx[k]] for k in range(len(order))}
     out[board.cue_id] = pts[ci]
     return out, cue_off
+
+
+def _label(pts, ci, rest_idx, src, corners_g, gc, cue_g, node_index, board, params, partial):
+    """Node of each LED (indices into the board) and the cue's distance, under one corner assignment; or None."""
+    import cv2
+
+    tol = params.grid_tolerance
+    rest = pts[rest_idx]
+    H, _ = cv2.findHomography(src, corners_g, 0)
+    if H is None:
+        return None
+    g = cv2.perspectiveTransform(rest.reshape(-1, 1, 2), H).reshape(-1, 2)
+    nodes = np.round(g)
+    if np.max(np.abs(g - nodes)) > tol:
+        return None
+    keys = [(int(a), int(b)) for a, b in nodes]
+    if len(set(keys)) != len(keys) or any(k not in node_index for k in keys):
+        return None
+    order = np.array([node_index[k] for k in keys])
+    H2, _ = cv2.findHomography(rest, gc[order], 0)
+    if H2 is None:
+        return None
+    if partial:
+        # LEDs missing: the nodes must fit their LEDs closely, not just round to them (a grid short
+        # of a column stretched over the whole board's outline rounds at a third of a pitch)
+        fit = cv2.perspectiveTransform(rest.reshape(-1, 1, 2), H2).reshape(-1, 2)
+        if np.max(np.linalg.norm(fit - gc[order], axis=1)) > tol / 2:
+            return None
+    g2 = cv2.perspectiveTransform(pts[[ci]].reshape(-1, 1, 2), H2).reshape(2)
+    cue_off = float(np.linalg.norm(g2 - cue_g))
+    if cue_off > tol / 2:
+        return None
+    if params.front_only:
+        # the LEDs shine to the front only, so the image is never the board's mirror:
+        # grid (col right, row down) and image (u right, v down) keep their orientation
+        at = {int(o): k for k, o in enumerate(order)}
+        corner = [node_index[(int(c), int(r))] for c, r in corners_g[[0, 1, 3]]]
+        o0 = rest[at[corner[0]]]
+        oc, orow = rest[at[corner[1]]] - o0, rest[at[corner[2]]] - o0
+        if oc[0] * orow[1] - oc[1] * orow[0] <= 0:
+            return None
+    return order, cue_off
 
 
 def _same_labelling(a: dict, b: dict) -> bool:
@@ -192,20 +217,23 @@ def identify_board_among(centroid_px: np.ndarray, board: LedBoard | None = None,
     board = board or LedBoard.default()
     pts = np.asarray(centroid_px, dtype=float).reshape(-1, 2)
     n = board.rows * board.cols + 1
+    n_min = min(max(int(params.min_board_leds), 4), n - 1) + 1
     for k in range(0, max_strays + 1):
-        if len(pts) < n + k:
-            break
-        top = pts[:n + k]
-        hull = _hull(top) if k else np.zeros(0, int)
-        tries = [_identify(np.delete(top, list(drop), axis=0), board, params)
-                 for drop in combinations(hull.tolist(), k)]
-        tries = [(f, off) for f, off in tries if f is not None]
-        if not tries:
-            continue
-        # the grid is symmetric, so the cue alone fixes the labelling, and a stray near the cue's place
-        # can stand in for it under another rotation of the grid: the labelling whose cue sits clearly
-        # nearest its place (half as far as any other labelling's; each is within half the grid tolerance)
-        best, off = min(tries, key=lambda t: t[1])
-        others = [o for f, o in tries if not _same_labelling(f, best)]
-        return best if all(o > 2 * off for o in others) else None
+        # the whole board first, then boards short of a few LEDs (cut off by the border)
+        for m in range(n, n_min - 1, -1):
+            if len(pts) < m + k:
+                continue
+            top = pts[:m + k]
+            hull = _hull(top) if k else np.zeros(0, int)
+            tries = [_identify(np.delete(top, list(drop), axis=0), board, params)
+                     for drop in combinations(hull.tolist(), k)]
+            tries = [(f, off) for f, off in tries if f is not None]
+            if not tries:
+                continue
+            # the grid is symmetric, so the cue alone fixes the labelling, and a stray near the cue's place
+            # can stand in for it under another rotation of the grid: the labelling whose cue sits clearly
+            # nearest its place (half as far as any other labelling's; each is within half the grid tolerance)
+            best, off = min(tries, key=lambda t: t[1])
+            others = [o for f, o in tries if not _same_labelling(f, best)]
+            return best if all(o > 2 * off for o in others) else None
     return None
