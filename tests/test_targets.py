@@ -86,15 +86,15 @@ def test_wrong_blob_sets_are_refused(net):
     assert identify_board(mirror) is None
 
 
-def test_a_board_short_of_a_few_leds_is_labelled_and_never_mislabelled(net):
+def test_a_board_short_of_a_few_leds_or_an_edge_line_is_labelled_and_never_mislabelled(net):
     rng = np.random.default_rng(12)
     corners = {"0", "4", "20", "24"}
     inner = [k for k, i in enumerate(BOARD.ids) if i not in corners]
     labelled = 0
     for s in range(net.observations.num_stations):
         uv = station_led_uv(net, s)
-        # LEDs cut by the border or too dim: up to 4 of the 25 left out, the corners kept
-        drop = rng.choice(inner, size=int(rng.integers(1, 5)), replace=False)
+        # LEDs cut by the border or too dim: up to 5 of the 25 left out, the corners kept
+        drop = rng.choice(inner, size=int(rng.integers(1, 6)), replace=False)
         keep = np.setdiff1d(np.arange(len(IDS)), drop)
         found = identify_board(uv[keep][rng.permutation(len(keep))])
         assert found is not None, s
@@ -102,8 +102,14 @@ def test_a_board_short_of_a_few_leds_is_labelled_and_never_mislabelled(net):
         for k in keep:
             np.testing.assert_allclose(found[IDS[k]], uv[k])
         labelled += 1
-        # a corner lost, or a whole column: refused or labelled right, never labelled wrong
-        for gone in ([0], [4, 9, 14, 19, 24], [20, 21]):
+        # an edge column or row cut off by the border: the rest is labelled
+        for gone in ([4, 9, 14, 19, 24], [0, 1, 2, 3, 4], [0, 5, 10, 15, 20], [20, 21, 22, 23, 24]):
+            rest = np.setdiff1d(np.arange(len(IDS)), gone)
+            got = identify_board(uv[rest][rng.permutation(len(rest))])
+            assert got is not None and set(got) == {IDS[k] for k in rest}, (s, gone)
+            assert all(np.allclose(got[IDS[k]], uv[k]) for k in rest), (s, gone)
+        # a corner lost, or a row and a column: refused or labelled right, never labelled wrong
+        for gone in ([0], [20, 21], [0, 1, 2, 3, 4, 5, 10, 15, 20]):
             rest = np.setdiff1d(np.arange(len(IDS)), gone)
             got = identify_board(uv[rest])
             assert got is None or all(np.allclose(got[IDS[k]], uv[k]) for k in rest if IDS[k] in got), (s, gone)
