@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from rimproc.calib.targets.board import LedBoard
@@ -103,12 +105,7 @@ def _identify(centroid_px: np.ndarray, board: LedBoard | None,
     n_min = min(max(int(params.min_board_leds), 4), n_grid)
     if not n_min + 1 <= len(pts) <= n_grid + 1:
         return None, np.inf
-    # grid coordinates (col, row) of each board LED and the cue
-    gc = np.column_stack([board.points_m[:, 0] / board.pitch_m + (board.cols - 1) / 2.0,
-                          (board.rows - 1) / 2.0 - board.points_m[:, 1] / board.pitch_m])
-    cue_g = np.array([board.cue_point_m[0] / board.pitch_m + (board.cols - 1) / 2.0,
-                      (board.rows - 1) / 2.0 - board.cue_point_m[1] / board.pitch_m])
-    node_index = {(int(round(c)), int(round(r))): k for k, (c, r) in enumerate(gc)}
+    grid = _Grid.of(board)
     outlines = _outlines(board, len(pts) - 1)
     found = []
     for ci in _hull(pts):  # the cue lies outside the grid, so on the hull of all blobs
@@ -120,8 +117,8 @@ def _identify(centroid_px: np.ndarray, board: LedBoard | None,
             for mirror in (False, True):
                 q = quad[::-1] if mirror else quad
                 for rot in range(4):
-                    got = _label(pts, ci, rest_idx, np.roll(q, rot, axis=0), corners_g, gc, cue_g, node_index,
-                                 board, params, partial=len(rest_idx) < n_grid)
+                    got = _label(pts, ci, rest_idx, np.roll(q, rot, axis=0), corners_g, grid, params,
+                                 partial=len(rest_idx) < n_grid)
                     if got is not None:
                         found.append((ci, rest_idx, got[0], got[1]))
     if len({(c, tuple(o)) for c, _, o, _ in found}) != 1:
@@ -132,10 +129,32 @@ def _identify(centroid_px: np.ndarray, board: LedBoard | None,
     return out, cue_off
 
 
-def _label(pts, ci, rest_idx, src, corners_g, gc, cue_g, node_index, board, params, partial):
-    """Node of each LED (indices into the board) and the cue's distance, under one corner assignment; or None."""
+@dataclass(frozen=True)
+class _Grid:
+    """The board in grid coordinates (col, row): its LEDs', its cue's, and which LED sits at each node."""
+
+    leds: np.ndarray
+    cue: np.ndarray
+    node_index: dict
+
+    @classmethod
+    def of(cls, board: LedBoard) -> "_Grid":
+        leds = np.column_stack([board.points_m[:, 0] / board.pitch_m + (board.cols - 1) / 2.0,
+                                (board.rows - 1) / 2.0 - board.points_m[:, 1] / board.pitch_m])
+        cue = np.array([board.cue_point_m[0] / board.pitch_m + (board.cols - 1) / 2.0,
+                        (board.rows - 1) / 2.0 - board.cue_point_m[1] / board.pitch_m])
+        return cls(leds, cue, {(int(round(c)), int(round(r))): k for k, (c, r) in enumerate(leds)})
+
+
+def _label(pts, ci, rest_idx, src, corners_g, grid: _Grid, params, partial):
+    """Node of each LED (indices into the board) and the cue's distance, under one corner assignment; or None.
+
+    ``src`` are the image's outline corners taken as the grid corners ``corners_g``; ``ci`` the
+    candidate cue's row of ``pts``, ``rest_idx`` the others'.
+    """
     import cv2
 
+    gc, cue_g, node_index = grid.leds, grid.cue, grid.node_index
     tol = params.grid_tolerance
     rest = pts[rest_idx]
     H, _ = cv2.findHomography(src, corners_g, 0)
