@@ -224,6 +224,9 @@ def identify_board_among(centroid_px: np.ndarray, board: LedBoard | None = None,
     reflection) lies outside the board's grid, so it is a vertex of the convex
     hull of the ``K + k`` brightest candidates: for ``k = 0 .. max_strays``
     every choice of ``k`` hull vertices is left out and the rest identified.
+    For ``k <= 1`` boards short of LEDs (down to ``params.min_board_leds``) are
+    tried after the whole one: the brightest ``m + k`` for ``m = K - 1, ...``
+    (LEDs cut off by the border, or an oblique board's far side dimmer than a stray).
     The grid is symmetric, so only the cue fixes the labelling, and a stray
     near the cue's place can stand in for it under another rotation: of the
     labellings found at the smallest ``k``, the one whose cue lies nearest its
@@ -238,8 +241,9 @@ def identify_board_among(centroid_px: np.ndarray, board: LedBoard | None = None,
     n = board.rows * board.cols + 1
     n_min = min(max(int(params.min_board_leds), 4), n - 1) + 1
     for k in range(0, max_strays + 1):
-        # the whole board first, then boards short of a few LEDs (cut off by the border)
-        for m in range(n, n_min - 1, -1):
+        # the whole board first, then (with at most one stray among the brightest: each stray left out
+        # multiplies the tries) boards short of a few LEDs, cut off by the border or dimmer than the strays
+        for m in (range(n, n_min - 1, -1) if k <= 1 else (n,)):
             if len(pts) < m + k:
                 continue
             top = pts[:m + k]
