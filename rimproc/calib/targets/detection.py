@@ -178,10 +178,10 @@ def detect_blobs(image: np.ndarray, params: TargetParams = TargetParams()) -> Bl
     h, w = diff.shape
     vv, uu = np.mgrid[0:h, 0:w]
     cents, areas, fluxes, peaks, spreads = [], [], [], [], []
+    recorded = np.asarray(image, dtype=float)
     raw = None
     if params.threshold == "tophat":
-        raw = np.asarray(image, dtype=float)
-        raw = np.where(np.isfinite(raw), raw, np.nanmedian(raw) if np.isfinite(raw).any() else 0.0)
+        raw = np.where(np.isfinite(recorded), recorded, np.nanmedian(recorded) if np.isfinite(recorded).any() else 0.0)
         busy = ndimage.binary_dilation(labels > 0, structure=np.ones((3, 3)), iterations=2)
     if n:
         grown = ndimage.grey_dilation(labels, size=(3, 3))
@@ -214,7 +214,7 @@ def detect_blobs(image: np.ndarray, params: TargetParams = TargetParams()) -> Bl
             if area >= 3:
                 # a spot clipped at the full well (two or more pixels at its very peak) blooms into a streak
                 # along the columns (a CCD's transfer direction): saturated, it is no scene edge's residual
-                top = np.asarray(image, dtype=float)[sl][comp]
+                top = recorded[sl][comp]
                 clipped = np.count_nonzero(top >= top.max() * (1.0 - 1e-6)) >= 2
                 if ev[0] <= 0 or (np.sqrt(ev[1] / ev[0]) > params.max_elongation and not clipped):
                     continue
