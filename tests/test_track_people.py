@@ -283,3 +283,42 @@ def test_a_person_coming_out_from_behind_something_nearer_is_followed_on_the_clu
     visible = [f for f in range(len(walk)) if data["visible"][f, 1] > 0.2]
     assert seen[0] <= visible[0] + 1
     assert all(_iou(r.box_px, data["box_px"][r.frame, 1]) > 0.5 for r in tracks.rows)
+
+
+def test_a_head_above_someone_nearer_is_its_persons_measurement_though_its_body_centre_is_too_high():
+    """A person behind someone nearer shows the head above them; the head's body centre, taken from the part
+    as from a whole body, is 0.7 m too high. The cluster is hidden below (something nearer lies under it), so
+    only the distance on the floor counts: 0.1 m from the track's prediction, and the track takes the head,
+    not a piece of the person behind 0.6 m away (three people crossing at 25 Hz). A cluster with the
+    background below it keeps the 3D distance."""
+    from rimproc.model import Distortion, Intrinsics
+    from rimproc.track.background import Background
+    from rimproc.track.multi import MultiTracker, TrackerParams, _Track
+    from rimproc.track.threshold import Cluster
+
+    bg = Background(np.full((20, 30), 5.0), np.full((20, 30), 1e-4), np.full((20, 30), 10))
+    mt = MultiTracker(bg, Intrinsics(20.0, 20.0, 15.0, 10.0, 0.0), Distortion(), TrackerParams(method="threshold"),
+                      np.random.default_rng(0))
+    d = np.full((20, 30), 5.0)
+    d[2:6, 3:8] = 4.0                     # the head, 4 x 5 px at 4 m
+    d[6:20, 1:10] = 3.0                   # someone nearer right below it
+    head = Cluster(np.array([3, 2, 7, 5.0]), np.argwhere(d == 4.0), 4.0, np.zeros(3))
+    assert mt._hidden_below(head, d)
+    d[6:20, 1:10] = 5.0                   # the background below it
+    assert not mt._hidden_below(head, d)
+
+    def taken(hidden_below):
+        mt._world = True
+        mt.tracks = [_Track(1, None, np.array([0.0, 3.0, 0.8]), np.zeros(3), np.array([10, 2, 14, 18.0]), 2.0, 0.0)]
+        cl = [Cluster(np.array([2, 4, 6, 16.0]), np.zeros((0, 2), int), 3.0, np.zeros(3)) for _ in range(2)]
+        meas = [(cl[0].box_px, np.array([0.1, 3.0, 1.54])), (cl[1].box_px, np.array([0.6, 3.0, 0.85]))]
+        return mt._associate(2.04, cl, meas, hidden_below).get(0)
+
+    assert taken([True, False]) == 0      # the head
+    assert taken([False, False]) == 1     # in 3D the head is beyond the 0.7 m gate
+    # its reported body centre keeps the height the track had in full view
+    tr = mt.tracks[0]
+    tr.height_m = 0.85
+    kept = mt._keep_height(tr, np.array([0.1, 3.0, 1.54]), np.array([3, 2, 7, 5.0]), np.eye(4), hidden_below=True)
+    np.testing.assert_allclose(kept, [0.1, 3.0, 0.85])
+    assert tr.height_m == 0.85

@@ -113,6 +113,7 @@ class MultiTracker:
         self.tracks: list[_Track] = []
         self._next_id = 1
         self._last_t: float | None = None
+        self._world = False     # positions of the current frame are in the world frame (a pose is given)
 
     def _new_id(self) -> int:
         i = self._next_id
@@ -171,14 +172,22 @@ class MultiTracker:
         unseen = max(t_s - tr.last_seen_s - 1e-9, 0.0)
         return self.params.gate_m + self.params.coast_gate_m_s * unseen if unseen > 0.3 else self.params.gate_m
 
-    def _cost(self, t_s: float, meas) -> np.ndarray:
-        """3D distance of each track's prediction to each measurement; inf beyond the track's gate."""
+    def _cost(self, t_s: float, meas, floor_only=None) -> np.ndarray:
+        """3D distance of each track's prediction to each measurement; inf beyond the track's gate.
+
+        ``floor_only[j]`` (world frame only): measurement ``j`` is of a part hidden below by something
+        nearer (:meth:`_hidden_below`), whose body centre height is unknown, so only the horizontal
+        distance counts. A head seen above a nearer person has its body centre, taken from the head as
+        from a whole body, 0.7 m too high: in 3D it fell outside the gate and the track took a piece of
+        the person behind instead (three people crossing at 25 Hz).
+        """
         cost = np.full((len(self.tracks), len(meas)), np.inf)
         for i, tr in enumerate(self.tracks):
             pred, gate = tr.predicted(t_s), self._gate(tr, t_s)
             for j, m in enumerate(meas):
                 if m is not None:
-                    dist = float(np.linalg.norm(m[1] - pred))
+                    axes = 2 if self._world and floor_only is not None and floor_only[j] else 3
+                    dist = float(np.linalg.norm((m[1] - pred)[:axes]))
                     cost[i, j] = dist if dist <= gate else np.inf
         return cost
 
@@ -200,7 +209,7 @@ class MultiTracker:
         p = self.params
         if not clusters:
             return clusters, labels, meas, set()
-        cost = self._cost(t_s, meas)
+        cost = self._cost(t_s, meas, [self._hidden_below(c, d) for c in clusters])
         near = {}
         for i in range(len(self.tracks)):
             if np.isfinite(cost[i]).any():
@@ -237,10 +246,13 @@ class MultiTracker:
         """A position of the track's frame in the camera frame."""
         return pos if T_world_cam is None else T_world_cam[:3, :3].T @ (pos - T_world_cam[:3, 3])
 
-    def _associate(self, t_s: float, clusters, meas) -> dict[int, int]:
-        """Track index -> cluster index: by predicted 3D body centre, then by overlap in the image."""
+    def _associate(self, t_s: float, clusters, meas, hidden_below=None) -> dict[int, int]:
+        """Track index -> cluster index: by predicted 3D body centre, then by overlap in the image.
+
+        ``hidden_below[j]``: cluster ``j`` is hidden below by something nearer (see :meth:`_cost`).
+        """
         p = self.params
-        cost = self._cost(t_s, meas)
+        cost = self._cost(t_s, meas, hidden_below)
         pairs = dict(assign(cost, p.gate_m + p.coast_gate_m_s * p.coast_s))
         # second stage: tracks and clusters left over that overlap in the image (a person half out of the
         # picture or a noisy 3D centre moves the body centre by more than the gate)
@@ -310,6 +322,19 @@ class MultiTracker:
             v_floor = v1 + int(np.argmax(hidden))
         return np.array([box[0], box[1], box[2], float(v_floor)])
 
+    def _hidden_below(self, cl, d: np.ndarray) -> bool:
+        """Whether something nearer lies just below the cluster (the person's lower body is hidden).
+
+        True when at least half of the pixels of the two rows just below its box, over its columns,
+        are nearer than its median range by more than ``person_depth_m / 2``.
+        """
+        u0, v0, u1, v1 = (int(round(x)) for x in cl.box_px)
+        below = d[v1 + 1:min(v1 + 3, d.shape[0]), u0:u1 + 1]
+        if below.size == 0:
+            return False
+        return bool(np.mean(np.nan_to_num(below, nan=np.inf) < cl.median_range_m - 0.5 * self.params.person_depth_m)
+                    >= 0.5)
+
     def _occluded_side(self, cl, d: np.ndarray) -> bool:
         """Whether something nearer borders the cluster on its left or right (the person is partly hidden).
 
@@ -358,17 +383,20 @@ class MultiTracker:
                 best, best_d = tr, dist
         return best
 
-    def _keep_height(self, tr: _Track, pos: np.ndarray, box: np.ndarray, T_world_cam) -> np.ndarray:
-        """The body centre with the track's height while its box touches the image's side or top.
+    def _keep_height(self, tr: _Track, pos: np.ndarray, box: np.ndarray, T_world_cam,
+                     hidden_below: bool = False) -> np.ndarray:
+        """The body centre with the track's height while its box touches the image's side or top,
+        or while its cluster is hidden below by something nearer.
 
         A person cut by the image's side or top shows a part whose top is not the head, so the
         height from the visible top is wrong (by up to 0.6 m on a person leaving at a corner);
-        the height measured while the person was wholly in view is kept instead.
+        a head above someone nearer gives a body centre 0.7 m too high. The height measured while
+        the person was wholly in view is kept instead.
         """
         if T_world_cam is None:
             return pos
         w = self.rays_cam.shape[1]
-        if not (box[0] <= 0 or box[1] <= 0 or box[2] >= w - 1):
+        if not (box[0] <= 0 or box[1] <= 0 or box[2] >= w - 1 or hidden_below):
             # wholly in view, or cut by the bottom edge only (close to the camera: the measurement already
             # takes the body centre as a share of the visible top's height, and keeping another height
             # would part the track from its measurements)
@@ -451,6 +479,7 @@ class MultiTracker:
         """
         p = self.params
         frame_name = "camera" if T_world_cam is None else "world"
+        self._world = T_world_cam is not None
         d = np.asarray(distance_m, dtype=np.float64)
         dt = 0.0 if self._last_t is None else float(t_s - self._last_t)
         fg = clean_mask(foreground_mask(d, self.background, p.background), p.clusters)
@@ -459,7 +488,8 @@ class MultiTracker:
         raw = None if raw_distance_m is None else np.asarray(raw_distance_m, dtype=np.float64)
         meas = [self._measure(d, c.pixels, T_world_cam, raw) for c in clusters]
         clusters, labels, meas, parts = self._split_merged(t_s, d, clusters, labels, meas, T_world_cam, raw)
-        pairs = self._associate(t_s, clusters, meas)
+        hidden_below = [self._hidden_below(c, d) for c in clusters]
+        pairs = self._associate(t_s, clusters, meas, hidden_below)
         claimed = {j: i for i, j in pairs.items()}
         outputs: list[TrackOutput] = []
         for tr in self.tracks:
@@ -530,7 +560,7 @@ class MultiTracker:
                         box, pos = meas[j]
             if dt > 0:
                 self._update_velocity(tr, pos, t_s, dt, world=T_world_cam is not None)
-            pos = self._keep_height(tr, pos, box, T_world_cam)
+            pos = self._keep_height(tr, pos, box, T_world_cam, j is not None and hidden_below[j])
             tr.position_m, tr.box_px, tr.last_seen_s = pos, box, t_s
             outputs.append(TrackOutput(tr.id, np.asarray(box, float), float(conf), pos, frame_name))
         outputs += self._births(t_s, d, clusters, labels, meas, claimed, parts, frame_name)
