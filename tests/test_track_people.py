@@ -215,8 +215,15 @@ def test_a_piece_of_a_person_seen_in_the_frame_is_no_new_track():
     cl = [Cluster(np.array([2, 4, 6, 16.0]), np.zeros((0, 2), int), 3.0, np.zeros(3)) for _ in range(2)]
     # the first 0.2 m from the person seen in this frame (an arm cut off by a range jump), the second 0.6 m
     meas = [(cl[0].box_px, np.array([0.2, 3.0, 0.9])), (cl[1].box_px, np.array([0.6, 3.0, 0.9]))]
-    born = mt._births(2.0, np.full((20, 30), 3.0), cl, np.full((20, 30), -1), meas, {}, set(), "world")
+    born = mt._births(2.0, np.full((20, 30), 3.0), cl, np.full((20, 30), -1), meas, {}, {}, "world")
     assert [b.position_m[0] for b in born] == [0.6] and [tr.id for tr in mt.tracks] == [1, 2]
+    # the same two clusters as parts of a split between tracks' predictions are people of their own; as parts
+    # of a cluster wider than one person (split without any track), the near one is half of the person seen
+    for kind, born_x in (("tracks", [0.2, 0.6]), ("wide", [0.6])):
+        mt.tracks = mt.tracks[:1]
+        born = mt._births(2.0, np.full((20, 30), 3.0), cl, np.full((20, 30), -1), meas, {}, {0: kind, 1: kind},
+                          "world")
+        assert [b.position_m[0] for b in born] == born_x, kind
 
 
 
@@ -322,3 +329,38 @@ def test_a_head_above_someone_nearer_is_its_persons_measurement_though_its_body_
     kept = mt._keep_height(tr, np.array([0.1, 3.0, 1.54]), np.array([3, 2, 7, 5.0]), np.eye(4), hidden_below=True)
     np.testing.assert_allclose(kept, [0.1, 3.0, 0.85])
     assert tr.height_m == 0.85
+
+
+def test_a_track_unseen_for_a_while_claims_no_part_of_a_cluster_its_prediction_falls_on():
+    """A hidden person's coasting prediction falls on the person who hides them: the near person's cluster is
+    not split for it (a part would put the hidden track on the near person; three people crossing at 25 Hz,
+    then a re-identification 2 m off). A track seen in the previous frame still gets its part."""
+    from rimproc.camera import pixel_rays
+    from rimproc.model import Distortion, Intrinsics
+    from rimproc.track.background import Background, foreground_mask
+    from rimproc.track.multi import MultiTracker, TrackerParams, _Track
+    from rimproc.track.threshold import find_clusters
+
+    h, w = 60, 80
+    intr = Intrinsics(100.0, 100.0, 40.0, 30.0, 0.0)
+    bg = Background(np.full((h, w), 6.0), np.full((h, w), 1e-4), np.full((h, w), 10))
+    params = TrackerParams(method="threshold")
+    mt = MultiTracker(bg, intr, Distortion(), params, np.random.default_rng(0))
+    d = np.full((h, w), 6.0)
+    d[10:51, 30:50] = 3.0                     # two people side by side at 3 m, 0.6 m wide together: one cluster
+    rays = pixel_rays(w, h, intr, Distortion())[:, :, 0, :]
+    clusters, labels = find_clusters(d, foreground_mask(d, bg, params.background), rays, intr.fy, params.clusters,
+                                     bg.sigma_m, intr.fx)
+    assert len(clusters) == 1
+    meas = [mt._measure(d, c.pixels, None) for c in clusters]
+    centre = meas[0][1]
+    box = clusters[0].box_px
+
+    def split(unseen_s):
+        mt.tracks = [_Track(1, None, centre - [0.15, 0, 0], np.zeros(3), box, 1.96, 0.0),
+                     _Track(2, None, centre + [0.15, 0, 0], np.zeros(3), box, 2.0 - unseen_s, 0.0)]
+        out, _, _, parts = mt._split_merged(2.0, d, clusters, labels, meas, None, None)
+        return len(out), parts
+
+    assert split(0.04) == (2, {0: "tracks", 1: "tracks"})
+    assert split(1.0) == (1, {})

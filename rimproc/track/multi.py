@@ -204,20 +204,25 @@ class MultiTracker:
         """Split each cluster on which two or more tracks' predictions fall (:mod:`.split`).
 
         Returns the clusters, labels and measurements with every split cluster
-        replaced by its parts, and the set of indices of parts.
+        replaced by its parts, and the indices of parts: ``{index: "tracks" or "wide"}``, a
+        part of a split between tracks' predictions or of a cluster wider than one person.
         """
         p = self.params
         if not clusters:
-            return clusters, labels, meas, set()
+            return clusters, labels, meas, {}
         cost = self._cost(t_s, meas, [self._hidden_below(c, d) for c in clusters])
         near = {}
         for i in range(len(self.tracks)):
+            # a track unseen for a while may be hidden behind the very person whose cluster its prediction falls
+            # on: it claims no part of it (it takes a whole cluster when the person comes back)
+            if t_s - self.tracks[i].last_seen_s > p.reid_min_unseen_s:
+                continue
             if np.isfinite(cost[i]).any():
                 near.setdefault(int(np.argmin(cost[i])), []).append(i)
-        out, parts_idx = [], set()
+        out, parts_idx = [], {}
         for j, cl in enumerate(clusters):
             who = near.get(j, [])
-            parts = None
+            parts, kind = None, "tracks"
             if len(who) >= 2:
                 seeds = np.array([floor_xy(self._to_cam(self.tracks[i].predicted(t_s), T_world_cam), T_world_cam)
                                   for i in who])
@@ -225,17 +230,17 @@ class MultiTracker:
                                       p.clusters.min_pixels, p.split)
             if parts is None:
                 # wider than one person and of two full heights: people side by side (e.g. walking in together)
-                parts = split_wide(cl, d, self.rays_cam, T_world_cam, p.split.wide_m,
-                                   p.clusters.min_pixels, p.split)
+                parts, kind = split_wide(cl, d, self.rays_cam, T_world_cam, p.split.wide_m,
+                                         p.clusters.min_pixels, p.split), "wide"
             if parts is None:
                 out.append(cl)
                 continue
             for part in parts:
                 if part is not None:
-                    parts_idx.add(len(out))
+                    parts_idx[len(out)] = kind
                     out.append(part)
         if not parts_idx:
-            return clusters, labels, meas, set()
+            return clusters, labels, meas, {}
         labels = np.full_like(labels, -1)
         for k, cl in enumerate(out):
             labels[cl.pixels[:, 0], cl.pixels[:, 1]] = k
@@ -277,7 +282,9 @@ class MultiTracker:
                                       if b is not None):
                 continue
             box, pos = meas[j]
-            if j not in parts and any(t_s == tr.last_seen_s and np.linalg.norm((pos - tr.position_m)[:2])
+            # (a part of a cluster wider than one person is a guess made without any track: near a person seen
+            # in this frame it is half of that person, split across a body seen obliquely or with an arm out)
+            if parts.get(j) != "tracks" and any(t_s == tr.last_seen_s and np.linalg.norm((pos - tr.position_m)[:2])
                                       < p.merge_inside_m for tr in self.tracks):
                 continue    # a piece of a person seen in this frame (an arm or half a body cut off by a range jump)
             filt = None
