@@ -120,6 +120,25 @@ def test_clusters_separate_people_by_range_continuity_and_give_their_boxes():
     assert len(merged) == 1
 
 
+def test_a_tracks_window_adds_only_the_foreground_attached_to_its_cluster():
+    """Foreground no cluster took inside a Condensation track's window: an arm touching the cluster (also
+    diagonally) belongs to its person; flying pixels at the edge of someone nearer, two columns off, do not."""
+    from rimproc.track.boxes import connected_to
+
+    own = np.zeros((20, 30), bool)
+    own[4:16, 10:16] = True                      # the track's cluster
+    mask = own.copy()
+    mask[8:10, 16:20] = True                     # an arm, touching it
+    mask[16, 16] = mask[17, 17] = True           # a hand, touching it diagonally
+    mask[3:17, 5:8] = True                       # flying pixels two columns off
+    got = connected_to(mask, own)
+    want = np.zeros_like(own)
+    want[8:10, 16:20] = True
+    want[16, 16] = want[17, 17] = True
+    np.testing.assert_array_equal(got, want)
+    assert not connected_to(own, own).any()
+
+
 def test_pixel_to_camera_inverts_projection_and_body_centre_hits_the_axis():
     room = SyntheticRoom()
     rng = np.random.default_rng(2)

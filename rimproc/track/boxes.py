@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["iou", "window_mask", "covered", "inside"]
+__all__ = ["iou", "window_mask", "connected_to", "covered", "inside"]
 
 
 def iou(a: np.ndarray, b: np.ndarray) -> float:
@@ -30,6 +30,25 @@ def window_mask(mask: np.ndarray, box: np.ndarray, margin: float) -> np.ndarray:
     if u1 >= u0 and v1 >= v0:
         out[v0:v1 + 1, u0:u1 + 1] = mask[v0:v1 + 1, u0:u1 + 1]
     return out
+
+
+def connected_to(mask: np.ndarray, own: np.ndarray) -> np.ndarray:
+    """The pieces of ``mask`` (8-connected) that touch ``own`` or lie next to it (``own`` itself excluded).
+
+    A Condensation track's window holds, besides its own cluster, foreground no cluster took: the
+    person's own thin parts, but also flying pixels at the silhouette of someone nearer (their
+    range lies between that person's and the background's, so they pass the window's range test)
+    and pieces of a person behind. Only the pieces attached to the track's own cluster are its person.
+    """
+    from scipy import ndimage
+
+    eight = np.ones((3, 3), bool)
+    extra = mask & ~own
+    comp, n = ndimage.label(extra, structure=eight)
+    if n == 0:
+        return np.zeros_like(extra)
+    hit = np.unique(comp[ndimage.binary_dilation(own, structure=eight) & extra])
+    return np.isin(comp, hit[hit > 0])
 
 
 def covered(box: np.ndarray, others: list) -> float:

@@ -25,7 +25,8 @@ import numpy as np
 from rimproc.camera import pixel_rays, project
 from rimproc.model import Distortion, Intrinsics
 from rimproc.track.background import Background, foreground_mask
-from rimproc.track.boxes import covered as _covered, inside as _inside, iou as _iou, window_mask as _window_mask
+from rimproc.track.boxes import (connected_to as _connected_to, covered as _covered, inside as _inside, iou as _iou,
+                                 window_mask as _window_mask)
 from rimproc.track.condensation import Condensation, initialise
 from rimproc.track.params import METHODS, TrackerParams
 from rimproc.track.split import floor_xy, split_cluster, split_wide
@@ -531,8 +532,9 @@ class MultiTracker:
                     if j is not None:
                         # the person's extent: the track's own cluster counts whole (the particles' box is a
                         # noisy, often offset estimate; a window around it can cut off the head or the feet),
-                        # other unclaimed foreground only inside the window
-                        m = self._measure(d, np.argwhere(sel | (labels == j)), T_world_cam, raw)
+                        # other unclaimed foreground only inside the window and attached to the cluster
+                        own = labels == j
+                        m = self._measure(d, np.argwhere(_connected_to(sel, own) | own), T_world_cam, raw)
                 if m is None and j is not None:
                     m = meas[j]
                 seen = m is not None and (j is not None or conf >= p.support_rho)
