@@ -315,7 +315,6 @@ def test_a_head_above_someone_nearer_is_its_persons_measurement_though_its_body_
     assert not mt._hidden_below(head, d)
 
     def taken(hidden_below):
-        mt._world = True
         mt.tracks = [_Track(1, None, np.array([0.0, 3.0, 0.8]), np.zeros(3), np.array([10, 2, 14, 18.0]), 2.0, 0.0)]
         cl = [Cluster(np.array([2, 4, 6, 16.0]), np.zeros((0, 2), int), 3.0, np.zeros(3)) for _ in range(2)]
         meas = [(cl[0].box_px, np.array([0.1, 3.0, 1.54])), (cl[1].box_px, np.array([0.6, 3.0, 0.85]))]

@@ -114,7 +114,6 @@ class MultiTracker:
         self.tracks: list[_Track] = []
         self._next_id = 1
         self._last_t: float | None = None
-        self._world = False     # positions of the current frame are in the world frame (a pose is given)
 
     def _new_id(self) -> int:
         i = self._next_id
@@ -176,9 +175,9 @@ class MultiTracker:
     def _cost(self, t_s: float, meas, floor_only=None) -> np.ndarray:
         """3D distance of each track's prediction to each measurement; inf beyond the track's gate.
 
-        ``floor_only[j]`` (world frame only): measurement ``j`` is of a part hidden below by something
-        nearer (:meth:`_hidden_below`), whose body centre height is unknown, so only the horizontal
-        distance counts. A head seen above a nearer person has its body centre, taken from the head as
+        ``floor_only[j]`` (given in the world frame only): measurement ``j`` is of a part hidden below by
+        something nearer (:meth:`_hidden_below`), whose body centre height is unknown, so only the
+        horizontal distance counts. A head seen above a nearer person has its body centre, taken from the head as
         from a whole body, 0.7 m too high: in 3D it fell outside the gate and the track took a piece of
         the person behind instead (three people crossing at 25 Hz).
         """
@@ -187,7 +186,7 @@ class MultiTracker:
             pred, gate = tr.predicted(t_s), self._gate(tr, t_s)
             for j, m in enumerate(meas):
                 if m is not None:
-                    axes = 2 if self._world and floor_only is not None and floor_only[j] else 3
+                    axes = 2 if floor_only is not None and floor_only[j] else 3
                     dist = float(np.linalg.norm((m[1] - pred)[:axes]))
                     cost[i, j] = dist if dist <= gate else np.inf
         return cost
@@ -211,7 +210,7 @@ class MultiTracker:
         p = self.params
         if not clusters:
             return clusters, labels, meas, {}
-        cost = self._cost(t_s, meas, [self._hidden_below(c, d) for c in clusters])
+        cost = self._cost(t_s, meas, None if T_world_cam is None else [self._hidden_below(c, d) for c in clusters])
         near = {}
         for i in range(len(self.tracks)):
             # a track unseen for a while may be hidden behind the very person whose cluster its prediction falls
@@ -252,13 +251,13 @@ class MultiTracker:
         """A position of the track's frame in the camera frame."""
         return pos if T_world_cam is None else T_world_cam[:3, :3].T @ (pos - T_world_cam[:3, 3])
 
-    def _associate(self, t_s: float, clusters, meas, hidden_below=None) -> dict[int, int]:
+    def _associate(self, t_s: float, clusters, meas, floor_only=None) -> dict[int, int]:
         """Track index -> cluster index: by predicted 3D body centre, then by overlap in the image.
 
-        ``hidden_below[j]``: cluster ``j`` is hidden below by something nearer (see :meth:`_cost`).
+        ``floor_only[j]``: cluster ``j`` is compared on the floor plane only (see :meth:`_cost`).
         """
         p = self.params
-        cost = self._cost(t_s, meas, hidden_below)
+        cost = self._cost(t_s, meas, floor_only)
         pairs = dict(assign(cost, p.gate_m + p.coast_gate_m_s * p.coast_s))
         # second stage: tracks and clusters left over that overlap in the image (a person half out of the
         # picture or a noisy 3D centre moves the body centre by more than the gate)
@@ -337,11 +336,13 @@ class MultiTracker:
         are nearer than its median range by more than ``person_depth_m / 2``.
         """
         u0, v0, u1, v1 = (int(round(x)) for x in cl.box_px)
-        below = d[v1 + 1:min(v1 + 3, d.shape[0]), u0:u1 + 1]
-        if below.size == 0:
-            return False
-        return bool(np.mean(np.nan_to_num(below, nan=np.inf) < cl.median_range_m - 0.5 * self.params.person_depth_m)
-                    >= 0.5)
+        return self._mostly_nearer(d[v1 + 1:min(v1 + 3, d.shape[0]), u0:u1 + 1], cl)
+
+    def _mostly_nearer(self, region: np.ndarray, cl) -> bool:
+        """Whether at least half of ``region``'s pixels are nearer than the cluster by more than
+        ``person_depth_m / 2`` (invalid pixels are not; an empty region is not)."""
+        near = cl.median_range_m - 0.5 * self.params.person_depth_m
+        return bool(region.size) and bool(np.mean(np.nan_to_num(region, nan=np.inf) < near) >= 0.5)
 
     def _occluded_side(self, cl, d: np.ndarray) -> bool:
         """Whether something nearer borders the cluster on its left or right (the person is partly hidden).
@@ -350,12 +351,8 @@ class MultiTracker:
         either side of its box are nearer than its median range by more than ``person_depth_m / 2``.
         """
         u0, v0, u1, v1 = (int(round(x)) for x in cl.box_px)
-        near = cl.median_range_m - 0.5 * self.params.person_depth_m
-        for cols in (slice(max(u0 - 2, 0), u0), slice(u1 + 1, min(u1 + 3, d.shape[1]))):
-            side = d[v0:v1 + 1, cols]
-            if side.size and np.mean(np.nan_to_num(side, nan=np.inf) < near) >= 0.5:
-                return True
-        return False
+        return any(self._mostly_nearer(d[v0:v1 + 1, cols], cl)
+                   for cols in (slice(max(u0 - 2, 0), u0), slice(u1 + 1, min(u1 + 3, d.shape[1]))))
 
     def _record_apart(self, outputs: list[TrackOutput]) -> None:
         """Note the pairs of tracks seen in this frame with ``apart_px`` or more between their boxes."""
@@ -487,7 +484,6 @@ class MultiTracker:
         """
         p = self.params
         frame_name = "camera" if T_world_cam is None else "world"
-        self._world = T_world_cam is not None
         d = np.asarray(distance_m, dtype=np.float64)
         dt = 0.0 if self._last_t is None else float(t_s - self._last_t)
         fg = clean_mask(foreground_mask(d, self.background, p.background), p.clusters)
@@ -497,7 +493,7 @@ class MultiTracker:
         meas = [self._measure(d, c.pixels, T_world_cam, raw) for c in clusters]
         clusters, labels, meas, parts = self._split_merged(t_s, d, clusters, labels, meas, T_world_cam, raw)
         hidden_below = [self._hidden_below(c, d) for c in clusters]
-        pairs = self._associate(t_s, clusters, meas, hidden_below)
+        pairs = self._associate(t_s, clusters, meas, None if T_world_cam is None else hidden_below)
         claimed = {j: i for i, j in pairs.items()}
         outputs: list[TrackOutput] = []
         for tr in self.tracks:
