@@ -219,6 +219,11 @@ def plan_frames(scene: Scene, intr=None, dist=None, width: int = 0, height: int 
                      None if ref is None else np.asarray(ref, float))
 
 
+#: Overrides that describe one unit's true geometry, which its recordings do not know (they get
+#: the datasheet's intrinsics and no distortion).
+_UNIT_GEOMETRY = ("intrinsics", "distortion")
+
+
 def build_sensor(scene: Scene):
     """The true sensor model of a scene and the nominal preset.
 
@@ -227,7 +232,10 @@ def build_sensor(scene: Scene):
     sensor : simbench.sensor.SensorModel
         Preset with the scene's overrides (effects off when ``effects: false``).
     nominal : simbench.sensor.SensorModel
-        The preset as shipped (its intrinsics go to ``/camera``).
+        The preset with the overrides that change the camera's design (size, pixel pitch, focal
+        length, modulation, integration time, ...), not those of this unit's true ``intrinsics``
+        and ``distortion``: its size, rates and datasheet intrinsics go to the recording and
+        ``/camera``, so a scene may model a camera other than the preset's (another resolution).
 
     Raises
     ------
@@ -276,6 +284,8 @@ def build_sensor(scene: Scene):
         except (TypeError, ValueError) as exc:
             raise input_error(scene.path, f"{key}: {exc}") from None
     sensor = nominal.replace(**kw) if kw else nominal
+    design = {k: v for k, v in kw.items() if k not in _UNIT_GEOMETRY}
+    nominal = nominal.replace(**design) if design else nominal
     if not spec.effects:
         sensor = sensor.with_effects_off()
     return sensor, nominal

@@ -100,6 +100,28 @@ def test_sensor_overrides_apply_and_are_checked():
         build_sensor(_scene("s.yaml", sensor={"preset": "SR9"}))
 
 
+def test_a_scene_may_model_another_resolution_and_its_recording_says_so(tmp_path):
+    """Size, pitch and integration time overrides reach the recording and /camera; a unit's true intrinsics do not."""
+    from rimproc.io import open_recording
+    from simbench.render import render_scene
+
+    over = {"width": 88, "height": 72, "pixel_pitch_m": 80e-6, "integration_time_s": 0.01,
+            "intrinsics": {"fx": 101.0, "fy": 101.2, "cx": 44.0, "cy": 35.3}}
+    sc = _scene(tmp_path / "s.yaml", sensor={"preset": "SR3000", "overrides": over})
+    sensor, nominal = build_sensor(sc)
+    assert (nominal.width, nominal.height, nominal.integration_time_s) == (88, 72, 0.01)
+    assert nominal.nominal_intrinsics.fx == pytest.approx(sensor.focal_length_m / 80e-6)
+    assert nominal.intrinsics == build_sensor(_scene(tmp_path / "p.yaml"))[1].intrinsics  # not the unit's
+    path = render_scene(sc, tmp_path / "r.h5", frames=1, seed=1, created="2000-01-01T00:00:00+00:00")
+    with open_recording(path) as rec:
+        assert (rec.width, rec.height) == (88, 72)
+        assert rec.read("raw").shape[-2:] == (72, 88)
+        assert rec.sensor.integration_time_s == pytest.approx(0.01)
+        intr = rec.sensor.intrinsics
+        assert (intr.fx, intr.cx, intr.cy) == pytest.approx(
+            (sensor.focal_length_m / 80e-6, 43.5, 35.5))
+
+
 def test_effects_off_switches_the_model_off():
     sensor, _ = build_sensor(_scene("s.yaml", sensor={"preset": "SR2", "effects": False}))
     assert not sensor.shot_noise and not sensor.cyclic and not sensor.fpn
