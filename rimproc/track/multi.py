@@ -332,11 +332,11 @@ class MultiTracker:
     def _hidden_below(self, cl, d: np.ndarray) -> bool:
         """Whether something nearer lies just below the cluster (the person's lower body is hidden).
 
-        True when at least half of the pixels of the two rows just below its box, over its columns,
-        are nearer than its median range by more than ``person_depth_m / 2``.
+        True when at least half of the pixels of the ``band_px`` rows just below its box, over its
+        columns, are nearer than its median range by more than ``person_depth_m / 2``.
         """
         u0, v0, u1, v1 = (int(round(x)) for x in cl.box_px)
-        return self._mostly_nearer(d[v1 + 1:min(v1 + 3, d.shape[0]), u0:u1 + 1], cl)
+        return self._mostly_nearer(d[v1 + 1:min(v1 + 1 + self.params.band_px, d.shape[0]), u0:u1 + 1], cl)
 
     def _mostly_nearer(self, region: np.ndarray, cl) -> bool:
         """Whether at least half of ``region``'s pixels are nearer than the cluster by more than
@@ -347,12 +347,14 @@ class MultiTracker:
     def _occluded_side(self, cl, d: np.ndarray) -> bool:
         """Whether something nearer borders the cluster on its left or right (the person is partly hidden).
 
-        True when, over the cluster's rows, at least half of the pixels in the two columns just outside
-        either side of its box are nearer than its median range by more than ``person_depth_m / 2``.
+        True when, over the cluster's rows, at least half of the pixels in the ``band_px`` columns just
+        outside either side of its box are nearer than its median range by more than
+        ``person_depth_m / 2``.
         """
         u0, v0, u1, v1 = (int(round(x)) for x in cl.box_px)
+        b = self.params.band_px
         return any(self._mostly_nearer(d[v0:v1 + 1, cols], cl)
-                   for cols in (slice(max(u0 - 2, 0), u0), slice(u1 + 1, min(u1 + 3, d.shape[1]))))
+                   for cols in (slice(max(u0 - b, 0), u0), slice(u1 + 1, min(u1 + 1 + b, d.shape[1]))))
 
     def _record_apart(self, outputs: list[TrackOutput]) -> None:
         """Note the pairs of tracks seen in this frame with ``apart_px`` or more between their boxes."""

@@ -141,6 +141,12 @@ class TrackerParams:
     floor_box : bool
         With the camera pose known, a reported box reaches down to the floor point beneath the
         body centre unless something nearer hides the legs (the feet are never foreground).
+    band_px : int
+        Rows below a cluster's box (is its lower body hidden?) and columns beside it (is it
+        partly hidden at a side?) that are looked at for something nearer.
+    reference_fx_px : float or None
+        The focal length [px] the pixel quantities here are given for (the SR-3000's); the
+        runner scales them to the camera's (:mod:`rimproc.track.pixel_scale`). None: as given.
     """
 
     method: str = "condensation"
@@ -177,5 +183,7 @@ class TrackerParams:
     complete_cut: bool = True
     floor_box: bool = True
     overlap_iou: float = 0.3
+    band_px: int = 2
+    reference_fx_px: float | None = 200.0
     smooth_accel_m_s2: float | None = 2.0
     smooth_meas_sigma_m: float = 0.06

@@ -29,6 +29,7 @@ from rimproc.model import Distortion, Intrinsics
 from rimproc.track.background import Background, OnlineBackground, background_from_frames
 from rimproc.track.cut import complete_cut_rows
 from rimproc.track.multi import MultiTracker, TrackerParams
+from rimproc.track.pixel_scale import scaled_to_camera
 
 __all__ = ["TrackRow", "read_distance", "run_tracker", "write_track_files", "read_mot", "camera_pose"]
 
@@ -164,6 +165,8 @@ def run_tracker(rec: Recording, params: TrackerParams, rng: np.random.Generator,
     ----------
     rec : Recording
     params : TrackerParams
+        Its pixel quantities are scaled to the camera's focal length
+        (:func:`rimproc.track.pixel_scale.scaled_to_camera`).
     rng : numpy.random.Generator
     intrinsics, distortion : optional
         Calibrated camera model; default the recording's ``/camera``.
@@ -188,6 +191,7 @@ def run_tracker(rec: Recording, params: TrackerParams, rng: np.random.Generator,
     if intr is None:
         raise input_error(rec.path, "has no /camera intrinsics; give --calibration")
     dist = distortion or rec.sensor.distortion
+    params = scaled_to_camera(params, intr.fx)
     if T_world_cam is not None:
         T_world_cam = np.asarray(T_world_cam, float)
     else:
