@@ -12,10 +12,12 @@ With ``--flags`` each recording is decoded first (``rimproc decode``: per-pixel
 pixels ``rimproc track`` leaves out by default (saturated, low amplitude,
 invalid), ``METHOD+tap`` the tap-inconsistent ones too, ``METHOD-keep`` keeps
 every pixel (``--keep-flags``). ``--noise-from-recording`` decodes with the flags' noise
-model scaled per pixel by the recording's own tap residuals.
+model scaled per pixel by the recording's own tap residuals. ``--pixel-scale S`` renders with a
+camera of S times the preset's resolution over the same view and the same light a pixel
+(:func:`simbench.frame_plan.with_pixel_scale`).
 
 Usage: python -m benchmarks.track_scenes SCENE.yaml ... [--seeds 5] [--calibration CAL.yaml]
-       [--work DIR] [--render-only] [--flags [--noise-from-recording]]
+       [--work DIR] [--render-only] [--flags [--noise-from-recording]] [--pixel-scale S]
 """
 
 from __future__ import annotations
@@ -30,15 +32,19 @@ KEYS = ("mota", "idf1", "id_switches", "trajectory_rmse_m", "stand_iou_min")
 WORST = {"mota": min, "idf1": min, "id_switches": max, "trajectory_rmse_m": max, "stand_iou_min": min}
 
 
-def render(scene: Path, seed: int, work: Path) -> Path:
-    """The recording of ``scene`` at ``seed`` in ``work`` (rendered when missing)."""
+def render(scene: Path, seed: int, work: Path, pixel_scale: float | None = None) -> Path:
+    """The recording of ``scene`` at ``seed`` in ``work`` (rendered when missing), with
+    ``pixel_scale`` seen by a camera of that many times the resolution (:func:`with_pixel_scale`)."""
+    from simbench.frame_plan import with_pixel_scale
     from simbench.render import render_scene
     from simbench.scene import load_scene
 
-    out = work / f"{scene.stem}_s{seed}.h5"
+    tag = "" if pixel_scale is None else f"_x{pixel_scale:g}"
+    out = work / f"{scene.stem}{tag}_s{seed}.h5"
     if not out.exists():
         tmp = out.with_suffix(".part.h5")
-        render_scene(load_scene(scene), tmp, seed=seed)
+        sc = load_scene(scene)
+        render_scene(sc if pixel_scale is None else with_pixel_scale(sc, pixel_scale), tmp, seed=seed)
         tmp.rename(out)
     return out
 
@@ -117,6 +123,9 @@ def main() -> None:
     ap.add_argument("--calibration", metavar="CAL.yaml", default=None)
     ap.add_argument("--work", metavar="DIR", default=None, help="keep the recordings here (default: a temporary folder)")
     ap.add_argument("--render-only", action="store_true")
+    ap.add_argument("--pixel-scale", type=float, default=None, metavar="S",
+                    help="render with a camera of S times the preset's resolution over the same view and the "
+                         "same light a pixel (give no --calibration: the shipped one is the preset's)")
     ap.add_argument("--flags", action="store_true", help="decode first; track with flagged pixels left out and kept")
     ap.add_argument("--noise-from-recording", action="store_true",
                     help="with --flags: scale the flags' noise model by the recording's own residuals")
@@ -128,7 +137,7 @@ def main() -> None:
         print(f"{'scene':20s} {'method':13s} " + " ".join(f"{k + ' med/worst':>26s}" for k in KEYS), flush=True)
         for scene in map(Path, args.scenes):
             base = load_scene(scene).seed
-            recs = [render(scene, base + args.seed_offset + k, work) for k in range(args.seeds)]
+            recs = [render(scene, base + args.seed_offset + k, work, args.pixel_scale) for k in range(args.seeds)]
             if args.render_only:
                 continue
             per = [evaluate(r, args.calibration, args.flags, args.noise_from_recording) for r in recs]

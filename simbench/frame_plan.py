@@ -289,3 +289,36 @@ def build_sensor(scene: Scene):
     if not spec.effects:
         sensor = sensor.with_effects_off()
     return sensor, nominal
+
+
+def with_pixel_scale(scene: Scene, scale: float) -> Scene:
+    """``scene`` seen by a camera of ``scale`` times its preset's resolution over the same view.
+
+    The sensor gets ``scale`` times the columns, rows and focal length in pixels (pixels ``scale``
+    times smaller, the same lens and distortion, the principal point at the same place in the
+    view) and ``scale**2`` times the emitter power, so every pixel collects the emitter's light it
+    did, with the same shot noise (the ambient light a pixel falls with its area): a finer camera
+    of the same class, to check that processing does not hang
+    on the SR-3000's pixel counts. The sizes, the pitch, the power and the true intrinsics are
+    those of the scene's sensor (its overrides included) scaled.
+
+    Parameters
+    ----------
+    scene : Scene
+    scale : float
+        Positive; the sizes are rounded to whole pixels.
+
+    Returns
+    -------
+    Scene
+    """
+    if not scale > 0:
+        raise ValueError(f"pixel scale must be positive, got {scale!r}")
+    p, _ = build_sensor(scene)
+    i = p.intrinsics
+    over = {"width": int(round(p.width * scale)), "height": int(round(p.height * scale)),
+            "pixel_pitch_m": p.pixel_pitch_m / scale, "emitter_power_w": p.emitter_power_w * scale * scale,
+            "intrinsics": {"fx": i.fx * scale, "fy": i.fy * scale, "cx": (i.cx + 0.5) * scale - 0.5,
+                           "cy": (i.cy + 0.5) * scale - 0.5, "skew": i.skew * scale}}
+    sensor = dataclasses.replace(scene.sensor, overrides={**scene.sensor.overrides, **over})
+    return dataclasses.replace(scene, sensor=sensor, name=f"{scene.name}_x{scale:g}")

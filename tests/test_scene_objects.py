@@ -122,6 +122,25 @@ def test_a_scene_may_model_another_resolution_and_its_recording_says_so(tmp_path
             (sensor.focal_length_m / 80e-6, 43.5, 35.5))
 
 
+def test_a_finer_camera_sees_the_same_view_with_the_same_light_a_pixel():
+    from simbench.frame_plan import with_pixel_scale
+
+    sc = _scene("s.yaml", sensor={"preset": "SR3000", "overrides": {"integration_time_s": 0.01}})
+    ref, _ = build_sensor(sc)
+    fine, nominal = build_sensor(with_pixel_scale(sc, 2.0))
+    assert (fine.width, fine.height, nominal.width, nominal.height) == (352, 288, 352, 288)
+    assert fine.integration_time_s == 0.01  # the scene's own override stays
+    assert (fine.intrinsics.fx, fine.intrinsics.fy) == pytest.approx((2 * ref.intrinsics.fx, 2 * ref.intrinsics.fy))
+    # the same ray through the principal point: pixel centre u maps to (u + 0.5) * 2 - 0.5
+    assert fine.intrinsics.cx == pytest.approx(2 * ref.intrinsics.cx + 0.5)
+    assert fine.distortion == ref.distortion
+    # a pixel a quarter of the area, lit by four times the power: the same electrons a pixel
+    assert fine.pixel_pitch_m ** 2 * fine.emitter_power_w == pytest.approx(ref.pixel_pitch_m ** 2 * ref.emitter_power_w)
+    assert nominal.nominal_intrinsics.fx == pytest.approx(2 * ref.nominal_intrinsics.fx)
+    with pytest.raises(ValueError, match="positive"):
+        with_pixel_scale(sc, 0.0)
+
+
 def test_effects_off_switches_the_model_off():
     sensor, _ = build_sensor(_scene("s.yaml", sensor={"preset": "SR2", "effects": False}))
     assert not sensor.shot_noise and not sensor.cyclic and not sensor.fpn
