@@ -80,6 +80,23 @@ def test_a_long_recordings_background_comes_from_frames_spread_over_it(tmp_path,
     assert tracks.ids == [1]
 
 
+def test_a_large_cameras_background_comes_from_as_many_frames_as_fit_in_memory():
+    """600 frames of a 640 x 576 depth camera would take 16 GB in the estimate; it takes the frames that fit."""
+    from rimproc.track.params import TrackerParams
+    from rimproc.track.runner import BACKGROUND_COPIES, background_frames_of
+
+    p = TrackerParams()
+    assert len(background_frames_of(5000, 144, 176, p)) == 600     # the SR-3000: the frame cap
+    big = background_frames_of(5000, 576, 640, p)
+    assert len(big) * BACKGROUND_COPIES * 8 * 576 * 640 <= p.background_memory_bytes
+    assert len(big) >= 0.9 * p.background_memory_bytes / (BACKGROUND_COPIES * 8 * 576 * 640)
+    assert big[0] == 0 and big[-1] == 4999 and np.ptp(np.diff(big)) <= 1  # spread evenly
+    assert len(background_frames_of(30, 576, 640, p)) == 30          # a short recording: all its frames
+    tiny = replace(p, background_memory_bytes=1.0)
+    assert len(background_frames_of(5000, 576, 640, tiny)) == p.background_min_frames
+    assert len(background_frames_of(0, 576, 640, p)) == 0
+
+
 def test_reading_chosen_frames_gives_those_frames_of_the_whole_read(tmp_path):
     """``read_distance(frames=...)`` decodes only the frames asked for (across blocks) and gives them as the
     whole read does, median filter included."""

@@ -26,7 +26,13 @@ class TrackerParams:
     background_max_frames : int
         The background of a longer recording is estimated from this many frames spread evenly
         over it (the far mode is a share of each pixel's time, which they keep; all frames of a
-        long recording would not fit in memory).
+        long recording would not fit in memory) ...
+    background_memory_bytes : float
+        ... and from no more frames than the estimate's working memory (some
+        ``BACKGROUND_COPIES`` float64 copies of its frames) fits in, but at least
+        ``background_min_frames``: 600 frames of 176 x 144 take 1.1 GB, of 640 x 576 (a depth
+        camera of today) 16 GB.
+    background_min_frames : int
     gate_m : float
         Largest 3D distance [m] between a track's predicted body centre and a
         cluster's for an assignment.
@@ -152,6 +158,8 @@ class TrackerParams:
     method: str = "condensation"
     background: BackgroundParams = field(default_factory=BackgroundParams)
     background_max_frames: int = 600
+    background_memory_bytes: float = 2.0e9
+    background_min_frames: int = 50
     clusters: ClusterParams = field(default_factory=ClusterParams)
     condensation: CondensationParams = field(default_factory=CondensationParams)
     gate_m: float = 0.7

@@ -31,7 +31,8 @@ from rimproc.track.cut import complete_cut_rows
 from rimproc.track.multi import MultiTracker, TrackerParams
 from rimproc.track.pixel_scale import scaled_to_camera
 
-__all__ = ["TrackRow", "read_distance", "run_tracker", "write_track_files", "read_mot", "camera_pose"]
+__all__ = ["TrackRow", "read_distance", "run_tracker", "write_track_files", "read_mot", "camera_pose",
+           "background_frames_of"]
 
 
 @dataclass(frozen=True)
@@ -132,15 +133,31 @@ def _background(rec: Recording, params: TrackerParams, first_frames: int | None,
                 break
             acc.update(frame)
         return acc.result()
-    # a long recording's background from frames spread evenly over it: the far mode is a share of each
-    # pixel's time, which a subsample keeps, and all frames of a long or large recording would not fit in
-    # memory (the estimate holds some five copies of its frames)
-    chosen = np.unique(np.linspace(0, rec.num_frames - 1, min(rec.num_frames, params.background_max_frames))
-                       .round().astype(int)) if rec.num_frames else np.zeros(0, int)
-    frames = [f for _, f in read_distance(rec, median_px=params.median_px, correction=correction,
-                                          skip_flags=skip_flags, frames=chosen)]
-    stack = np.stack(frames) if frames else np.zeros((0, rec.height, rec.width))
+    chosen = background_frames_of(rec.num_frames, rec.height, rec.width, params)
+    stack = np.zeros((len(chosen), rec.height, rec.width))
+    for k, (_, f) in enumerate(read_distance(rec, median_px=params.median_px, correction=correction,
+                                             skip_flags=skip_flags, frames=chosen)):
+        stack[k] = f
     return background_from_frames(stack, params.background)
+
+
+#: Float64 copies of its frames the background estimate holds at its peak, the stack included
+#: (measured with tracemalloc: 6.4 besides the stack).
+BACKGROUND_COPIES = 8
+
+
+def background_frames_of(num_frames: int, height: int, width: int, params: TrackerParams) -> np.ndarray:
+    """The frames (indices) a recording's background is estimated from: all, or as many as
+    ``params.background_max_frames`` and ``params.background_memory_bytes`` allow (at least
+    ``params.background_min_frames``), spread evenly over it.
+
+    The far mode is a share of each pixel's time, which an even subsample keeps.
+    """
+    if num_frames <= 0:
+        return np.zeros(0, int)
+    fit = int(params.background_memory_bytes // (BACKGROUND_COPIES * 8 * max(height * width, 1)))
+    n = min(num_frames, params.background_max_frames, max(fit, params.background_min_frames))
+    return np.unique(np.linspace(0, num_frames - 1, n).round().astype(int))
 
 
 def camera_pose(rec: Recording) -> np.ndarray | None:
