@@ -15,8 +15,8 @@ SR-3000's 200 px focal length: 176 x 144 pixels over 47 x 39 degrees). Two kinds
 ``s`` is rounded to a multiple of 0.25, so one camera keeps its parameters whether its nominal
 or its calibrated focal length is given (the SR-3000: 200 and 201.4 px), and is never below 1:
 on a camera coarser than the reference the smallest cluster stays above
-the noise specks it has to reject (measured on 88 x 72 renders of the people scenes: scaling
-down lost MOTA on three of five scenes). Quantities in metres, seconds and fractions do not
+the noise specks it has to reject (measured on 88 x 72 renders of the people scenes, 3 seeds:
+scaling down lost MOTA on four of the five scenes). Quantities in metres, seconds and fractions do not
 change.
 """
 
