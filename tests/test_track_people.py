@@ -363,3 +363,33 @@ def test_a_track_unseen_for_a_while_claims_no_part_of_a_cluster_its_prediction_f
 
     assert split(0.04) == (2, {0: "tracks", 1: "tracks"})
     assert split(1.0) == (1, {})
+
+
+def test_a_track_seen_by_its_particles_alone_keeps_the_height_it_had_in_full_view(monkeypatch):
+    """A Condensation track without a cluster reports the foreground in its particles' window, a view of the
+    person that may be a piece (a hand 3 px from the side as the person leaves: its body centre, taken as
+    from a whole body, 0.39 m low at 10 Hz). The track keeps the height it had in full view. Here the
+    clustering finds nothing in the last frame while the particles still see the whole person."""
+    import rimproc.track.multi as multi
+    from rimproc.track.background import background_from_frames
+    from tests.support.synthetic import camera_pose, render_sequence
+
+    room = SyntheticRoom()
+    n = 8
+    data = render_sequence(room, [SyntheticPerson(1, straight_walk((-0.6, 4.0), (0.0, 4.0), n))],
+                           np.random.default_rng(5))
+    empty = render_sequence(room, [SyntheticPerson(1, np.full((n, 3), np.nan))], np.random.default_rng(6))
+    params = multi.TrackerParams(method="condensation")
+    mt = multi.MultiTracker(background_from_frames(empty["distance"], params.background), room.intrinsics,
+                            room.distortion, params, np.random.default_rng(0))
+    real = multi.find_clusters
+    heights, frame = [], {"t": 0}
+    monkeypatch.setattr(multi, "find_clusters", lambda d, fg, *a, **k: (
+        ([], np.full(d.shape, -1)) if frame["t"] == n - 1 else real(d, fg, *a, **k)))
+    for t in range(n):
+        frame["t"] = t
+        out = mt.step(t / 5.0, data["distance"][t], camera_pose(room))
+        assert [o.id for o in out] == [1]
+        heights.append(out[0].position_m[2])
+    assert np.std(heights[:-1]) < 0.03
+    assert heights[-1] == heights[-2]  # kept, not taken anew from the window's pixels

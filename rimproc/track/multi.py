@@ -393,12 +393,15 @@ class MultiTracker:
     def _keep_height(self, tr: _Track, pos: np.ndarray, box: np.ndarray, T_world_cam,
                      hidden_below: bool = False) -> np.ndarray:
         """The body centre with the track's height while its box touches the image's side or top,
-        or while its cluster is hidden below by something nearer.
+        while its cluster is hidden below by something nearer, or while it has no cluster
+        (``hidden_below`` True: a Condensation track seen by its particles alone).
 
         A person cut by the image's side or top shows a part whose top is not the head, so the
         height from the visible top is wrong (by up to 0.6 m on a person leaving at a corner);
-        a head above someone nearer gives a body centre 0.7 m too high. The height measured while
-        the person was wholly in view is kept instead.
+        a head above someone nearer gives a body centre 0.7 m too high; the foreground in a
+        particle window without a cluster is a piece of the person (a hand 3 px from the side as
+        the person leaves: 0.39 m too low). The height measured while the person was wholly in
+        view is kept instead.
         """
         if T_world_cam is None:
             return pos
@@ -567,7 +570,7 @@ class MultiTracker:
                         box, pos = meas[j]
             if dt > 0:
                 self._update_velocity(tr, pos, t_s, dt, world=T_world_cam is not None)
-            pos = self._keep_height(tr, pos, box, T_world_cam, j is not None and hidden_below[j])
+            pos = self._keep_height(tr, pos, box, T_world_cam, hidden_below[j] if j is not None else True)
             tr.position_m, tr.box_px, tr.last_seen_s = pos, box, t_s
             outputs.append(TrackOutput(tr.id, np.asarray(box, float), float(conf), pos, frame_name))
         outputs += self._births(t_s, d, clusters, labels, meas, claimed, parts, frame_name)
