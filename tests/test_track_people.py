@@ -393,3 +393,36 @@ def test_a_track_seen_by_its_particles_alone_keeps_the_height_it_had_in_full_vie
         heights.append(out[0].position_m[2])
     assert np.std(heights[:-1]) < 0.03
     assert heights[-1] == heights[-2]  # kept, not taken anew from the window's pixels
+
+
+def test_without_a_camera_pose_the_body_centre_is_at_the_persons_own_range():
+    """With no camera pose a body centre lies on the ray through the box centre at the range of the person's
+    own pixels plus half a torso; the box's other pixels are the wall behind (between the legs, beside the
+    body) and had put the centre up to 0.9 m too far. Synthetic room without /meta/camera_pose."""
+    from rimproc.track.background import background_from_frames
+    from rimproc.track.multi import MultiTracker, TrackerParams
+    from tests.support.synthetic import camera_pose, render_sequence
+
+    room = SyntheticRoom(noise_m=0.0)
+    n = 6
+    data = render_sequence(room, [SyntheticPerson(1, straight_walk((-0.8, 4.0), (0.4, 3.6), n))],
+                           np.random.default_rng(2))
+    empty = render_sequence(room, [SyntheticPerson(1, np.full((n, 3), np.nan))], np.random.default_rng(3))
+    T = camera_pose(room)
+    for method in METHODS:
+        params = TrackerParams(method=method)
+        mt = MultiTracker(background_from_frames(empty["distance"], params.background), room.intrinsics,
+                          room.distortion, params, np.random.default_rng(0))
+        for t in range(n):
+            d = data["distance"][t].copy()
+            # arms held out: thin, at the body's range, 8 px beside it, so that most of the box is the wall
+            v, u = np.nonzero(data["instance"][t] == 1)
+            r = float(np.median(d[v, u]))
+            sh, hip = v.min() + (v.max() - v.min()) // 5, v.min() + (v.max() - v.min()) // 2
+            d[sh, u.min() - 8:u.max() + 9] = r
+            d[sh:hip, u.min() - 8] = d[sh:hip, u.max() + 8] = r
+            out = mt.step(t / 5.0, d, None)
+            assert [o.frame_name for o in out] == ["camera"]
+            truth_cam = T[:3, :3].T @ (data["position_m"][t, 0] - T[:3, 3])
+            # the cylinder's semi-axis along the ray is 0.14-0.22 m; body_depth_m is 0.08
+            assert np.linalg.norm(out[0].position_m - truth_cam) < 0.2, (method, t)

@@ -150,7 +150,11 @@ class MultiTracker:
             pos = body_centre_world(xy_pts, T_world_cam, self.params.body_depth_m, height_points_cam=pts,
                                     floor_snap_m=np.inf if cut else 0.35)
         else:
-            pos = box_position_cam(d, np.isfinite(d), box, self.intr, self.dist, self.params.body_depth_m)
+            # the range of the person's own pixels: the box's other pixels are the background behind them
+            # (between the legs, beside the arms), whose range had put the centre up to 0.9 m too far
+            mine = np.zeros(d.shape, bool)
+            mine[vv, uu] = True
+            pos = box_position_cam(d, mine, box, self.intr, self.dist, self.params.body_depth_m)
             if pos is None:
                 return None
         return box, pos
