@@ -147,6 +147,10 @@ class TrackerParams:
     floor_box : bool
         With the camera pose known, a reported box reaches down to the floor point beneath the
         body centre unless something nearer hides the legs (the feet are never foreground).
+    floor_from_background : bool
+        A recording without a camera pose is tracked over the floor plane found in its
+        background (:mod:`rimproc.track.floor`); its positions are still given in the camera
+        frame. False: the rules work in the camera frame.
     band_px : int
         Rows below a cluster's box (is its lower body hidden?) and columns beside it (is it
         partly hidden at a side?) that are looked at for something nearer.
@@ -191,6 +195,7 @@ class TrackerParams:
     complete_cut: bool = True
     floor_box: bool = True
     overlap_iou: float = 0.3
+    floor_from_background: bool = True
     band_px: int = 2
     reference_fx_px: float | None = 200.0
     smooth_accel_m_s2: float | None = 2.0

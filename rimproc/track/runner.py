@@ -16,7 +16,7 @@ from __future__ import annotations
 import csv
 import json
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Callable
 
@@ -28,6 +28,7 @@ from rimproc.io import Recording, atomic_output
 from rimproc.model import Distortion, Intrinsics
 from rimproc.track.background import Background, OnlineBackground, background_from_frames
 from rimproc.track.cut import complete_cut_rows
+from rimproc.track.floor import floor_pose
 from rimproc.track.multi import MultiTracker, TrackerParams
 from rimproc.track.pixel_scale import scaled_to_camera
 
@@ -189,7 +190,9 @@ def run_tracker(rec: Recording, params: TrackerParams, rng: np.random.Generator,
         Calibrated camera model; default the recording's ``/camera``.
     T_world_cam : (4, 4) or (T, 4, 4) float, optional
         Camera pose; default ``/meta/camera_pose`` when present (see
-        :func:`camera_pose`), else positions stay in the camera frame.
+        :func:`camera_pose`), else positions stay in the camera frame (tracked over the floor
+        found in the background, :func:`rimproc.track.floor.floor_pose`, when
+        ``params.floor_from_background`` and there is one).
     background_frames : int, optional
         Build the background online from the first N frames (an empty scene)
         instead of the seed's mean and variance over the whole sequence.
@@ -215,6 +218,10 @@ def run_tracker(rec: Recording, params: TrackerParams, rng: np.random.Generator,
         T_world_cam = camera_pose(rec)
     background = _background(rec, params, background_frames, correction, skip_flags)
     tracker = MultiTracker(background, intr, dist, params, rng)
+    floor = None
+    if T_world_cam is None and params.floor_from_background:
+        floor = floor_pose(background.mean_m, tracker.rays_cam)
+        T_world_cam = floor
     rows: list[TrackRow] = []
     frames = read_distance(rec, median_px=params.median_px, with_raw=True, correction=correction,
                            skip_flags=skip_flags)
@@ -230,6 +237,11 @@ def run_tracker(rec: Recording, params: TrackerParams, rng: np.random.Generator,
         rows = complete_cut_rows(rows, rec.width, rec.height, margin_px=params.median_px // 2 + 1)
     if params.smooth_accel_m_s2 is not None:
         rows = smooth_rows(rows, params.smooth_accel_m_s2, params.smooth_meas_sigma_m)
+    if floor is not None:
+        # the floor's frame is the tracker's own (its x, y origin is arbitrary): positions go out in the camera's
+        R, t = floor[:3, :3], floor[:3, 3]
+        rows = [replace(r, position_m=tuple(float(c) for c in R.T @ (np.asarray(r.position_m) - t)),
+                        frame_name="camera") for r in rows]
     return rows, background
 
 

@@ -1,0 +1,39 @@
+"""The camera's pose over the floor from a background range image (rimproc.track.floor)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rimproc.camera import pixel_rays
+from rimproc.model import Distortion
+from rimproc.track.floor import floor_pose
+from tests.support.synthetic import SyntheticPerson, SyntheticRoom, camera_pose, render_sequence
+
+
+def _background(room: SyntheticRoom) -> tuple[np.ndarray, np.ndarray]:
+    data = render_sequence(room, [SyntheticPerson(1, np.full((1, 3), np.nan))], np.random.default_rng(1))
+    return data["distance"][0], pixel_rays(room.width, room.height, room.intrinsics, room.distortion)[:, :, 0, :]
+
+
+def test_the_floor_gives_the_cameras_height_and_tilt():
+    """Synthetic room: camera 2.5 m above the floor, tilted down 25 degrees, a wall at 7 m, 1 cm range noise."""
+    room = SyntheticRoom()
+    rng_m, rays = _background(room)
+    T = floor_pose(rng_m, rays)
+    truth = camera_pose(room)
+    assert abs(T[2, 3] - room.height_m) < 0.02                       # the camera's height
+    np.testing.assert_allclose(T[2, :3], truth[2, :3], atol=0.01)    # the world's up in camera coordinates
+    # any point: its height above the floor as the true pose has it
+    v, u = 120, 60
+    p = rays[v, u] * rng_m[v, u]
+    assert abs((T[:3, :3] @ p + T[:3, 3])[2] - (truth[:3, :3] @ p + truth[:3, 3])[2]) < 0.03
+    assert np.allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-9) and np.linalg.det(T[:3, :3]) > 0
+
+
+def test_no_floor_in_view_gives_no_pose():
+    """A camera looking level at a wall sees no floor: no pose (the tracker stays in the camera frame)."""
+    room = SyntheticRoom(width=64, height=48)
+    rays = pixel_rays(64, 48, room.intrinsics, Distortion())[:, :, 0, :]
+    wall = 3.0 / rays[..., 2]                                        # the plane z = 3 m
+    assert floor_pose(wall, rays) is None
+    assert floor_pose(np.full((48, 64), np.nan), rays) is None
