@@ -5,8 +5,8 @@ standing person's height, distances between people measured along the floor, hei
 while a person is cut or hidden. A recording without ``/meta/camera_pose`` had them in the
 camera frame, where the pieces of one person (a head above a nearer body, a torso above legs)
 lie at different heights and count as different people. The floor is in the background of
-nearly every recording of people in a room, so it gives the pose: the plane (RANSAC, open3d)
-below the camera whose normal lies closest to the image's up direction. The world frame is
+nearly every recording of people in a room, so it gives the pose: of the largest planes
+(RANSAC, open3d), the one whose normal lies closest to the image's up direction. The world frame is
 then z up from the floor, the origin under the camera, x along the camera's x on the floor;
 only the camera's height and tilt are known, which is all the rules need.
 """
@@ -60,8 +60,8 @@ def floor_pose(range_m: np.ndarray, rays_cam: np.ndarray, params: FloorParams = 
     Returns
     -------
     (4, 4) float or None
-        None when no plane below the camera, facing up within ``max_tilt_deg`` and holding
-        ``min_fraction`` of the points, is found.
+        None when none of the ``planes`` largest planes faces the image's up within
+        ``max_tilt_deg`` and holds ``min_fraction`` of the points.
     """
     import open3d as o3d
 
