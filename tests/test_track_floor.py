@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from rimproc.camera import pixel_rays
-from rimproc.model import Distortion
+from rimproc.model import Distortion, Intrinsics
 from rimproc.track.floor import floor_pose
 from tests.support.synthetic import SyntheticPerson, SyntheticRoom, camera_pose, render_sequence
 
@@ -32,8 +32,7 @@ def test_the_floor_gives_the_cameras_height_and_tilt():
 
 def test_no_floor_in_view_gives_no_pose():
     """A camera looking level at a wall sees no floor: no pose (the tracker stays in the camera frame)."""
-    room = SyntheticRoom(width=64, height=48)
-    rays = pixel_rays(64, 48, room.intrinsics, Distortion())[:, :, 0, :]
+    rays = pixel_rays(64, 48, Intrinsics(60.0, 60.0, 31.5, 23.5), Distortion())[:, :, 0, :]
     wall = 3.0 / rays[..., 2]                                        # the plane z = 3 m
     assert floor_pose(wall, rays) is None
     assert floor_pose(np.full((48, 64), np.nan), rays) is None

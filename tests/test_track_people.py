@@ -325,7 +325,7 @@ def test_a_head_above_someone_nearer_is_its_persons_measurement_though_its_body_
     # its reported body centre keeps the height the track had in full view
     tr = mt.tracks[0]
     tr.height_m = 0.85
-    kept = mt._keep_height(tr, np.array([0.1, 3.0, 1.54]), np.array([3, 2, 7, 5.0]), np.eye(4), hidden_below=True)
+    kept = mt._keep_height(tr, np.array([0.1, 3.0, 1.54]), np.array([3, 2, 7, 5.0]), np.eye(4), partial_view=True)
     np.testing.assert_allclose(kept, [0.1, 3.0, 0.85])
     assert tr.height_m == 0.85
 

@@ -395,10 +395,10 @@ class MultiTracker:
         return best
 
     def _keep_height(self, tr: _Track, pos: np.ndarray, box: np.ndarray, T_world_cam,
-                     hidden_below: bool = False) -> np.ndarray:
+                     partial_view: bool = False) -> np.ndarray:
         """The body centre with the track's height while its box touches the image's side or top,
-        while its cluster is hidden below by something nearer, or while it has no cluster
-        (``hidden_below`` True: a Condensation track seen by its particles alone).
+        or while what it was measured from is a part of the person (``partial_view``: its cluster
+        is hidden below by something nearer, or a Condensation track is seen by its particles alone).
 
         A person cut by the image's side or top shows a part whose top is not the head, so the
         height from the visible top is wrong (by up to 0.6 m on a person leaving at a corner);
@@ -410,7 +410,7 @@ class MultiTracker:
         if T_world_cam is None:
             return pos
         w = self.rays_cam.shape[1]
-        if not (box[0] <= 0 or box[1] <= 0 or box[2] >= w - 1 or hidden_below):
+        if not (box[0] <= 0 or box[1] <= 0 or box[2] >= w - 1 or partial_view):
             # wholly in view, or cut by the bottom edge only (close to the camera: the measurement already
             # takes the body centre as a share of the visible top's height, and keeping another height
             # would part the track from its measurements)
@@ -574,7 +574,7 @@ class MultiTracker:
                         box, pos = meas[j]
             if dt > 0:
                 self._update_velocity(tr, pos, t_s, dt, world=T_world_cam is not None)
-            pos = self._keep_height(tr, pos, box, T_world_cam, hidden_below[j] if j is not None else True)
+            pos = self._keep_height(tr, pos, box, T_world_cam, partial_view=j is None or hidden_below[j])
             tr.position_m, tr.box_px, tr.last_seen_s = pos, box, t_s
             outputs.append(TrackOutput(tr.id, np.asarray(box, float), float(conf), pos, frame_name))
         outputs += self._births(t_s, d, clusters, labels, meas, claimed, parts, frame_name)
