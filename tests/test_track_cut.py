@@ -77,6 +77,7 @@ def test_a_box_reaches_the_floor_beneath_the_person_unless_something_nearer_hide
     the foreground ends above the soles, the reported box reaches the floor point beneath the body centre. Legs
     hidden by a nearer object (rows set 1 m nearer than the person) stop it above the object."""
     from rimproc.track.multi import MultiTracker
+    from rimproc.track.occlusion import down_to_floor
     from tests.support.synthetic import camera_pose, render_sequence
 
     room = SyntheticRoom()
@@ -97,12 +98,18 @@ def test_a_box_reaches_the_floor_beneath_the_person_unless_something_nearer_hide
     box[3] -= 6                                          # what the foreground gives
     T = camera_pose(room)
     mt = MultiTracker(_background(d), room.intrinsics, room.distortion, TrackerParams(), np.random.default_rng(0))
-    grown = mt._down_to_floor(box, frame["position_m"][0, 0], d, T)
+    p = mt.params
+
+    def down(image):
+        return down_to_floor(box, frame["position_m"][0, 0], image, T, room.intrinsics, room.distortion, mt.rays_cam,
+                             p.body_depth_m, p.person_depth_m, p.body_radius_m, p.clusters.min_part_pixels)
+
+    grown = down(d)
     # the floor point beneath the body's axis, not beneath its front (0.14 m nearer): up to 2 px short
     assert 0 <= true_box[3] - grown[3] <= 2 and np.all(grown[:3] == box[:3])
     hidden = d.copy()
     hidden[int(box[3]) + 3:, :] = 3.0                    # 1 m nearer than the person, below the box's 3rd row
-    grown = mt._down_to_floor(box, frame["position_m"][0, 0], hidden, T)
+    grown = down(hidden)
     assert grown[3] == box[3] + 2
 
 

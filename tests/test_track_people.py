@@ -426,3 +426,46 @@ def test_without_a_camera_pose_the_body_centre_is_at_the_persons_own_range():
             truth_cam = T[:3, :3].T @ (data["position_m"][t, 0] - T[:3, 3])
             # the cylinder's semi-axis along the ray is 0.14-0.22 m; body_depth_m is 0.08
             assert np.linalg.norm(out[0].position_m - truth_cam) < 0.2, (method, t)
+
+
+def test_a_cluster_whose_measurement_is_beyond_a_tracks_gate_is_still_split_for_the_track_it_falls_on():
+    """A person 1.2 m behind another, joined to them by the flying pixels between their ranges: one cluster,
+    whose measurement is the near person's. The far track's prediction lies beyond the gate of that measurement
+    (three people crossing at 25 Hz, seed 163: all three in one cluster, measured as none of them), but it
+    projects onto the cluster: the cluster is split between both tracks, and the far track's part is the far
+    person's pixels."""
+    from rimproc.camera import pixel_rays, project
+    from rimproc.model import Distortion, Intrinsics
+    from rimproc.track.background import Background, foreground_mask
+    from rimproc.track.multi import MultiTracker, TrackerParams, _Track
+    from rimproc.track.threshold import find_clusters
+
+    h, w = 60, 80
+    intr = Intrinsics(100.0, 100.0, 40.0, 30.0, 0.0)
+    bg = Background(np.full((h, w), 7.0), np.full((h, w), 1e-4), np.full((h, w), 10))
+    params = TrackerParams(method="threshold")
+    mt = MultiTracker(bg, intr, Distortion(), params, np.random.default_rng(0))
+    d = np.full((h, w), 7.0)
+    d[10:51, 26:45] = 3.0                                   # the near person
+    for k, r in enumerate((3.25, 3.5, 3.75, 4.0)):
+        d[10:51, 45 + k] = r                                # flying pixels between the two ranges
+    d[4:48, 49:56] = 4.2                                    # the far person, beside and above the near one
+    d[4:10, 40:49] = 4.2
+    rays = pixel_rays(w, h, intr, Distortion())[:, :, 0, :]
+    clusters, labels = find_clusters(d, foreground_mask(d, bg, params.background), rays, intr.fy, params.clusters,
+                                     bg.sigma_m, intr.fx)
+    assert len(clusters) == 1
+    meas = [mt._measure(d, c.pixels, None) for c in clusters]
+    near_m = meas[0][1]
+    far_m = rays[26, 52] * (4.2 + params.body_depth_m)       # the far person's body centre
+    assert np.linalg.norm(far_m - near_m) > params.gate_m
+    u, v = project(far_m, intr, Distortion())
+    assert labels[int(round(v)), int(round(u))] == 0         # ... projects onto the cluster
+    box = clusters[0].box_px
+    mt.tracks = [_Track(1, None, near_m, np.zeros(3), box, 1.96, 0.0),
+                 _Track(2, None, far_m, np.zeros(3), box, 1.96, 0.0)]
+    out, _, _, parts = mt._split_merged(2.0, d, clusters, labels, meas, None, None)
+    assert parts == {0: "tracks", 1: "tracks"}
+    far_part = out[1]
+    assert np.mean(np.abs(d[far_part.pixels[:, 0], far_part.pixels[:, 1]] - 4.2) < 0.3) > 0.8
+    assert np.mean(d[out[0].pixels[:, 0], out[0].pixels[:, 1]] == 3.0) > 0.9

@@ -28,6 +28,7 @@ from rimproc.track.background import Background, foreground_mask
 from rimproc.track.boxes import (connected_to as _connected_to, covered as _covered, inside as _inside, iou as _iou,
                                  window_mask as _window_mask)
 from rimproc.track.condensation import Condensation, initialise
+from rimproc.track.occlusion import down_to_floor, hidden_below, occluded_side
 from rimproc.track.params import METHODS, TrackerParams
 from rimproc.track.split import floor_xy, split_cluster, split_wide
 from rimproc.track.threshold import assign, clean_mask, find_clusters
@@ -180,7 +181,7 @@ class MultiTracker:
         """3D distance of each track's prediction to each measurement; inf beyond the track's gate.
 
         ``floor_only[j]`` (given in the world frame only): measurement ``j`` is of a part hidden below by
-        something nearer (:meth:`_hidden_below`), whose body centre height is unknown, so only the
+        something nearer (:func:`.occlusion.hidden_below`), whose body centre height is unknown, so only the
         horizontal distance counts. A head seen above a nearer person has its body centre, taken from the head as
         from a whole body, 0.7 m too high: in 3D it fell outside the gate and the track took a piece of
         the person behind instead (three people crossing at 25 Hz).
@@ -223,6 +224,10 @@ class MultiTracker:
                 continue
             if np.isfinite(cost[i]).any():
                 near.setdefault(int(np.argmin(cost[i])), []).append(i)
+            elif (j := self._falls_on(self.tracks[i].predicted(t_s), labels, T_world_cam)) is not None:
+                # beyond the gate of every cluster's measurement but on a cluster in the image: the cluster
+                # holds several people and its measurement is of none of them (three people merged in one)
+                near.setdefault(j, []).append(i)
         out, parts_idx = [], {}
         for j, cl in enumerate(clusters):
             who = near.get(j, [])
@@ -249,6 +254,17 @@ class MultiTracker:
         for k, cl in enumerate(out):
             labels[cl.pixels[:, 0], cl.pixels[:, 1]] = k
         return out, labels, [self._measure(d, c.pixels, T_world_cam, raw) for c in out], parts_idx
+
+    def _falls_on(self, pos: np.ndarray, labels: np.ndarray, T_world_cam) -> int | None:
+        """The cluster a predicted body centre projects onto in the image (its label there), or None."""
+        p_cam = self._to_cam(pos, T_world_cam)
+        if p_cam[2] <= 0.1:
+            return None
+        u, v = (int(round(float(x))) for x in project(p_cam, self.intr, self.dist))
+        h, w = labels.shape
+        if not (0 <= u < w and 0 <= v < h) or labels[v, u] < 0:
+            return None
+        return int(labels[v, u])
 
     @staticmethod
     def _to_cam(pos: np.ndarray, T_world_cam) -> np.ndarray:
@@ -295,7 +311,8 @@ class MultiTracker:
             if p.method == "condensation":
                 filt, _ = initialise(d, labels != j, cl.box_px, self.intr.fx, self.intr.fy, p.condensation,
                                      self.rng, range_m=cl.median_range_m)
-                if filt is None and not (self._cut(cl.box_px) or self._occluded_side(cl, d)):
+                if filt is None and not (self._cut(cl.box_px) or occluded_side(
+                        cl.box_px, cl.median_range_m, d, p.band_px, p.person_depth_m)):
                     continue    # a person cut by the image border or by something nearer is born without one
             tr = self._reidentify(t_s, pos, box)
             if tr is not None:     # a hidden person back where no coasting prediction expected them
@@ -306,59 +323,15 @@ class MultiTracker:
             born.append(TrackOutput(tr.id, box.copy(), 1.0, pos, frame_name))
         return born
 
-    def _down_to_floor(self, box: np.ndarray, pos_world: np.ndarray, d: np.ndarray, T_world_cam) -> np.ndarray:
-        """The box's bottom moved down to the floor point beneath the body centre, unless something nearer hides it.
-
-        The feet and the lowest part of the legs are within the background test's minimum difference
-        of the floor behind them, and the median filter takes the thinnest parts: the box of the
-        foreground ends some 3-5 pixels above the soles. A person stands on the floor (z = 0), so
-        the reported box reaches the projection of the floor point beneath the body centre. It
-        stops above the first row whose central columns are all nearer than the person by more than
-        half ``person_depth_m`` (a table, a chair or another person in front of the legs).
-        """
-        floor_cam = self._to_cam(np.array([pos_world[0], pos_world[1], 0.0]), T_world_cam)
-        if floor_cam[2] <= 0:
-            return box
-        v_floor = min(int(round(float(project(floor_cam, self.intr, self.dist)[1]))), d.shape[0] - 1)
-        v1 = int(round(box[3]))
-        if v_floor <= v1:
-            return box
-        u0, u1 = int(round(box[0])), int(round(box[2]))
-        quarter = (u1 - u0 + 1) // 4
-        centre = d[v1 + 1:v_floor + 1, u0 + quarter:u1 - quarter + 1]
-        person_m = float(np.linalg.norm(self._to_cam(pos_world, T_world_cam))) - self.params.body_depth_m
-        with np.errstate(invalid="ignore"):
-            hidden = np.all(centre < person_m - 0.5 * self.params.person_depth_m, axis=1)
-        if hidden.any():
-            v_floor = v1 + int(np.argmax(hidden))
-        return np.array([box[0], box[1], box[2], float(v_floor)])
-
     def _hidden_below(self, cl, d: np.ndarray) -> bool:
-        """Whether something nearer lies just below the cluster (the person's lower body is hidden).
+        """:func:`.occlusion.hidden_below` of a cluster, with this tracker's ``band_px`` and ``person_depth_m``."""
+        return hidden_below(cl.box_px, cl.median_range_m, d, self.params.band_px, self.params.person_depth_m)
 
-        True when at least half of the pixels of the ``band_px`` rows just below its box, over its
-        columns, are nearer than its median range by more than ``person_depth_m / 2``.
-        """
-        u0, v0, u1, v1 = (int(round(x)) for x in cl.box_px)
-        return self._mostly_nearer(d[v1 + 1:min(v1 + 1 + self.params.band_px, d.shape[0]), u0:u1 + 1], cl)
-
-    def _mostly_nearer(self, region: np.ndarray, cl) -> bool:
-        """Whether at least half of ``region``'s pixels are nearer than the cluster by more than
-        ``person_depth_m / 2`` (invalid pixels are not; an empty region is not)."""
-        near = cl.median_range_m - 0.5 * self.params.person_depth_m
-        return bool(region.size) and bool(np.mean(np.nan_to_num(region, nan=np.inf) < near) >= 0.5)
-
-    def _occluded_side(self, cl, d: np.ndarray) -> bool:
-        """Whether something nearer borders the cluster on its left or right (the person is partly hidden).
-
-        True when, over the cluster's rows, at least half of the pixels in the ``band_px`` columns just
-        outside either side of its box are nearer than its median range by more than
-        ``person_depth_m / 2``.
-        """
-        u0, v0, u1, v1 = (int(round(x)) for x in cl.box_px)
-        b = self.params.band_px
-        return any(self._mostly_nearer(d[v0:v1 + 1, cols], cl)
-                   for cols in (slice(max(u0 - b, 0), u0), slice(u1 + 1, min(u1 + 1 + b, d.shape[1]))))
+    def _down_to_floor(self, o: TrackOutput, d: np.ndarray, T_world_cam: np.ndarray) -> np.ndarray:
+        """:func:`.occlusion.down_to_floor` of an output box (world frame)."""
+        p = self.params
+        return down_to_floor(o.box_px, o.position_m, d, T_world_cam, self.intr, self.dist, self.rays_cam,
+                             p.body_depth_m, p.person_depth_m, p.body_radius_m, p.clusters.min_part_pixels)
 
     def _record_apart(self, outputs: list[TrackOutput]) -> None:
         """Note the pairs of tracks seen in this frame with ``apart_px`` or more between their boxes."""
@@ -580,7 +553,7 @@ class MultiTracker:
         outputs += self._births(t_s, d, clusters, labels, meas, claimed, parts, frame_name)
         outputs = self._merge_duplicates(outputs, T_world_cam)
         if p.floor_box and T_world_cam is not None:
-            outputs = [replace(o, box_px=self._down_to_floor(o.box_px, o.position_m, d, T_world_cam)) for o in outputs]
+            outputs = [replace(o, box_px=self._down_to_floor(o, d, T_world_cam)) for o in outputs]
         for o in outputs:
             self._by_id(o.id).seen_at_border = self._cut(o.box_px)
         self._record_apart(outputs)

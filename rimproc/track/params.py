@@ -146,7 +146,11 @@ class TrackerParams:
         (:mod:`rimproc.track.cut`).
     floor_box : bool
         With the camera pose known, a reported box reaches down to the floor point beneath the
-        body centre unless something nearer hides the legs (the feet are never foreground).
+        body centre unless something nearer hides the legs (the feet are never foreground); then
+        down to the person's pieces seen below what hides them (:func:`.occlusion.down_to_floor`).
+    body_radius_m : float
+        Below what hides a person's legs, the points within this of the body's vertical axis
+        are the person's (a leg or a foot seen beside someone nearer) [m].
     floor_from_background : bool
         A recording without a camera pose is tracked over the floor plane found in its
         background (:mod:`rimproc.track.floor`); its positions are still given in the camera
@@ -194,6 +198,7 @@ class TrackerParams:
     median_px: int = 3
     complete_cut: bool = True
     floor_box: bool = True
+    body_radius_m: float = 0.35
     overlap_iou: float = 0.3
     floor_from_background: bool = True
     band_px: int = 2
