@@ -330,26 +330,38 @@ def test_a_head_above_someone_nearer_is_its_persons_measurement_though_its_body_
     assert tr.height_m == 0.85
 
 
+def _wall_camera(wall_m: float, h: int = 60, w: int = 80):
+    """A threshold tracker of a 100 px camera looking level at a wall ``wall_m`` away (camera frame), its rays
+    and a function giving the clusters of a range image."""
+    from rimproc.camera import pixel_rays
+    from rimproc.model import Distortion, Intrinsics
+    from rimproc.track.background import Background, foreground_mask
+    from rimproc.track.multi import MultiTracker, TrackerParams
+    from rimproc.track.threshold import find_clusters
+
+    intr = Intrinsics(100.0, 100.0, 40.0, 30.0, 0.0)
+    bg = Background(np.full((h, w), wall_m), np.full((h, w), 1e-4), np.full((h, w), 10))
+    params = TrackerParams(method="threshold")
+    mt = MultiTracker(bg, intr, Distortion(), params, np.random.default_rng(0))
+    rays = pixel_rays(w, h, intr, Distortion())[:, :, 0, :]
+
+    def clusters_of(d):
+        return find_clusters(d, foreground_mask(d, bg, params.background), rays, intr.fy, params.clusters,
+                             bg.sigma_m, intr.fx)
+
+    return mt, rays, clusters_of
+
+
 def test_a_track_unseen_for_a_while_claims_no_part_of_a_cluster_its_prediction_falls_on():
     """A hidden person's coasting prediction falls on the person who hides them: the near person's cluster is
     not split for it (a part would put the hidden track on the near person; three people crossing at 25 Hz,
     then a re-identification 2 m off). A track seen in the previous frame still gets its part."""
-    from rimproc.camera import pixel_rays
-    from rimproc.model import Distortion, Intrinsics
-    from rimproc.track.background import Background, foreground_mask
-    from rimproc.track.multi import MultiTracker, TrackerParams, _Track
-    from rimproc.track.threshold import find_clusters
+    from rimproc.track.multi import _Track
 
-    h, w = 60, 80
-    intr = Intrinsics(100.0, 100.0, 40.0, 30.0, 0.0)
-    bg = Background(np.full((h, w), 6.0), np.full((h, w), 1e-4), np.full((h, w), 10))
-    params = TrackerParams(method="threshold")
-    mt = MultiTracker(bg, intr, Distortion(), params, np.random.default_rng(0))
-    d = np.full((h, w), 6.0)
+    mt, _, clusters_of = _wall_camera(6.0)
+    d = np.full((60, 80), 6.0)
     d[10:51, 30:50] = 3.0                     # two people side by side at 3 m, 0.6 m wide together: one cluster
-    rays = pixel_rays(w, h, intr, Distortion())[:, :, 0, :]
-    clusters, labels = find_clusters(d, foreground_mask(d, bg, params.background), rays, intr.fy, params.clusters,
-                                     bg.sigma_m, intr.fx)
+    clusters, labels = clusters_of(d)
     assert len(clusters) == 1
     meas = [mt._measure(d, c.pixels, None) for c in clusters]
     centre = meas[0][1]
@@ -434,32 +446,24 @@ def test_a_cluster_whose_measurement_is_beyond_a_tracks_gate_is_still_split_for_
     (three people crossing at 25 Hz, seed 163: all three in one cluster, measured as none of them), but it
     projects onto the cluster: the cluster is split between both tracks, and the far track's part is the far
     person's pixels."""
-    from rimproc.camera import pixel_rays, project
-    from rimproc.model import Distortion, Intrinsics
-    from rimproc.track.background import Background, foreground_mask
-    from rimproc.track.multi import MultiTracker, TrackerParams, _Track
-    from rimproc.track.threshold import find_clusters
+    from rimproc.camera import project
+    from rimproc.track.multi import _Track
 
-    h, w = 60, 80
-    intr = Intrinsics(100.0, 100.0, 40.0, 30.0, 0.0)
-    bg = Background(np.full((h, w), 7.0), np.full((h, w), 1e-4), np.full((h, w), 10))
-    params = TrackerParams(method="threshold")
-    mt = MultiTracker(bg, intr, Distortion(), params, np.random.default_rng(0))
-    d = np.full((h, w), 7.0)
+    mt, rays, clusters_of = _wall_camera(7.0)
+    params = mt.params
+    d = np.full((60, 80), 7.0)
     d[10:51, 26:45] = 3.0                                   # the near person
     for k, r in enumerate((3.25, 3.5, 3.75, 4.0)):
         d[10:51, 45 + k] = r                                # flying pixels between the two ranges
     d[4:48, 49:56] = 4.2                                    # the far person, beside and above the near one
     d[4:10, 40:49] = 4.2
-    rays = pixel_rays(w, h, intr, Distortion())[:, :, 0, :]
-    clusters, labels = find_clusters(d, foreground_mask(d, bg, params.background), rays, intr.fy, params.clusters,
-                                     bg.sigma_m, intr.fx)
+    clusters, labels = clusters_of(d)
     assert len(clusters) == 1
     meas = [mt._measure(d, c.pixels, None) for c in clusters]
     near_m = meas[0][1]
     far_m = rays[26, 52] * (4.2 + params.body_depth_m)       # the far person's body centre
     assert np.linalg.norm(far_m - near_m) > params.gate_m
-    u, v = project(far_m, intr, Distortion())
+    u, v = project(far_m, mt.intr, mt.dist)
     assert labels[int(round(v)), int(round(u))] == 0         # ... projects onto the cluster
     box = clusters[0].box_px
     mt.tracks = [_Track(1, None, near_m, np.zeros(3), box, 1.96, 0.0),
