@@ -445,7 +445,7 @@ def test_a_cluster_whose_measurement_is_beyond_a_tracks_gate_is_still_split_for_
     whose measurement is the near person's. The far track's prediction lies beyond the gate of that measurement
     (three people crossing at 25 Hz, seed 163: all three in one cluster, measured as none of them), but it
     projects onto the cluster: the cluster is split between both tracks, and the far track's part is the far
-    person's pixels."""
+    person's pixels. A person wholly hidden behind the near one is not: the cluster has no pixel at their range."""
     from rimproc.camera import project
     from rimproc.track.multi import _Track
 
@@ -473,3 +473,12 @@ def test_a_cluster_whose_measurement_is_beyond_a_tracks_gate_is_still_split_for_
     far_part = out[1]
     assert np.mean(np.abs(d[far_part.pixels[:, 0], far_part.pixels[:, 1]] - 4.2) < 0.3) > 0.8
     assert np.mean(d[out[0].pixels[:, 0], out[0].pixels[:, 1]] == 3.0) > 0.9
+    # a person wholly hidden behind the near one projects onto the near one's cluster, which has no pixel at
+    # their range: it is not theirs to split (held-out seed 168: a part of the near person had put the hidden
+    # track on them, 1 m off)
+    alone = np.full((60, 80), 7.0)
+    alone[10:51, 26:45] = 3.0
+    near_clusters, near_labels = clusters_of(alone)
+    hidden_m = rays[30, 35] * (4.2 + params.body_depth_m)
+    assert mt._falls_on(hidden_m, alone, near_clusters, near_labels, None) is None
+    assert mt._falls_on(far_m, d, clusters, labels, None) == 0

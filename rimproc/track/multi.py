@@ -224,7 +224,7 @@ class MultiTracker:
                 continue
             if np.isfinite(cost[i]).any():
                 near.setdefault(int(np.argmin(cost[i])), []).append(i)
-            elif (j := self._falls_on(self.tracks[i].predicted(t_s), labels, T_world_cam)) is not None:
+            elif (j := self._falls_on(self.tracks[i].predicted(t_s), d, clusters, labels, T_world_cam)) is not None:
                 # beyond the gate of every cluster's measurement but on a cluster in the image: the cluster
                 # holds several people and its measurement is of none of them (three people merged in one)
                 near.setdefault(j, []).append(i)
@@ -255,8 +255,14 @@ class MultiTracker:
             labels[cl.pixels[:, 0], cl.pixels[:, 1]] = k
         return out, labels, [self._measure(d, c.pixels, T_world_cam, raw) for c in out], parts_idx
 
-    def _falls_on(self, pos: np.ndarray, labels: np.ndarray, T_world_cam) -> int | None:
-        """The cluster a predicted body centre projects onto in the image (its label there), or None."""
+    def _falls_on(self, pos: np.ndarray, d: np.ndarray, clusters, labels: np.ndarray, T_world_cam) -> int | None:
+        """The cluster a predicted body centre projects onto in the image and that has pixels at its range, or None.
+
+        At its range: ``min_pixels // 2`` of the cluster's pixels within ``person_depth_m / 2`` of the
+        range of the body's front. A person hidden behind someone nearer projects onto the nearer
+        one's cluster, which has no pixel at the hidden person's range: it is not split for them.
+        """
+        p = self.params
         p_cam = self._to_cam(pos, T_world_cam)
         if p_cam[2] <= 0.1:
             return None
@@ -264,7 +270,11 @@ class MultiTracker:
         h, w = labels.shape
         if not (0 <= u < w and 0 <= v < h) or labels[v, u] < 0:
             return None
-        return int(labels[v, u])
+        j = int(labels[v, u])
+        r = d[clusters[j].pixels[:, 0], clusters[j].pixels[:, 1]]
+        front_m = float(np.linalg.norm(p_cam)) - p.body_depth_m
+        at_range = int(np.count_nonzero(np.abs(r - front_m) < 0.5 * p.person_depth_m))
+        return j if at_range >= p.clusters.min_pixels // 2 else None
 
     @staticmethod
     def _to_cam(pos: np.ndarray, T_world_cam) -> np.ndarray:
