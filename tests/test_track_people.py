@@ -482,3 +482,18 @@ def test_a_cluster_whose_measurement_is_beyond_a_tracks_gate_is_still_split_for_
     hidden_m = rays[30, 35] * (4.2 + params.body_depth_m)
     assert mt._falls_on(hidden_m, alone, near_clusters, near_labels, None) is None
     assert mt._falls_on(far_m, d, clusters, labels, None) == 0
+
+
+def test_without_a_pose_a_persons_legs_below_a_gap_are_no_second_person():
+    """In the camera frame y points down the image: a torso and its legs, two clusters with rows lost between
+    them, lie 1.1 m apart in camera x, y but 0.1 m apart in camera x, z, the plane the floor is nearest to.
+    The legs are a piece of the person seen in the frame, not a new person (side by side at 25 Hz without a
+    pose or a floor in view: MOTA .477 with two tracks on each person)."""
+    mt, _, clusters_of = _wall_camera(7.0)
+    d = np.full((60, 80), 7.0)
+    d[8:30, 35:46] = 4.0                      # the torso
+    d[38:58, 36:45] = 4.1                     # the legs, 8 rows (0.32 m) below it
+    clusters, _ = clusters_of(d)
+    assert len(clusters) == 2
+    out = mt.step(0.0, d)
+    assert len(out) == 1

@@ -79,6 +79,22 @@ class _Track:
         return self.position_m + self.velocity_m_s * (t_s - self.last_seen_s)
 
 
+def _piece_distance(delta_m: np.ndarray, frame_name: str) -> float:
+    """How far a cluster's body centre lies from a person seen in the frame, for the piece rule [m].
+
+    In the world frame, on the floor (x, y). In the camera frame, whose y points down the image,
+    the smaller of the distances in camera x, z (the plane nearest the floor: a torso and its legs,
+    clusters with rows lost between them, lie 1 m apart in height and had been two people, side by
+    side at 25 Hz without a pose or a floor in view) and in camera x, y (the image plane: a piece
+    whose range is off, a person cut by the image side). Camera x, z alone had made edge 25 Hz worse
+    (MOTA .913 / .859 -> .826 / .783: a second track on a leaving person).
+    """
+    d = np.asarray(delta_m, float)
+    if frame_name == "world":
+        return float(np.linalg.norm(d[:2]))
+    return float(min(np.linalg.norm(d[[0, 2]]), np.linalg.norm(d[:2])))
+
+
 def _gap_px(a: np.ndarray, b: np.ndarray) -> float:
     """Pixels between two boxes (0 when they touch or overlap)."""
     return max(b[0] - a[2] - 1, a[0] - b[2] - 1, b[1] - a[3] - 1, a[1] - b[3] - 1, 0.0)
@@ -314,8 +330,9 @@ class MultiTracker:
             box, pos = meas[j]
             # (a part of a cluster wider than one person is a guess made without any track: near a person seen
             # in this frame it is half of that person, split across a body seen obliquely or with an arm out)
-            if parts.get(j) != "tracks" and any(t_s == tr.last_seen_s and np.linalg.norm((pos - tr.position_m)[:2])
-                                      < p.merge_inside_m for tr in self.tracks):
+            if parts.get(j) != "tracks" and any(
+                    t_s == tr.last_seen_s and _piece_distance(pos - tr.position_m, frame_name) < p.merge_inside_m
+                    for tr in self.tracks):
                 continue    # a piece of a person seen in this frame (an arm or half a body cut off by a range jump)
             filt = None
             if p.method == "condensation":
