@@ -10,10 +10,16 @@ its height, and each frame where its box touches the image's side or top (within
 the median filter and the border's mixed pixels take a leaving body's outermost columns)
 takes it.
 
-The horizontal position is left as measured: moving the centre out by half the width out of
-view (from the track's width in full view) helped a person walking straight out of the side
+The horizontal position is left as measured here: moving the centre out by half the width out
+of view (from the track's width in full view) helped a person walking straight out of the side
 but moved people leaving at an angle, or turning, too far (three people crossing: 3D RMSE
-worst 0.089 -> 0.092 m over 5 seeds), so it is not done.
+worst 0.089 -> 0.092 m over 5 seeds), so it is not done. The runner's smoother gives those
+frames little weight instead (:func:`rimproc.track.runner.smooth_rows`).
+
+The box of a person cut by the image's side reaches the side, since the body goes on beyond the
+image; the measured box often stops a pixel or two short, as the median filter gives the body's
+outermost pixels the range of the background beside them and the border's pixels, which see
+little light, are noisy. :func:`to_border` takes a box within the margin to the side.
 """
 
 from __future__ import annotations
@@ -22,7 +28,7 @@ from dataclasses import replace
 
 import numpy as np
 
-__all__ = ["complete_cut_rows"]
+__all__ = ["complete_cut_rows", "to_border"]
 
 
 def complete_cut_rows(rows: list, width_px: int, height_px: int, margin_px: int = 0) -> list:
@@ -61,4 +67,30 @@ def complete_cut_rows(rows: list, width_px: int, height_px: int, margin_px: int 
         height_m = float(np.median(pos[mine & whole, 2]))
         for k in np.flatnonzero(mine & world & side_or_top):
             out[k] = replace(rows[k], position_m=(rows[k].position_m[0], rows[k].position_m[1], height_m))
+    return out
+
+
+def to_border(rows: list, width_px: int, height_px: int, margin_px: int) -> list:
+    """Rows whose boxes within ``margin_px`` of an image side reach that side.
+
+    Parameters
+    ----------
+    rows : list of rimproc.track.runner.TrackRow
+    width_px, height_px : int
+        Image size [px].
+    margin_px : int
+        A box this close to a side [px] (and not at it) is taken to it.
+
+    Returns
+    -------
+    list of TrackRow
+        The rows in their order; only boxes change.
+    """
+    out = []
+    for r in rows:
+        u0, v0, u1, v1 = r.box_px
+        box = (0.0 if u0 <= margin_px else u0, 0.0 if v0 <= margin_px else v0,
+               width_px - 1.0 if u1 >= width_px - 1 - margin_px else u1,
+               height_px - 1.0 if v1 >= height_px - 1 - margin_px else v1)
+        out.append(r if box == tuple(r.box_px) else replace(r, box_px=box))
     return out

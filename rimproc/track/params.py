@@ -133,6 +133,11 @@ class TrackerParams:
         None keeps the per-frame positions.
     smooth_meas_sigma_m : float
         Per-frame position noise assumed by the smoother [m].
+    smooth_side_sigma_m : float or None
+        ... and for a frame whose box touches the image's left or right side (within
+        ``median_px // 2 + 1`` pixels) [m]: the centre of a person walking in or out is that of the
+        part in view, up to a body's half width short of the body's; the smoother follows the
+        frames in full view there instead. None: ``smooth_meas_sigma_m``.
     median_px : int
         Size of the median filter applied to every range image before
         anything else (1: none); time-of-flight range noise is heavy-tailed.
@@ -144,6 +149,10 @@ class TrackerParams:
         The runner gives the body centres of the frames where a track's box touches the
         image's side or top, offline, the median height of the track's frames wholly in view
         (:mod:`rimproc.track.cut`).
+    to_border : bool
+        The runner takes a box within ``median_px // 2 + 1`` pixels of an image side to the side
+        (a person cut by the border: the median filter and the border's noise take the body's
+        outermost pixels; :func:`rimproc.track.cut.to_border`).
     floor_box : bool
         With the camera pose known, a reported box reaches down to the floor point beneath the
         body centre unless something nearer hides the legs (the feet are never foreground); then
@@ -197,6 +206,7 @@ class TrackerParams:
     reinit_iou: float = 0.5
     median_px: int = 3
     complete_cut: bool = True
+    to_border: bool = True
     floor_box: bool = True
     body_radius_m: float = 0.35
     overlap_iou: float = 0.3
@@ -205,3 +215,4 @@ class TrackerParams:
     reference_fx_px: float | None = 200.0
     smooth_accel_m_s2: float | None = 2.0
     smooth_meas_sigma_m: float = 0.06
+    smooth_side_sigma_m: float | None = 0.5

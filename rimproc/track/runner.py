@@ -27,7 +27,7 @@ from rimproc.flags import TRACK_DEFAULT_SKIP, skip_flagged
 from rimproc.io import Recording, atomic_output
 from rimproc.model import Distortion, Intrinsics
 from rimproc.track.background import Background, OnlineBackground, background_from_frames
-from rimproc.track.cut import complete_cut_rows
+from rimproc.track.cut import complete_cut_rows, to_border
 from rimproc.track.floor import floor_pose
 from rimproc.track.multi import MultiTracker, TrackerParams
 from rimproc.track.pixel_scale import scaled_to_camera
@@ -233,10 +233,13 @@ def run_tracker(rec: Recording, params: TrackerParams, rng: np.random.Generator,
         for out in tracker.step(t, frame, pose, raw if params.median_px > 1 else None):
             rows.append(TrackRow(i, t, out.id, tuple(float(b) for b in out.box_px), out.confidence,
                                  tuple(float(c) for c in out.position_m), out.frame_name))
+    if params.to_border:
+        rows = to_border(rows, rec.width, rec.height, margin_px=params.median_px // 2 + 1)
     if params.complete_cut:
         rows = complete_cut_rows(rows, rec.width, rec.height, margin_px=params.median_px // 2 + 1)
     if params.smooth_accel_m_s2 is not None:
-        rows = smooth_rows(rows, params.smooth_accel_m_s2, params.smooth_meas_sigma_m)
+        rows = smooth_rows(rows, params.smooth_accel_m_s2, params.smooth_meas_sigma_m, params.smooth_side_sigma_m,
+                           rec.width, params.median_px // 2 + 1)
     if floor is not None:
         # the floor's frame is the tracker's own (its x, y origin is arbitrary): positions go out in the camera's
         R, t = floor[:3, :3], floor[:3, 3]
@@ -245,8 +248,14 @@ def run_tracker(rec: Recording, params: TrackerParams, rng: np.random.Generator,
     return rows, background
 
 
-def smooth_rows(rows: list[TrackRow], accel_sigma_m_s2: float, meas_sigma_m: float) -> list[TrackRow]:
-    """Rows with each track's 3D positions replaced by their RTS-smoothed values (boxes unchanged)."""
+def smooth_rows(rows: list[TrackRow], accel_sigma_m_s2: float, meas_sigma_m: float,
+                side_sigma_m: float | None = None, width_px: int = 0, margin_px: int = 0) -> list[TrackRow]:
+    """Rows with each track's 3D positions replaced by their RTS-smoothed values (boxes unchanged).
+
+    With ``side_sigma_m``, a row whose box is within ``margin_px`` of the image's left or right
+    side (of ``width_px``) is a measurement of that standard deviation [m] instead of
+    ``meas_sigma_m``: its centre is that of the part in view, not of the body.
+    """
     from dataclasses import replace
 
     from rimproc.track.trajectory import smooth_trajectory
@@ -261,7 +270,11 @@ def smooth_rows(rows: list[TrackRow], accel_sigma_m_s2: float, meas_sigma_m: flo
         ok = np.all(np.isfinite(p), axis=1)
         if ok.sum() < 3:
             continue
-        sm = smooth_trajectory(t[ok], p[ok], accel_sigma_m_s2, meas_sigma_m)
+        sigma = np.full(len(idx), float(meas_sigma_m))
+        if side_sigma_m is not None:
+            box = np.array([rows[k].box_px for k in idx], float)
+            sigma[(box[:, 0] <= margin_px) | (box[:, 2] >= width_px - 1 - margin_px)] = side_sigma_m
+        sm = smooth_trajectory(t[ok], p[ok], accel_sigma_m_s2, sigma[ok])
         for k, s in zip(np.asarray(idx)[ok], sm):
             out[k] = replace(rows[k], position_m=tuple(float(c) for c in s))
     return out

@@ -147,7 +147,7 @@ def body_centre_world(points_cam: np.ndarray, T_world_cam: np.ndarray, body_dept
 
 
 def smooth_trajectory(time_s: np.ndarray, positions_m: np.ndarray, accel_sigma_m_s2: float = 2.0,
-                      meas_sigma_m: float = 0.06) -> np.ndarray:
+                      meas_sigma_m: float | np.ndarray = 0.06) -> np.ndarray:
     """Fixed-interval (Rauch-Tung-Striebel) smoothing of one track's 3D positions, each axis apart.
 
     Parameters
@@ -158,8 +158,8 @@ def smooth_trajectory(time_s: np.ndarray, positions_m: np.ndarray, accel_sigma_m
         Measured body centres [m].
     accel_sigma_m_s2 : float
         Standard deviation of the white acceleration of the constant-velocity model [m/s^2].
-    meas_sigma_m : float
-        Standard deviation of a measured position [m].
+    meas_sigma_m : float or (n,) float
+        Standard deviation of a measured position [m], or of each.
 
     Returns
     -------
@@ -169,7 +169,7 @@ def smooth_trajectory(time_s: np.ndarray, positions_m: np.ndarray, accel_sigma_m
     Notes
     -----
     State ``(p, v)``; ``F = [[1, dt], [0, 1]]``, ``Q = a^2 [[dt^4/4, dt^3/2], [dt^3/2, dt^2]]``,
-    ``H = [1, 0]``, ``R = meas_sigma^2``; Kalman filter forward, RTS pass back.
+    ``H = [1, 0]``, ``R_k = meas_sigma_k^2``; Kalman filter forward, RTS pass back.
     Offline processing may use the frames after a frame, so the estimate has no lag.
     """
     t = np.asarray(time_s, float)
@@ -178,13 +178,14 @@ def smooth_trajectory(time_s: np.ndarray, positions_m: np.ndarray, accel_sigma_m
     if n < 3:
         return z.copy()
     out = np.empty_like(z)
-    q2, r2 = accel_sigma_m_s2 ** 2, meas_sigma_m ** 2
+    q2 = accel_sigma_m_s2 ** 2
+    r2 = np.broadcast_to(np.asarray(meas_sigma_m, float) ** 2, (n,))
     for ax in range(z.shape[1]):
         xf, xp = np.zeros((n, 2)), np.zeros((n, 2))
         pf, pp = np.zeros((n, 2, 2)), np.zeros((n, 2, 2))
         dt0 = t[1] - t[0]  # start from the first two positions (velocity by their difference)
         x = np.array([z[0, ax], (z[1, ax] - z[0, ax]) / dt0])
-        p = np.array([[r2, r2 / dt0], [r2 / dt0, 2.0 * r2 / dt0 ** 2]])
+        p = np.array([[r2[0], r2[0] / dt0], [r2[0] / dt0, (r2[0] + r2[1]) / dt0 ** 2]])
         fs = []
         for k in range(n):
             if k:
@@ -194,7 +195,7 @@ def smooth_trajectory(time_s: np.ndarray, positions_m: np.ndarray, accel_sigma_m
                 x, p = f @ x, f @ p @ f.T + q
                 fs.append(f)
             xp[k], pp[k] = x, p
-            gain = p[:, 0] / (p[0, 0] + r2)
+            gain = p[:, 0] / (p[0, 0] + r2[k])
             x = x + gain * (z[k, ax] - x[0])
             p = p - np.outer(gain, p[0, :])
             xf[k], pf[k] = x, p
