@@ -116,7 +116,7 @@ def test_clusters_separate_people_by_range_continuity_and_give_their_boxes():
         np.testing.assert_allclose(cl.box_px, [uu.min(), vv.min(), uu.max(), vv.max()], atol=1.5)
         np.testing.assert_allclose(cl.box_px[:3], boxes[pid - 1][:3], atol=1.5)
     # without range continuity (a huge jump allowed) the touching people merge into one cluster
-    merged, _ = find_clusters(d, fg, rays, room.intrinsics.fy, ClusterParams(range_jump_m=10.0))
+    merged, _ = find_clusters(d, fg, rays, room.intrinsics.fy, ClusterParams(range_jump_m=10.0, range_gap_m=0.0))
     assert len(merged) == 1
 
 

@@ -85,7 +85,7 @@ def test_one_person_tracked_twice_keeps_the_older_track_and_two_people_side_by_s
                  for (i, p), born in zip(pos.items(), (0.0, 0.0, 0.8))]
     boxes = {1: [0, 0, 5, 5.0], 2: [5, 0, 10, 5.0], 3: [0, 0, 5, 5.0]}     # 2 beside 1 in the image too
     outs = [TrackOutput(i, np.array(boxes[i]), 1.0, np.array(p), "world") for i, p in pos.items()]
-    kept = mt._merge_duplicates(outs, None)
+    kept = mt._merge_duplicates(outs, None, 1.0)
     assert [o.id for o in kept] == [1, 2] and [tr.id for tr in mt.tracks] == [1, 2]
     # a second track on a part of a person: 0.3 m off, its box inside the person's; beside it a person
     # 0.38 m away whose box only overlaps: the part's track ends, the neighbour's stays
@@ -94,7 +94,7 @@ def test_one_person_tracked_twice_keeps_the_older_track_and_two_people_side_by_s
     outs = [TrackOutput(1, np.array([10, 10, 30, 90.0]), 1.0, np.array([0.0, 3.0, 1.0]), "world"),
             TrackOutput(4, np.array([12, 40, 28, 88.0]), 1.0, np.array([0.0, 3.3, 0.8]), "world"),
             TrackOutput(5, np.array([25, 12, 45, 90.0]), 1.0, np.array([0.38, 3.0, 1.0]), "world")]
-    assert [o.id for o in mt._merge_duplicates(outs, None)] == [1, 5]
+    assert [o.id for o in mt._merge_duplicates(outs, None, 1.0)] == [1, 5]
 
 
 def test_two_people_once_apart_stay_two_when_one_passes_behind_the_other():
@@ -124,7 +124,7 @@ def test_two_people_once_apart_stay_two_when_one_passes_behind_the_other():
         outs = [TrackOutput(1, np.array([10, 10, 30, 90.0]), 1.0, np.array([0.0, 0.0, 5.0]), "camera"),
                 TrackOutput(2, np.array([14, 12, 32, 86.0]), 1.0, np.array([across_m, 0.0, 5.0 + behind_m]),
                             "camera")]
-        return [o.id for o in mt._merge_duplicates(outs, None)]
+        return [o.id for o in mt._merge_duplicates(outs, None, 1.0)]
 
     assert run(0.35, 0.0, apart=False) == [1]          # never apart: a part of the person in front
     assert run(0.35, 0.0, apart=True) == [1, 2]        # a person behind
@@ -154,7 +154,7 @@ def test_two_tracks_reporting_one_box_are_one_person_however_far_their_centres()
             mt.tracks[1].apart_from.add(1)
         outs = [TrackOutput(1, a, 1.0, np.array([0.0, 0.0, 5.0]), "camera"),
                 TrackOutput(4, np.asarray(box_b, float), 1.0, np.asarray(centre_b, float), "camera")]
-        return [o.id for o in mt._merge_duplicates(outs, None)]
+        return [o.id for o in mt._merge_duplicates(outs, None, 1.0)]
 
     from rimproc.track.boxes import iou
     assert iou(a, np.array([144, 18, 155, 72.0])) == pytest.approx(55 / 63)

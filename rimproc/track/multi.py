@@ -28,6 +28,7 @@ from rimproc.track.background import Background, foreground_mask
 from rimproc.track.boxes import (connected_to as _connected_to, covered as _covered, inside as _inside, iou as _iou,
                                  window_mask as _window_mask)
 from rimproc.track.condensation import Condensation, initialise
+from rimproc.track.duplicates import duplicate_ids
 from rimproc.track.occlusion import down_to_floor, hidden_below, occluded_side
 from rimproc.track.params import METHODS, TrackerParams
 from rimproc.track.split import floor_xy, split_cluster, split_wide
@@ -433,43 +434,12 @@ class MultiTracker:
             v_new *= p.max_speed_m_s / speed   # a jump of the measurement (a head-only window), not of the person
         tr.velocity_m_s = p.velocity_smoothing * v_new + (1 - p.velocity_smoothing) * tr.velocity_m_s
 
-    def _merge_duplicates(self, outputs: list[TrackOutput], T_world_cam) -> list[TrackOutput]:
-        """End the younger of two tracks seen in this frame that are one person tracked twice.
-
-        Centres closer than ``merge_m``; or closer than ``merge_inside_m`` with more than
-        ``merge_cover`` of the younger's box inside the older's, or boxes overlapping by more
-        than ``merge_iou``, and, for two tracks once seen apart (``apart_px``), at the same
-        range within ``apart_depth_m``.
-        """
-        born = {tr.id: (tr.born_s, tr.id) for tr in self.tracks}
-        p = self.params
-        order = sorted(outputs, key=lambda o: born[o.id])            # oldest first
-
-        apart = {tr.id: tr.apart_from for tr in self.tracks}
-
-        def same(o: TrackOutput, k: TrackOutput) -> bool:
-            dist = float(np.linalg.norm(o.position_m - k.position_m))
-            if dist < p.merge_m:
-                return True
-            a_part = dist < p.merge_inside_m and _covered(o.box_px, [k.box_px]) > p.merge_cover
-            if not (a_part or _iou(o.box_px, k.box_px) > p.merge_iou):
-                return False
-            # a track once seen apart from the other (boxes with a gap between them) was another person: it is
-            # the same one now only at the same range (two people overlapping in the image, one behind the
-            # other, differ in range; two tracks on one person do not)
-            if k.id in apart[o.id]:
-                depth = abs(float(np.linalg.norm(self._to_cam(o.position_m, T_world_cam)))
-                            - float(np.linalg.norm(self._to_cam(k.position_m, T_world_cam))))
-                return depth < p.apart_depth_m
-            return True
-
-        kept: list[TrackOutput] = []
-        for o in order:
-            if not any(same(o, k) for k in kept):
-                kept.append(o)
-        if len(kept) == len(outputs):
+    def _merge_duplicates(self, outputs: list[TrackOutput], T_world_cam, t_s: float) -> list[TrackOutput]:
+        """End the younger of two tracks seen in this frame that are one person tracked twice (:mod:`.duplicates`)."""
+        ended = duplicate_ids(outputs, {tr.id: tr for tr in self.tracks}, self.params, t_s,
+                              lambda pos: self._to_cam(pos, T_world_cam))
+        if not ended:
             return outputs
-        ended = {o.id for o in outputs} - {k.id for k in kept}
         self.tracks = [tr for tr in self.tracks if tr.id not in ended]
         return [o for o in outputs if o.id not in ended]
 
@@ -578,7 +548,7 @@ class MultiTracker:
             tr.position_m, tr.box_px, tr.last_seen_s = pos, box, t_s
             outputs.append(TrackOutput(tr.id, np.asarray(box, float), float(conf), pos, frame_name))
         outputs += self._births(t_s, d, clusters, labels, meas, claimed, parts, frame_name)
-        outputs = self._merge_duplicates(outputs, T_world_cam)
+        outputs = self._merge_duplicates(outputs, T_world_cam, t_s)
         if p.floor_box and T_world_cam is not None:
             outputs = [replace(o, box_px=self._down_to_floor(o, d, T_world_cam)) for o in outputs]
         for o in outputs:

@@ -80,6 +80,12 @@ class TrackerParams:
         its own). Seen on a person coming back from behind the bookshelf at 5 Hz, who got a new
         track while the old one, re-identified a frame later, reported the same box with a
         centre 0.5-0.7 m off; the two tracks swapped the person twice.
+    merge_min_age_s : float
+        Two tracks each followed for this long [s] ...
+    merge_speed_m_s : float
+        ... whose velocities differ by more than this [m/s] are two people for the ``merge_inside_m``
+        and ``merge_iou`` rules (one person has one velocity; two walking past each other at the same
+        range, 0.3 m apart and one box inside the other, had been taken for one; :mod:`.duplicates`).
     apart_px : float or None
         Two tracks seen in one frame with this many pixels or more between their boxes are two
         people: later the younger ends by the ``merge_inside_m`` rule only when their body
@@ -191,6 +197,8 @@ class TrackerParams:
     merge_inside_m: float = 0.4
     merge_cover: float = 0.75
     merge_iou: float = 0.7
+    merge_min_age_s: float = 0.5
+    merge_speed_m_s: float = 0.5
     apart_px: float | None = 2.0
     apart_depth_m: float = 0.2
     support_rho: float = 0.85

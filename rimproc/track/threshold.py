@@ -51,6 +51,14 @@ class ClusterParams:
         columns (a thin arm or a stray pixel does not widen a body).
     reconstruct : bool
         The opening of :func:`clean_mask` is by reconstruction (False: a plain opening).
+    range_gap_m : float
+        A component is cut in two where an interval of its ranges this wide [m] holds at most
+        ``range_gap_share`` of its pixels and at least ``min_pixels`` lie on either side: two
+        people at different ranges, joined by the mixed (flying) pixels between the near one's
+        silhouette and the far one, whose ranges bridge the range jump in small steps. One
+        person's ranges have no such gap (a tall person seen from above spans 0.8 m of range
+        from head to feet, continuously). 0 disables.
+    range_gap_share : float
     """
 
     opening_iterations: int = 1
@@ -64,6 +72,8 @@ class ClusterParams:
     merge_gap_vertical_m: float = 0.25
     max_person_width_m: float = 0.85
     reconstruct: bool = True
+    range_gap_m: float = 0.3
+    range_gap_share: float = 0.02
 
 
 @dataclass(frozen=True)
@@ -178,7 +188,8 @@ def find_clusters(distance_m: np.ndarray, foreground: np.ndarray, rays_cam: np.n
     members = members[order]
     comp_ids = comp.ravel()[members]
     splits = np.flatnonzero(np.diff(comp_ids)) + 1
-    for group in np.split(members, splits):
+    groups = [g for group in np.split(members, splits) for g in _split_at_range_gaps(group, distance_m, params)]
+    for group in groups:
         if group.size < params.min_part_pixels:
             continue
         vv, uu = np.divmod(group, w)
@@ -195,6 +206,50 @@ def find_clusters(distance_m: np.ndarray, foreground: np.ndarray, rays_cam: np.n
     for k, cl in enumerate(clusters):
         labels[cl.pixels[:, 0], cl.pixels[:, 1]] = k
     return clusters, labels
+
+
+def _range_gap(range_m: np.ndarray, params: ClusterParams) -> float | None:
+    """The range [m] at the middle of a component's emptiest gap of ``range_gap_m``; None when it has none."""
+    bin_m = params.range_gap_m / 3.0
+    lo = float(range_m.min())
+    counts = np.bincount(((range_m - lo) / bin_m).astype(np.int64))
+    if counts.size < 5:
+        return None
+    inside = np.convolve(counts, np.ones(3, np.int64), "valid")          # windows of 3 bins
+    below = np.concatenate([[0], np.cumsum(counts)])[:inside.size]      # pixels before each window
+    above = range_m.size - below - inside
+    ok = (inside <= params.range_gap_share * range_m.size) & (below >= params.min_pixels) & (above >= params.min_pixels)
+    if not np.any(ok):
+        return None
+    k = int(np.flatnonzero(ok)[np.argmin(inside[ok])])
+    return lo + (k + 1.5) * bin_m
+
+
+def _split_at_range_gaps(group: np.ndarray, distance_m: np.ndarray, params: ClusterParams,
+                         depth: int = 2) -> list[np.ndarray]:
+    """A component's flat pixel indices, cut at its range gaps into 4-connected pieces (see ``range_gap_m``)."""
+    from scipy import ndimage
+
+    if params.range_gap_m <= 0 or group.size < 2 * params.min_pixels or depth == 0:
+        return [group]
+    rng = distance_m.ravel()[group]
+    cut = _range_gap(rng, params)
+    if cut is None:
+        return [group]
+    h, w = distance_m.shape
+    out = []
+    for side in (group[rng < cut], group[rng >= cut]):
+        vv, uu = np.divmod(side, w)
+        v0, u0 = vv.min(), uu.min()
+        mask = np.zeros((vv.max() - v0 + 1, uu.max() - u0 + 1), bool)
+        mask[vv - v0, uu - u0] = True
+        lab, _ = ndimage.label(mask)
+        piece = lab[vv - v0, uu - u0]
+        order = np.argsort(piece, kind="stable")
+        bounds = np.flatnonzero(np.diff(piece[order])) + 1
+        for part in np.split(side[order], bounds):
+            out += _split_at_range_gaps(part, distance_m, params, depth - 1)
+    return out
 
 
 def _merge_parts(clusters: list[Cluster], distance_m: np.ndarray, params: ClusterParams,
