@@ -31,6 +31,11 @@ scenes:
   - {name: edge_25hz, scene: edge_25hz.yaml, seed: 164, stages: [decode, tracking], calibration_from: trackline_sr3000}
   - {name: near_5hz, scene: near_5hz.yaml, seed: 65, stages: [decode, tracking], calibration_from: trackline_sr3000}
   - {name: near_25hz, scene: near_25hz.yaml, seed: 165, stages: [decode, tracking], calibration_from: trackline_sr3000}
+  # people scenes made after the tracker's rules: another camera position and room, a table-height camera at
+  # 10 Hz, a child and a tall adult in dark clothes
+  - {name: wall_cam_25hz, scene: wall_cam_25hz.yaml, seed: 301, stages: [decode, tracking], calibration_from: trackline_sr3000}
+  - {name: low_cam_10hz, scene: low_cam_10hz.yaml, seed: 302, stages: [decode, tracking], calibration_from: trackline_sr3000}
+  - {name: mixed_5hz, scene: mixed_5hz.yaml, seed: 303, stages: [decode, tracking], calibration_from: trackline_sr3000}
   # time and materials: the taps at their own instants (motion artefacts), skin, hair, retro-reflectors
   - {name: run_sr3000_25hz, scene: run_sr3000_25hz.yaml, seed: 73, stages: [decode, tracking], calibration_from: trackline_sr3000}
   - {name: retroboard_sr3000, scene: retroboard_sr3000.yaml, seed: 91, stages: [decode]}
