@@ -1,5 +1,7 @@
 """People cut by the image's side: boxes that reach the side, and body centres from the frames in full view."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -49,14 +51,37 @@ def test_rows_cut_by_a_side_get_the_side_sigma():
     pos = [(1.0 + 0.05 * k, 4.0, 0.9) for k in t]
     boxes = [(100 + 5 * k, 30, 124 + 5 * k, 120) for k in t]
     boxes[-3:] = [(160, 30, 175, 120), (165, 40, 174, 120), (170, 60, 175, 110)]
-    pos[-3:] = [(p[0] - 0.4, p[1], p[2]) for p in pos[-3:]]    # the part in view: its centre lags
+    pos[-3:] = [(p[0] - 0.2, p[1], p[2]) for p in pos[-3:]]    # the part in view: its centre lags
     rows = [_row(int(k), b, p) for k, b, p in zip(t, boxes, pos)]
     plain = smooth_rows(rows, 2.0, 0.06)
-    side = smooth_rows(rows, 2.0, 0.06, side_sigma_m=0.5, width_px=W, margin_px=2)
+    side = smooth_rows(rows, 2.0, 0.06, side_sigma_m=0.5, width_px=W, margin_px=2, num_frames=20)
     assert [r.box_px for r in side] == [r.box_px for r in rows]
     x_true = 1.0 + 0.05 * t[-3:]
-    assert np.abs([r.position_m[0] for r in plain[-3:]] - x_true).max() > 0.2
+    assert np.abs([r.position_m[0] for r in plain[-3:]] - x_true).max() > 0.1
     assert np.abs([r.position_m[0] for r in side[-3:]] - x_true).max() < 0.05
+    # a lag beyond half a body's width is not all mended: the centre moves out by 0.25 m at most
+    far = [replace(r, position_m=(r.position_m[0] - 0.3, *r.position_m[1:])) if k >= 9 else r
+           for k, r in enumerate(rows)]
+    moved = [a.position_m[0] - b.position_m[0]
+             for a, b in zip(smooth_rows(far, 2.0, 0.06, side_sigma_m=0.5, width_px=W, margin_px=2, num_frames=20)[-3:],
+                             far[-3:])]
+    assert max(moved) == pytest.approx(0.25, abs=1e-9)
+    # the recording ends with the person still cut by the side (standing there, or walking along it): no one
+    # walked out, and the rows are measurements as any other
+    assert smooth_rows(rows, 2.0, 0.06, side_sigma_m=0.5, width_px=W, margin_px=2, num_frames=12) == plain
+
+
+def test_crossing_rows_are_the_cut_runs_that_start_or_end_a_track_inside_the_recording():
+    from rimproc.track.runner import crossing_rows
+
+    frames = np.arange(5, 25)
+    t = frames / 10.0
+    cut = np.zeros(20, bool)
+    cut[:3] = cut[-9:] = cut[10] = True
+    got = crossing_rows(frames, cut, t, 40, window_s=0.6)
+    assert np.flatnonzero(got).tolist() == [0, 1, 2, 13, 14, 15, 16, 17, 18, 19]   # the last 0.6 s of the run
+    assert not crossing_rows(frames, cut, t, 25, 0.6)[-9:].any()                   # the recording ends there
+    assert not crossing_rows(frames - 5, cut, t - 0.5, 40, 0.6)[:3].any()          # it starts there
 
 
 @pytest.mark.parametrize("method", ("threshold", "condensation"))
@@ -64,7 +89,7 @@ def test_a_person_leaving_at_the_side_keeps_the_horizontal_position_of_the_walk(
     """A person walks out of the right side: the centre of the part in view lags the body's, more the less
     is in view; the smoother, told these frames are cut, keeps them on the walk (synthetic cylinder people,
     truth from the renderer)."""
-    walk = straight_walk((-0.6, 4.0), (2.2, 4.0), 30)
+    walk = straight_walk((-0.6, 4.0), (3.0, 4.0), 38)       # out of view for the last frames
     path = tmp_path / "leave.h5"
     data = write_recording(path, SyntheticRoom(), [SyntheticPerson(1, walk)], 10.0, np.random.default_rng(4))
     cut = data["box_px"][:, 0, 2] >= W - 1

@@ -140,10 +140,18 @@ class TrackerParams:
     smooth_meas_sigma_m : float
         Per-frame position noise assumed by the smoother [m].
     smooth_side_sigma_m : float or None
-        ... and for a frame whose box touches the image's left or right side (within
-        ``median_px // 2 + 1`` pixels) [m]: the centre of a person walking in or out is that of the
-        part in view, up to a body's half width short of the body's; the smoother follows the
-        frames in full view there instead. None: ``smooth_meas_sigma_m``.
+        ... and for a frame of a person walking in or out of the image's left or right side [m]
+        (the box within ``median_px // 2 + 1`` pixels of the side, at the start or end of a track
+        that starts after the recording's first frame or ends before its last, within
+        ``smooth_side_window_s``; :func:`rimproc.track.runner.crossing_rows`): the centre is that of
+        the part in view, up to a body's half width short of the body's, and the smoother follows
+        the frames in full view there instead, to at most ``smooth_side_reach_m`` from the measured
+        centre. None: ``smooth_meas_sigma_m``.
+    smooth_side_window_s : float
+    smooth_side_reach_m : float
+        Half a body's width (shoulders 0.45-0.5 m) [m]: the part in view lies within it of the body's
+        axis, so a poor velocity carries the smoothed centre no further (a runner's, at 2.9 m/s, had
+        moved it 0.8 m off).
     median_px : int
         Size of the median filter applied to every range image before
         anything else (1: none); time-of-flight range noise is heavy-tailed.
@@ -224,3 +232,5 @@ class TrackerParams:
     smooth_accel_m_s2: float | None = 2.0
     smooth_meas_sigma_m: float = 0.06
     smooth_side_sigma_m: float | None = 0.5
+    smooth_side_window_s: float = 0.6
+    smooth_side_reach_m: float = 0.25

@@ -239,7 +239,8 @@ def run_tracker(rec: Recording, params: TrackerParams, rng: np.random.Generator,
         rows = complete_cut_rows(rows, rec.width, rec.height, margin_px=params.median_px // 2 + 1)
     if params.smooth_accel_m_s2 is not None:
         rows = smooth_rows(rows, params.smooth_accel_m_s2, params.smooth_meas_sigma_m, params.smooth_side_sigma_m,
-                           rec.width, params.median_px // 2 + 1)
+                           rec.width, params.median_px // 2 + 1, rec.num_frames, params.smooth_side_window_s,
+                           params.smooth_side_reach_m)
     if floor is not None:
         # the floor's frame is the tracker's own (its x, y origin is arbitrary): positions go out in the camera's
         R, t = floor[:3, :3], floor[:3, 3]
@@ -248,13 +249,43 @@ def run_tracker(rec: Recording, params: TrackerParams, rng: np.random.Generator,
     return rows, background
 
 
+def crossing_rows(frames: np.ndarray, cut: np.ndarray, time_s: np.ndarray, num_frames: int,
+                  window_s: float) -> np.ndarray:
+    """Which of a track's rows show the person walking in or out of the image's side.
+
+    The rows cut by the side (``cut``) in the unbroken run that starts the track, when it starts
+    after the recording's first frame (the person walked in), or ends it, when it ends before the
+    last (the person walked out), and within ``window_s`` [s] of its start or end. A person cut
+    by the side when the recording starts or ends, or for longer (standing or walking along the
+    side), is not walking in or out there.
+    """
+    out = np.zeros(len(frames), bool)
+    n = len(frames)
+    if n and frames[0] > 0:
+        k = 0
+        while k < n and cut[k] and time_s[k] - time_s[0] <= window_s:
+            out[k] = True
+            k += 1
+    if n and frames[-1] < num_frames - 1:
+        k = n - 1
+        while k >= 0 and cut[k] and time_s[-1] - time_s[k] <= window_s:
+            out[k] = True
+            k -= 1
+    return out
+
+
 def smooth_rows(rows: list[TrackRow], accel_sigma_m_s2: float, meas_sigma_m: float,
-                side_sigma_m: float | None = None, width_px: int = 0, margin_px: int = 0) -> list[TrackRow]:
+                side_sigma_m: float | None = None, width_px: int = 0, margin_px: int = 0,
+                num_frames: int = 0, side_window_s: float = 0.6, side_reach_m: float = 0.25) -> list[TrackRow]:
     """Rows with each track's 3D positions replaced by their RTS-smoothed values (boxes unchanged).
 
-    With ``side_sigma_m``, a row whose box is within ``margin_px`` of the image's left or right
-    side (of ``width_px``) is a measurement of that standard deviation [m] instead of
-    ``meas_sigma_m``: its centre is that of the part in view, not of the body.
+    With ``side_sigma_m``, a row of a person walking in or out of the image's left or right side
+    (:func:`crossing_rows`: the box within ``margin_px`` of the side of an image ``width_px``
+    wide, at the start or end of a track within a recording of ``num_frames``) is a measurement
+    of that standard deviation [m] instead of ``meas_sigma_m``: its centre is that of the part in
+    view, not of the body. Its smoothed centre stays within ``side_reach_m`` of the measured one
+    (the part in view lies within half a body's width of the body's axis), so that a poor velocity
+    does not carry it away.
     """
     from dataclasses import replace
 
@@ -271,10 +302,18 @@ def smooth_rows(rows: list[TrackRow], accel_sigma_m_s2: float, meas_sigma_m: flo
         if ok.sum() < 3:
             continue
         sigma = np.full(len(idx), float(meas_sigma_m))
+        crossing = np.zeros(len(idx), bool)
         if side_sigma_m is not None:
             box = np.array([rows[k].box_px for k in idx], float)
-            sigma[(box[:, 0] <= margin_px) | (box[:, 2] >= width_px - 1 - margin_px)] = side_sigma_m
+            cut = (box[:, 0] <= margin_px) | (box[:, 2] >= width_px - 1 - margin_px)
+            frames = np.array([rows[k].frame for k in idx])
+            crossing = crossing_rows(frames, cut, t, num_frames, side_window_s)
+            sigma[crossing] = side_sigma_m
         sm = smooth_trajectory(t[ok], p[ok], accel_sigma_m_s2, sigma[ok])
+        off = sm - p[ok]
+        reach = np.linalg.norm(off, axis=1)
+        far = crossing[ok] & (reach > side_reach_m)
+        sm[far] = p[ok][far] + off[far] * (side_reach_m / reach[far])[:, None]
         for k, s in zip(np.asarray(idx)[ok], sm):
             out[k] = replace(rows[k], position_m=tuple(float(c) for c in s))
     return out
