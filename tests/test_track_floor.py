@@ -36,3 +36,26 @@ def test_no_floor_in_view_gives_no_pose():
     wall = 3.0 / rays[..., 2]                                        # the plane z = 3 m
     assert floor_pose(wall, rays) is None
     assert floor_pose(np.full((48, 64), np.nan), rays) is None
+
+
+def test_the_floor_is_the_lowest_of_the_level_planes_not_a_table_top():
+    """A table top 0.74 m high, 1.5 degrees off level towards the image's up, fills much of the view: its
+    normal lies closer to the image's up than the floor's, but the floor is the lowest level plane."""
+    room = SyntheticRoom()
+    rng_m, rays = _background(room)
+    truth = camera_pose(room)
+    up = truth[2, :3]                                                # the world's up in camera coordinates
+    tilt = np.radians(1.5)
+    side = np.cross(up, [1.0, 0.0, 0.0])
+    n_table = np.cos(tilt) * up + np.sin(tilt) * side / np.linalg.norm(side)
+    if n_table @ [0.0, -1.0, 0.0] < up @ [0.0, -1.0, 0.0]:
+        n_table = np.cos(tilt) * up - np.sin(tilt) * side / np.linalg.norm(side)
+    h_table = room.height_m - 0.74                                   # the camera's height above the top
+    t = -h_table / (rays @ n_table)                                  # ranges to the plane n . p = -h
+    table = (t > 0) & (t < rng_m) & (np.arange(rays.shape[1])[None, :] > 20) & (np.arange(rays.shape[0])[:, None] > 60)
+    with_table = np.where(table, t + 0.01 * np.random.default_rng(2).standard_normal(t.shape), rng_m)
+    assert table.mean() > 0.1
+    T = floor_pose(with_table, rays)
+    assert abs(T[2, 3] - room.height_m) < 0.03                       # the floor's height, not the table's
+    from rimproc.track.floor import FloorParams
+    assert abs(floor_pose(with_table, rays, FloorParams(parallel_deg=0.0))[2, 3] - h_table) < 0.05

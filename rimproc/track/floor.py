@@ -6,7 +6,10 @@ while a person is cut or hidden. A recording without ``/meta/camera_pose`` had t
 camera frame, where the pieces of one person (a head above a nearer body, a torso above legs)
 lie at different heights and count as different people. The floor is in the background of
 nearly every recording of people in a room, so it gives the pose: of the largest planes
-(RANSAC, open3d), the one whose normal lies closest to the image's up direction. The world frame is
+(RANSAC, open3d), the one whose normal lies closest to the image's up direction, and of the planes
+parallel to that one within ``parallel_deg``, the lowest (a table top is level too, and in two of
+three seeds of a camera on a wall its normal came out closer to the image's up than the floor's:
+the floor 0.7 m too high). The world frame is
 then z up from the floor, the origin under the camera, x along the camera's x on the floor;
 only the camera's height and tilt are known, which is all the rules need.
 """
@@ -35,12 +38,16 @@ class FloorParams:
         (a camera looking down at up to this much more than a level camera).
     planes : int
         Planes tried, largest first (walls are planes too).
+    parallel_deg : float
+        Planes whose normals lie within this of the most upward one's are level with it [deg];
+        the floor is the lowest of them.
     """
 
     distance_m: float = 0.04
     min_fraction: float = 0.05
     max_tilt_deg: float = 75.0
     planes: int = 4
+    parallel_deg: float = 5.0
 
 
 def floor_pose(range_m: np.ndarray, rays_cam: np.ndarray, params: FloorParams = FloorParams(),
@@ -72,7 +79,7 @@ def floor_pose(range_m: np.ndarray, rays_cam: np.ndarray, params: FloorParams = 
     o3d.utility.random.seed(int(seed))
     cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
     up_img = np.array([0.0, -1.0, 0.0])
-    best = None
+    level = []
     for _ in range(params.planes):
         if len(cloud.points) < 3:
             break
@@ -83,12 +90,15 @@ def floor_pose(range_m: np.ndarray, rays_cam: np.ndarray, params: FloorParams = 
             n, d = -n, -d
         big = len(idx) >= params.min_fraction * len(pts)
         facing = np.degrees(np.arccos(np.clip(n @ up_img, -1.0, 1.0))) <= params.max_tilt_deg
-        if big and facing and (best is None or n @ up_img > best[0] @ up_img):
-            best = (n, d)
+        if big and facing:
+            level.append((n, d))
         cloud = cloud.select_by_index(idx, invert=True)
-    if best is None:
+    if not level:
         return None
-    z, height = best                          # the camera is `height` above the floor, along z
+    upmost = max(level, key=lambda nd: nd[0] @ up_img)[0]
+    cos_parallel = np.cos(np.radians(params.parallel_deg))
+    z, height = max((nd for nd in level if nd[0] @ upmost >= cos_parallel), key=lambda nd: nd[1])
+    # the camera is `height` above the floor, along z
     x = np.array([1.0, 0.0, 0.0]) - z[0] * z  # the camera's x on the floor
     x /= np.linalg.norm(x)
     y = np.cross(z, x)
