@@ -28,7 +28,13 @@ from dataclasses import replace
 
 import numpy as np
 
-__all__ = ["complete_cut_rows", "to_border"]
+__all__ = ["at_side", "complete_cut_rows", "to_border"]
+
+
+def at_side(box_px: np.ndarray, width_px: int, margin_px: float = 0) -> np.ndarray:
+    """Whether boxes (n, 4: u_min, v_min, u_max, v_max) lie within ``margin_px`` of the image's left or right side."""
+    box = np.asarray(box_px, float).reshape(-1, 4)
+    return (box[:, 0] <= margin_px) | (box[:, 2] >= width_px - 1 - margin_px)
 
 
 def complete_cut_rows(rows: list, width_px: int, height_px: int, margin_px: int = 0) -> list:
@@ -57,7 +63,7 @@ def complete_cut_rows(rows: list, width_px: int, height_px: int, margin_px: int 
     ids = np.array([r.id for r in rows])
     world = np.array([r.frame_name == "world" for r in rows])
     m = float(margin_px)
-    side_or_top = (box[:, 0] <= m) | (box[:, 2] >= width_px - 1 - m) | (box[:, 1] <= m)
+    side_or_top = at_side(box, width_px, m) | (box[:, 1] <= m)
     whole = ~side_or_top & (box[:, 3] < height_px - 1 - m) & world & np.all(np.isfinite(pos), axis=1)
     out = list(rows)
     for tid in np.unique(ids):

@@ -7,9 +7,9 @@ camera frame, where the pieces of one person (a head above a nearer body, a tors
 lie at different heights and count as different people. The floor is in the background of
 nearly every recording of people in a room, so it gives the pose: of the largest planes
 (RANSAC, open3d), the one whose normal lies closest to the image's up direction, and of the planes
-parallel to that one within ``parallel_deg``, the lowest (a table top is level too, and in two of
-three seeds of a camera on a wall its normal came out closer to the image's up than the floor's:
-the floor 0.7 m too high). The world frame is
+parallel to that one within ``parallel_deg``, the lowest (a table top is level too, and on four of
+six seeds of a camera on a wall its normal came out closer to the image's up than the floor's:
+the floor 0.7-0.8 m too high). The world frame is
 then z up from the floor, the origin under the camera, x along the camera's x on the floor;
 only the camera's height and tilt are known, which is all the rules need.
 """

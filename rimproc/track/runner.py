@@ -27,7 +27,7 @@ from rimproc.flags import TRACK_DEFAULT_SKIP, skip_flagged
 from rimproc.io import Recording, atomic_output
 from rimproc.model import Distortion, Intrinsics
 from rimproc.track.background import Background, OnlineBackground, background_from_frames
-from rimproc.track.cut import complete_cut_rows, to_border
+from rimproc.track.cut import at_side, complete_cut_rows, to_border
 from rimproc.track.floor import floor_pose
 from rimproc.track.multi import MultiTracker, TrackerParams
 from rimproc.track.pixel_scale import scaled_to_camera
@@ -304,8 +304,7 @@ def smooth_rows(rows: list[TrackRow], accel_sigma_m_s2: float, meas_sigma_m: flo
         sigma = np.full(len(idx), float(meas_sigma_m))
         crossing = np.zeros(len(idx), bool)
         if side_sigma_m is not None:
-            box = np.array([rows[k].box_px for k in idx], float)
-            cut = (box[:, 0] <= margin_px) | (box[:, 2] >= width_px - 1 - margin_px)
+            cut = at_side(np.array([rows[k].box_px for k in idx], float), width_px, margin_px)
             frames = np.array([rows[k].frame for k in idx])
             crossing = crossing_rows(frames, cut, t, num_frames, side_window_s)
             sigma[crossing] = side_sigma_m
