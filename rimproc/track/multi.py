@@ -29,6 +29,7 @@ from rimproc.track.boxes import (connected_to as _connected_to, covered as _cove
                                  window_mask as _window_mask)
 from rimproc.track.condensation import Condensation, initialise
 from rimproc.track.duplicates import duplicate_ids
+from rimproc.track.limbs import join_limbs, limbs_of
 from rimproc.track.occlusion import down_to_floor, hidden_below, occluded_side
 from rimproc.track.params import METHODS, TrackerParams
 from rimproc.track.split import floor_xy, split_cluster, split_wide
@@ -272,6 +273,15 @@ class MultiTracker:
             labels[cl.pixels[:, 0], cl.pixels[:, 1]] = k
         return out, labels, [self._measure(d, c.pixels, T_world_cam, raw) for c in out], parts_idx
 
+    def _join_limbs(self, d, clusters, labels, meas, claimed, parts, T_world_cam, raw) -> None:
+        """:func:`.limbs.join_limbs` with this tracker's sizes and measurement; heights with a camera pose."""
+        c = self.params.clusters
+        top_m = None if T_world_cam is None else (lambda cl: float(np.percentile(
+            self.rays_cam[cl.pixels[:, 0], cl.pixels[:, 1]] @ T_world_cam[2, :3] * d[cl.pixels[:, 0], cl.pixels[:, 1]]
+            + T_world_cam[2, 3], 98.0)))
+        limbs = limbs_of(clusters, meas, claimed, c.merge_gap_px, c.merge_distance_m, top_m, split_parts=parts)
+        join_limbs(d, clusters, labels, meas, limbs, lambda pix: self._measure(d, pix, T_world_cam, raw))
+
     def _falls_on(self, pos: np.ndarray, d: np.ndarray, clusters, labels: np.ndarray, T_world_cam) -> int | None:
         """The cluster a predicted body centre projects onto in the image and that has pixels at its range, or None.
 
@@ -474,6 +484,8 @@ class MultiTracker:
         hidden_below = [self._hidden_below(c, d) for c in clusters]
         pairs = self._associate(t_s, clusters, meas, None if T_world_cam is None else hidden_below)
         claimed = {j: i for i, j in pairs.items()}
+        if p.join_limbs:
+            self._join_limbs(d, clusters, labels, meas, claimed, parts, T_world_cam, raw)
         outputs: list[TrackOutput] = []
         for tr in self.tracks:
             tr.previous_box_px = tr.box_px.copy()

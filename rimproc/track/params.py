@@ -167,6 +167,10 @@ class TrackerParams:
         The runner takes a box within ``median_px // 2 + 1`` pixels of an image side to the side
         (a person cut by the border: the median filter and the border's noise take the body's
         outermost pixels; :func:`rimproc.track.cut.to_border`).
+    join_limbs : bool
+        A cluster no track claims that lies in the lower half of a claimed one beside it, at
+        its range, is a leg of that person cut off by a range jump, not a new person
+        (:mod:`.limbs`); False: such a cluster can start a track.
     floor_box : bool
         With the camera pose known, a reported box reaches down to the floor point beneath the
         body centre unless something nearer hides the legs (the feet are never foreground); then
@@ -223,6 +227,7 @@ class TrackerParams:
     median_px: int = 3
     complete_cut: bool = True
     to_border: bool = True
+    join_limbs: bool = True
     floor_box: bool = True
     body_radius_m: float = 0.35
     overlap_iou: float = 0.3

@@ -42,12 +42,19 @@ class SplitParams:
         A cluster wider than this across the line of sight [m] is tried as
         people side by side (:func:`split_wide`); one person swinging their
         arms is 0.35-0.65 m wide.
+    head_dip_m : float or None
+        The parts of :func:`split_wide` are people only when each has a head: between
+        the tops of neighbouring parts the cluster's height profile across the line of
+        sight dips at least this far [m] below the lower top (the neck and shoulders
+        between two heads, or the gap between two people). A striding person split
+        front and back has one head: the profile falls from it without a dip. None: no test.
     """
 
     min_separation_m: float = 0.25
     iterations: int = 6
     min_part_fraction: float = 0.12
     wide_m: float = 0.7
+    head_dip_m: float | None = 0.2
 
 
 def floor_xy(points_cam: np.ndarray, T_world_cam: np.ndarray | None) -> np.ndarray:
@@ -141,7 +148,10 @@ def split_wide(cluster: Cluster, distance_m: np.ndarray, rays_cam: np.ndarray, T
     ``max_width_m`` (2nd to 98th percentile): k = 2 or 3 parts (by width) are
     made by k-means seeded at evenly spaced quantiles across. The split is kept
     only when every part reaches at least ``min_extent_ratio`` of the whole
-    cluster's vertical extent, so a person with an arm out is no two people.
+    cluster's vertical extent, so a person with an arm out is no two people, and
+    when between the parts' tops the height profile dips by ``params.head_dip_m``
+    (:func:`_heads_apart`), so a person striding or running, whose feet are 1.3 m
+    apart, is no two people either.
 
     Returns
     -------
@@ -165,9 +175,51 @@ def split_wide(cluster: Cluster, distance_m: np.ndarray, rays_cam: np.ndarray, T
     if parts is None or any(p is None for p in parts):
         return None
     height = (lambda p: (p @ T_world_cam[:3, :3].T)[:, 2]) if T_world_cam is not None else (lambda p: -p[:, 1])
-    full = np.ptp(height(pts))
+    z = height(pts)
+    full = np.ptp(z)
+    members = []
     for part in parts:
-        sub = rays_cam[part.pixels[:, 0], part.pixels[:, 1]] * distance_m[part.pixels[:, 0], part.pixels[:, 1]][:, None]
-        if np.ptp(height(sub)) < min_extent_ratio * full:
+        sel = np.zeros(len(cluster.pixels), bool)
+        sel[_rows_of(cluster.pixels, part.pixels)] = True
+        if np.ptp(z[sel]) < min_extent_ratio * full:
             return None
+        members.append(sel)
+    if params.head_dip_m is not None and not _heads_apart(z, across, members, params.head_dip_m):
+        return None
     return parts
+
+
+def _rows_of(pixels: np.ndarray, subset: np.ndarray) -> np.ndarray:
+    """The indices into ``pixels`` (n, 2) of the rows of ``subset`` (m, 2), a subset of them."""
+    key = pixels[:, 0].astype(np.int64) * 65536 + pixels[:, 1]
+    order = np.argsort(key)
+    return order[np.searchsorted(key[order], subset[:, 0].astype(np.int64) * 65536 + subset[:, 1])]
+
+
+def _heads_apart(height_m: np.ndarray, across_m: np.ndarray, members: list[np.ndarray], dip_m: float,
+                 bin_m: float = 0.08, min_points: int = 3) -> bool:
+    """Whether between the tops of neighbouring parts the height profile dips by ``dip_m``.
+
+    A part's top is the 98th percentile of its heights, at the median position across
+    of its points within 0.1 m of it. The profile is the 90th percentile of the heights
+    of all points in ``bin_m`` bins across, strictly between two tops; a bin of fewer
+    than ``min_points`` points is a gap between people (a full dip). Tops closer than
+    two bins have nothing between them: one head.
+    """
+    tops = []
+    for sel in members:
+        z, a = height_m[sel], across_m[sel]
+        top = float(np.percentile(z, 98.0))
+        tops.append((float(np.median(a[z >= top - 0.1])), top))
+    tops.sort()
+    for (a0, z0), (a1, z1) in zip(tops, tops[1:]):
+        edges = np.arange(a0 + bin_m, a1 - bin_m + 1e-9, bin_m)
+        if edges.size == 0:
+            return False
+        low = np.inf
+        for e in edges:
+            inside = (across_m >= e - 0.5 * bin_m) & (across_m < e + 0.5 * bin_m)
+            low = min(low, float(np.percentile(height_m[inside], 90.0)) if inside.sum() >= min_points else -np.inf)
+        if min(z0, z1) - low < dip_m:
+            return False
+    return True

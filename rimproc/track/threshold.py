@@ -48,7 +48,9 @@ class ClusterParams:
     max_person_width_m : float
         Parts are joined only while the joined parts are at most this wide [m]: the
         width of their pixels' mass, from the 2nd to the 98th percentile of their
-        columns (a thin arm or a stray pixel does not widen a body).
+        columns (a thin arm or a stray pixel does not widen a body). A part that
+        does not widen the wider of the two (a head above a striding body, whose
+        feet are 1.3 m apart) joins it whatever its width.
     reconstruct : bool
         The opening of :func:`clean_mask` is by reconstruction (False: a plain opening).
     range_gap_m : float
@@ -277,11 +279,13 @@ def _merge_parts(clusters: list[Cluster], distance_m: np.ndarray, params: Cluste
     # the joined parts must still be one person wide: the width of their pixels' mass (2nd to 98th
     # percentile of the columns), so that a thin arm or a stray pixel does not make a body too wide;
     # measured only for the pairs near in range whose boxes touch
+    # (or no wider than the wider part alone: a head above a striding body)
     i, j = np.nonzero(np.triu(near & touch, 1))
     one_wide = np.zeros(i.size, bool)
     for k, (a, b) in enumerate(zip(i, j)):
-        lo, hi = np.percentile(np.concatenate([clusters[a].pixels[:, 1], clusters[b].pixels[:, 1]]), [2.0, 98.0])
-        one_wide[k] = (hi - lo + 1) * min(rng[a], rng[b]) / fx <= params.max_person_width_m
+        joined = _mass_width_px(np.concatenate([clusters[a].pixels[:, 1], clusters[b].pixels[:, 1]]))
+        widest = max(_mass_width_px(clusters[a].pixels[:, 1]), _mass_width_px(clusters[b].pixels[:, 1]))
+        one_wide[k] = min(joined * min(rng[a], rng[b]) / fx - params.max_person_width_m, joined - widest - 1) <= 0
     i, j = i[one_wide], j[one_wide]
     k, comp = connected_components(coo_matrix((np.ones(i.size), (i, j)), shape=(n, n)), directed=False)
     if k == n:
@@ -299,6 +303,12 @@ def _merge_parts(clusters: list[Cluster], distance_m: np.ndarray, params: Cluste
         out.append(Cluster(np.array([uu.min(), vv.min(), uu.max(), vv.max()], float), pix,
                            float(np.median(distance_m[vv, uu])), centroid))
     return out
+
+
+def _mass_width_px(columns: np.ndarray) -> float:
+    """The width [px] of a set of pixels' mass: their columns' 2nd to 98th percentile, plus one."""
+    lo, hi = np.percentile(columns, [2.0, 98.0])
+    return float(hi - lo + 1)
 
 
 def assign(cost: np.ndarray, gate: float) -> list[tuple[int, int]]:
