@@ -256,9 +256,10 @@ class MultiTracker:
                 parts = split_cluster(cl, d, self.rays_cam, seeds, T_world_cam, p.body_depth_m,
                                       p.clusters.min_pixels, p.split)
             if parts is None:
-                # wider than one person and of two full heights: people side by side (e.g. walking in together)
-                parts, kind = split_wide(cl, d, self.rays_cam, T_world_cam, p.split.wide_m,
-                                         p.clusters.min_pixels, p.split), "wide"
+                # wider than one person and of two full heights: people side by side (e.g. walking in together);
+                # with a head each unless two tracks fall on it (they tell there are several people)
+                parts, kind = split_wide(cl, d, self.rays_cam, T_world_cam, p.split.wide_m, p.clusters.min_pixels,
+                                         p.split if len(who) < 2 else replace(p.split, head_dip_m=None)), "wide"
             if parts is None:
                 out.append(cl)
                 continue

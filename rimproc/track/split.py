@@ -47,7 +47,8 @@ class SplitParams:
         the tops of neighbouring parts the cluster's height profile across the line of
         sight dips at least this far [m] below the lower top (the neck and shoulders
         between two heads, or the gap between two people). A striding person split
-        front and back has one head: the profile falls from it without a dip. None: no test.
+        front and back has one head: the profile falls from it without a dip. None: no test
+        (the tracker's choice where two or more tracks' predictions fall on the cluster).
     """
 
     min_separation_m: float = 0.25
