@@ -71,6 +71,30 @@ def test_rows_cut_by_a_side_get_the_side_sigma():
     assert smooth_rows(rows, 2.0, 0.06, side_sigma_m=0.5, width_px=W, margin_px=2, num_frames=12) == plain
 
 
+def test_the_side_sigma_is_on_the_floor_plane_the_height_kept_in_full_view_stays():
+    """A runner's body centre bobs (here it falls 0.1 m over the last frames in view, then the track keeps its
+    height while cut): the crossing frames' heights stay measurements of ``meas_sigma_m``, so the falling
+    velocity does not carry them down, while their horizontal centres follow the walk."""
+    t = np.arange(12)
+    z = [0.95 - (0.025 * (k - 5) if 5 <= k < 9 else 0.0) for k in t]
+    z[-3:] = [z[8]] * 3                                       # the height kept while cut
+    pos = [(1.0 + 0.05 * k, 4.0, zk) for k, zk in zip(t, z)]
+    boxes = [(100 + 5 * k, 30, 124 + 5 * k, 120) for k in t]
+    boxes[-3:] = [(160, 30, 175, 120), (165, 40, 174, 120), (170, 60, 175, 110)]
+    pos[-3:] = [(p[0] - 0.2, p[1], p[2]) for p in pos[-3:]]
+    rows = [_row(int(k), b, p) for k, b, p in zip(t, boxes, pos)]
+    side = smooth_rows(rows, 2.0, 0.06, side_sigma_m=0.5, width_px=W, margin_px=2, num_frames=20)
+    plain = smooth_rows(rows, 2.0, 0.06)
+    assert np.abs([r.position_m[0] for r in side[-3:]] - (1.0 + 0.05 * t[-3:])).max() < 0.05
+    np.testing.assert_allclose([r.position_m[2] for r in side], [r.position_m[2] for r in plain], atol=1e-9)
+    # in the camera frame (no pose) the floor plane is x, z and the height is y
+    cam = [replace(r, position_m=(r.position_m[0], -r.position_m[2], r.position_m[1]), frame_name="camera")
+           for r in rows]
+    side_cam = smooth_rows(cam, 2.0, 0.06, side_sigma_m=0.5, width_px=W, margin_px=2, num_frames=20)
+    np.testing.assert_allclose([r.position_m[1] for r in side_cam], [-r.position_m[2] for r in plain], atol=1e-9)
+    np.testing.assert_allclose([r.position_m[0] for r in side_cam], [r.position_m[0] for r in side], atol=1e-9)
+
+
 def test_crossing_rows_are_the_cut_runs_that_start_or_end_a_track_inside_the_recording():
     from rimproc.track.runner import crossing_rows
 

@@ -283,7 +283,9 @@ def smooth_rows(rows: list[TrackRow], accel_sigma_m_s2: float, meas_sigma_m: flo
     (:func:`crossing_rows`: the box within ``margin_px`` of the side of an image ``width_px``
     wide, at the start or end of a track within a recording of ``num_frames``) is a measurement
     of that standard deviation [m] instead of ``meas_sigma_m``: its centre is that of the part in
-    view, not of the body. Its smoothed centre stays within ``side_reach_m`` of the measured one
+    view, not of the body. That is on the floor plane (world x, y; the camera's x, z without a
+    pose); the height keeps ``meas_sigma_m``, since the track keeps the height it had in full view
+    while cut (a runner's bobbing velocity had carried it 0.2-0.3 m down). Its smoothed centre stays within ``side_reach_m`` of the measured one
     (the part in view lies within half a body's width of the body's axis), so that a poor velocity
     does not carry it away.
     """
@@ -301,13 +303,14 @@ def smooth_rows(rows: list[TrackRow], accel_sigma_m_s2: float, meas_sigma_m: flo
         ok = np.all(np.isfinite(p), axis=1)
         if ok.sum() < 3:
             continue
-        sigma = np.full(len(idx), float(meas_sigma_m))
+        sigma = np.full((len(idx), 3), float(meas_sigma_m))
         crossing = np.zeros(len(idx), bool)
         if side_sigma_m is not None:
             cut = at_side(np.array([rows[k].box_px for k in idx], float), width_px, margin_px)
             frames = np.array([rows[k].frame for k in idx])
             crossing = crossing_rows(frames, cut, t, num_frames, side_window_s)
-            sigma[crossing] = side_sigma_m
+            floor_axes = [0, 1] if rows[idx[0]].frame_name == "world" else [0, 2]
+            sigma[np.ix_(crossing, floor_axes)] = side_sigma_m
         sm = smooth_trajectory(t[ok], p[ok], accel_sigma_m_s2, sigma[ok])
         off = sm - p[ok]
         reach = np.linalg.norm(off, axis=1)

@@ -158,8 +158,8 @@ def smooth_trajectory(time_s: np.ndarray, positions_m: np.ndarray, accel_sigma_m
         Measured body centres [m].
     accel_sigma_m_s2 : float
         Standard deviation of the white acceleration of the constant-velocity model [m/s^2].
-    meas_sigma_m : float or (n,) float
-        Standard deviation of a measured position [m], or of each.
+    meas_sigma_m : float or (n,) or (n, 3) float
+        Standard deviation of a measured position [m], of each, or of each axis of each.
 
     Returns
     -------
@@ -179,8 +179,10 @@ def smooth_trajectory(time_s: np.ndarray, positions_m: np.ndarray, accel_sigma_m
         return z.copy()
     out = np.empty_like(z)
     q2 = accel_sigma_m_s2 ** 2
-    r2 = np.broadcast_to(np.asarray(meas_sigma_m, float) ** 2, (n,))
+    r2_all = np.asarray(meas_sigma_m, float) ** 2
+    r2_all = np.broadcast_to(r2_all[:, None] if r2_all.ndim == 1 else r2_all, z.shape)
     for ax in range(z.shape[1]):
+        r2 = r2_all[:, ax]
         xf, xp = np.zeros((n, 2)), np.zeros((n, 2))
         pf, pp = np.zeros((n, 2, 2)), np.zeros((n, 2, 2))
         dt0 = t[1] - t[0]  # start from the first two positions (velocity by their difference)
