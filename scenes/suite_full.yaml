@@ -38,6 +38,7 @@ scenes:
   - {name: mixed_5hz, scene: mixed_5hz.yaml, seed: 303, stages: [decode, tracking], calibration_from: trackline_sr3000}
   # time and materials: the taps at their own instants (motion artefacts), skin, hair, retro-reflectors
   - {name: run_sr3000_25hz, scene: run_sr3000_25hz.yaml, seed: 73, stages: [decode, tracking], calibration_from: trackline_sr3000}
+  - {name: jog_cross_25hz, scene: jog_cross_25hz.yaml, seed: 311, stages: [decode, tracking], calibration_from: trackline_sr3000}
   - {name: retroboard_sr3000, scene: retroboard_sr3000.yaml, seed: 91, stages: [decode]}
   - {name: walk_one_25hz_motion, scene: walk_one_25hz_motion.yaml, seed: 52, stages: [decode, tracking], calibration_from: trackline_sr3000}
   - {name: walk_three_25hz_motion, scene: walk_three_25hz_motion.yaml, seed: 81, stages: [decode, tracking], calibration_from: trackline_sr3000}
