@@ -275,7 +275,10 @@ class MultiTracker:
         return out, labels, [self._measure(d, c.pixels, T_world_cam, raw) for c in out], parts_idx
 
     def _join_limbs(self, d, clusters, labels, meas, claimed, parts, T_world_cam, raw) -> None:
-        """:func:`.limbs.join_limbs` with this tracker's sizes and measurement; heights with a camera pose."""
+        """:func:`.limbs.join_limbs` with this tracker's sizes and measurement (with ``join_limbs``); heights with a
+        camera pose."""
+        if not self.params.join_limbs:
+            return
         c = self.params.clusters
         top_m = None if T_world_cam is None else (lambda cl: float(np.percentile(
             self.rays_cam[cl.pixels[:, 0], cl.pixels[:, 1]] @ T_world_cam[2, :3] * d[cl.pixels[:, 0], cl.pixels[:, 1]]
@@ -485,8 +488,7 @@ class MultiTracker:
         hidden_below = [self._hidden_below(c, d) for c in clusters]
         pairs = self._associate(t_s, clusters, meas, None if T_world_cam is None else hidden_below)
         claimed = {j: i for i, j in pairs.items()}
-        if p.join_limbs:
-            self._join_limbs(d, clusters, labels, meas, claimed, parts, T_world_cam, raw)
+        self._join_limbs(d, clusters, labels, meas, claimed, parts, T_world_cam, raw)
         outputs: list[TrackOutput] = []
         for tr in self.tracks:
             tr.previous_box_px = tr.box_px.copy()
