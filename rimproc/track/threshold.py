@@ -49,8 +49,8 @@ class ClusterParams:
         Parts are joined only while the joined parts are at most this wide [m]: the
         width of their pixels' mass, from the 2nd to the 98th percentile of their
         columns (a thin arm or a stray pixel does not widen a body). A part that
-        does not widen the wider of the two (a head above a striding body, whose
-        feet are 1.3 m apart) joins it whatever its width.
+        widens the wider of the two by at most a pixel (a head above a striding
+        body, whose feet are 1.3 m apart) joins it whatever its width.
     reconstruct : bool
         The opening of :func:`clean_mask` is by reconstruction (False: a plain opening).
     range_gap_m : float
@@ -279,7 +279,7 @@ def _merge_parts(clusters: list[Cluster], distance_m: np.ndarray, params: Cluste
     # the joined parts must still be one person wide: the width of their pixels' mass (2nd to 98th
     # percentile of the columns), so that a thin arm or a stray pixel does not make a body too wide;
     # measured only for the pairs near in range whose boxes touch
-    # (or no wider than the wider part alone: a head above a striding body)
+    # (or at most a pixel wider than the wider part alone: a head above a striding body)
     i, j = np.nonzero(np.triu(near & touch, 1))
     one_wide = np.zeros(i.size, bool)
     for k, (a, b) in enumerate(zip(i, j)):
