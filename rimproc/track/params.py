@@ -167,6 +167,14 @@ class TrackerParams:
         The runner takes a box within ``median_px // 2 + 1`` pixels of an image side to the side
         (a person cut by the border: the median filter and the border's noise take the body's
         outermost pixels; :func:`rimproc.track.cut.to_border`).
+    unwrap_below_m : float or None
+        A range reading below this [m] is of a surface beyond the unambiguous range (7.49 m at
+        the SR-3000's 20 MHz), whose phase wrapped: it gets that range added before the
+        background and the foreground (:func:`.runner.read_distance`). A wall 7.7 m away reads
+        0.18 m; a person standing in front of it for a third of a recording reads farther than
+        that and was taken into the background, which starts from a pixel's far ranges. Nothing
+        in view is taken to be nearer than this; a surface beyond the unambiguous range plus
+        this still reads wrapped. None: readings as they are.
     join_limbs : bool
         A cluster no track claims that lies in the lower half of a claimed one beside it, at
         its range, is a leg of that person cut off by a range jump, not a new person
@@ -227,6 +235,7 @@ class TrackerParams:
     median_px: int = 3
     complete_cut: bool = True
     to_border: bool = True
+    unwrap_below_m: float | None = 0.5
     join_limbs: bool = True
     floor_box: bool = True
     body_radius_m: float = 0.35

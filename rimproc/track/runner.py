@@ -67,7 +67,8 @@ def median_filtered(distance_m: np.ndarray, size_px: int) -> np.ndarray:
 
 
 def read_distance(rec: Recording, batch: int = 64, median_px: int = 1, with_raw: bool = False,
-                  correction=None, skip_flags: int = TRACK_DEFAULT_SKIP, frames=None):
+                  correction=None, skip_flags: int = TRACK_DEFAULT_SKIP, frames=None,
+                  unwrap_below_m: float | None = None):
     """Yield ``(index, distance_m (H, W))`` of every frame: /distance, or /raw decoded.
 
     Where the recording has ``/flags``, pixels with any ``skip_flags`` bit are
@@ -79,9 +80,16 @@ def read_distance(rec: Recording, batch: int = 64, median_px: int = 1, with_raw:
     :mod:`rimproc.correct`), applies a distance calibration first (warm-up,
     cyclic error, FPN, reflectivity with the amplitude when there is one).
     ``frames`` (increasing indices): only these frames are decoded, corrected
-    and yielded.
+    and yielded. ``unwrap_below_m``: a reading below this [m] is a surface beyond the
+    unambiguous range of the recording's modulation frequency and gets that range added
+    (nothing in view is nearer than this; None, or an unknown frequency: no unwrapping).
     """
     chosen = None if frames is None else np.asarray(frames, dtype=int)
+    wrap_m = None
+    if unwrap_below_m is not None and np.isfinite(rec.sensor.modulation_hz) and rec.sensor.modulation_hz > 0:
+        from rimproc.calib.distance.models import unambiguous_range_m
+
+        wrap_m = unambiguous_range_m(float(rec.sensor.modulation_hz))
 
     def blocks(name):
         """(frame indices, their rows of ``name``), a block of up to ``batch`` frames at a time."""
@@ -101,6 +109,8 @@ def read_distance(rec: Recording, batch: int = 64, median_px: int = 1, with_raw:
                                     None if amp is None else np.asarray(amp, dtype=np.float64), t, tables)
         for i, frame in zip(idx, dist):
             frame = np.asarray(frame, dtype=np.float64)
+            if wrap_m is not None:
+                frame = np.where(frame < unwrap_below_m, frame + wrap_m, frame)
             filt = median_filtered(frame, median_px)
             yield (int(i), filt, frame) if with_raw else (int(i), filt)
 
@@ -129,7 +139,8 @@ def _background(rec: Recording, params: TrackerParams, first_frames: int | None,
                 skip_flags: int = TRACK_DEFAULT_SKIP) -> Background:
     if first_frames:
         acc = OnlineBackground((rec.height, rec.width), params.background.min_sigma_m)
-        for i, frame in read_distance(rec, median_px=params.median_px, correction=correction, skip_flags=skip_flags):
+        for i, frame in read_distance(rec, median_px=params.median_px, correction=correction, skip_flags=skip_flags,
+                                      unwrap_below_m=params.unwrap_below_m):
             if i >= first_frames:
                 break
             acc.update(frame)
@@ -137,7 +148,8 @@ def _background(rec: Recording, params: TrackerParams, first_frames: int | None,
     chosen = background_frames_of(rec.num_frames, rec.height, rec.width, params)
     stack = np.zeros((len(chosen), rec.height, rec.width))
     for k, (_, f) in enumerate(read_distance(rec, median_px=params.median_px, correction=correction,
-                                             skip_flags=skip_flags, frames=chosen)):
+                                             skip_flags=skip_flags, frames=chosen,
+                                             unwrap_below_m=params.unwrap_below_m)):
         stack[k] = f
     return background_from_frames(stack, params.background)
 
@@ -224,7 +236,7 @@ def run_tracker(rec: Recording, params: TrackerParams, rng: np.random.Generator,
         T_world_cam = floor
     rows: list[TrackRow] = []
     frames = read_distance(rec, median_px=params.median_px, with_raw=True, correction=correction,
-                           skip_flags=skip_flags)
+                           skip_flags=skip_flags, unwrap_below_m=params.unwrap_below_m)
     if progress is not None:
         frames = progress(frames)
     for i, frame, raw in frames:
@@ -285,9 +297,9 @@ def smooth_rows(rows: list[TrackRow], accel_sigma_m_s2: float, meas_sigma_m: flo
     of that standard deviation [m] instead of ``meas_sigma_m``: its centre is that of the part in
     view, not of the body. That is on the floor plane (world x, y; the camera's x, z without a
     pose); the height keeps ``meas_sigma_m``, since the track keeps the height it had in full view
-    while cut (a runner's bobbing velocity had carried it 0.2-0.3 m down). Its smoothed centre stays within ``side_reach_m`` of the measured one
-    (the part in view lies within half a body's width of the body's axis), so that a poor velocity
-    does not carry it away.
+    while cut (a runner's bobbing velocity had carried it 0.2-0.3 m down). Its smoothed centre
+    stays within ``side_reach_m`` of the measured one (the part in view lies within half a body's
+    width of the body's axis), so that a poor velocity does not carry it away.
     """
     from dataclasses import replace
 
