@@ -1,8 +1,9 @@
 """A leg cut off from its person: which untracked clusters are the lower limbs of a tracked person beside them.
 
-A person who runs or strides far has the trailing leg up to 0.3 m further away than the
-body, and the threshold filter's range-continuity clustering cuts it off at the hip; joined
-to the body the two would be wider than one person (the feet 1.3 m apart), so
+A person who runs or strides far has the trailing leg further away than the body
+(0.17-0.23 m on ``run_sr3000_25hz`` seed 73), and the threshold filter's range-continuity
+clustering cuts it off at the hip; joined to the body the two would be wider than one person
+(the feet 1.3 m apart), so
 :func:`rimproc.track.threshold.find_clusters` leaves it a cluster of its own. Nobody is
 born there: a cluster none of the tracks claimed, and not a part of a split (a person
 deliberately cut from another), is a limb of a claimed cluster when
